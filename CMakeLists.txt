@@ -1,0 +1,66 @@
+cmake_minimum_required(VERSION 3.25)
+project(diffusolve VERSION 0.1.0 LANGUAGES CXX
+        DESCRIPTION "Diverse locally optimal solutions of non-convex trajectory problems, fast")
+
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_POSITION_INDEPENDENT_CODE ON)
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+
+option(DS_WERROR "Treat warnings as errors" OFF)
+option(DS_BUILD_TESTS "Build the test suite" ON)
+set(DS_INSTALL_PLUGINDIR "plugins" CACHE STRING
+    "Plugin directory, relative to the install prefix (dsrun --task plugins/libtwo_car.so works from the prefix)")
+
+include(GNUInstallDirs)
+list(APPEND CMAKE_MODULE_PATH ${CMAKE_CURRENT_SOURCE_DIR}/cmake)
+
+# Layout of the build tree: dsrun at the top, plugins in plugins/, libraries in lib/.
+set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR})
+set(CMAKE_LIBRARY_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/lib)
+set(DS_PLUGIN_OUTPUT_DIR ${CMAKE_BINARY_DIR}/plugins)
+
+add_library(ds_warnings INTERFACE)
+target_compile_options(ds_warnings INTERFACE -Wall -Wextra -Wpedantic -Wshadow
+                       -Wno-unused-parameter $<$<BOOL:${DS_WERROR}>:-Werror>)
+
+find_package(Eigen3 3.3 REQUIRED NO_MODULE)
+find_path(DS_CERES_INCLUDE_DIR ceres/jet.h REQUIRED)
+find_package(PkgConfig REQUIRED)
+
+# Git revision for provenance.
+execute_process(COMMAND git rev-parse --short=12 HEAD WORKING_DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR}
+                OUTPUT_VARIABLE DS_GIT_REVISION OUTPUT_STRIP_TRAILING_WHITESPACE ERROR_QUIET)
+execute_process(COMMAND git status --porcelain --untracked-files=no
+                WORKING_DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR}
+                OUTPUT_VARIABLE DS_GIT_DIRTY OUTPUT_STRIP_TRAILING_WHITESPACE ERROR_QUIET)
+if(NOT DS_GIT_REVISION)
+  set(DS_GIT_REVISION "unknown")
+elseif(DS_GIT_DIRTY)
+  set(DS_GIT_REVISION "${DS_GIT_REVISION}-dirty")
+endif()
+
+include(DiffusolvePlugin)
+
+add_subdirectory(core)
+add_subdirectory(plugins)
+add_subdirectory(apps/dsrun)
+
+if(DS_BUILD_TESTS)
+  enable_testing()
+  add_subdirectory(tests)
+endif()
+
+# Installed CMake package: find_package(diffusolve) + diffusolve::core + diffusolve_add_plugin().
+include(CMakePackageConfigHelpers)
+install(EXPORT diffusolveTargets NAMESPACE diffusolve::
+        DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/diffusolve)
+configure_package_config_file(cmake/diffusolveConfig.cmake.in
+  ${CMAKE_BINARY_DIR}/diffusolveConfig.cmake INSTALL_DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/diffusolve)
+write_basic_package_version_file(${CMAKE_BINARY_DIR}/diffusolveConfigVersion.cmake
+  COMPATIBILITY SameMinorVersion)
+install(FILES ${CMAKE_BINARY_DIR}/diffusolveConfig.cmake ${CMAKE_BINARY_DIR}/diffusolveConfigVersion.cmake
+        cmake/DiffusolvePlugin.cmake DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/diffusolve)

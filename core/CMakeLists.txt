@@ -1,0 +1,16 @@
+add_library(ds_core SHARED
+  src/types.cpp src/rng.cpp src/options.cpp src/task.cpp src/verify.cpp src/metrics.cpp
+  src/loader.cpp src/pipeline.cpp src/experiment.cpp)
+add_library(diffusolve::core ALIAS ds_core)
+set_target_properties(ds_core PROPERTIES EXPORT_NAME core VERSION ${PROJECT_VERSION}
+  SOVERSION ${PROJECT_VERSION_MAJOR})
+target_include_directories(ds_core PUBLIC
+  $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
+  $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>
+  ${DS_CERES_INCLUDE_DIR})
+target_link_libraries(ds_core PUBLIC Eigen3::Eigen PRIVATE ds_warnings ${CMAKE_DL_LIBS})
+target_compile_definitions(ds_core PRIVATE
+  DS_INSTALL_PLUGIN_DIR="${CMAKE_INSTALL_PREFIX}/${DS_INSTALL_PLUGINDIR}")
+install(TARGETS ds_core EXPORT diffusolveTargets
+        LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR})
+install(DIRECTORY include/diffusolve DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})

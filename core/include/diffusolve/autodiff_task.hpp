@@ -1,0 +1,143 @@
+// diffusolve/autodiff_task.hpp — write a task's math once, get exact derivatives.
+//
+// A task author derives from ds::AutoDiffTask<MyTask> (CRTP) and writes two member templates,
+// generic in the scalar type T of x and the scalar type P of the condition y:
+//
+//   template <typename T, typename P> T objective(const T* x, const P* y) const;
+//   template <typename T, typename P> void constraints(const T* x, const P* y, T* g, T* h) const;
+//
+// The framework instantiates them with T = double (values), T = ceres::Jet<double, N> (exact
+// first derivatives, forward mode, evaluated in chunks of N variables) and, in a later stage,
+// T = P = torch::Tensor (batched, reverse-mode; the CDM violation loss). To keep all three
+// possible, the templates must be *straight-line code over T*:
+//   - call math functions unqualified after `using std::sin;` etc. so argument-dependent lookup
+//     finds ceres:: / at:: overloads (sin, cos, tan, exp, log, sqrt, pow, abs, tanh, ...);
+//   - never branch on a value of type T (no `if (x[i] > 0)`, no std::max on T); branching on
+//     sizes, options and loop counters is fine;
+//   - write inequality constraints as g <= 0 and equalities as h = 0.
+// Core computes the violation V = sum max(g, 0) + sum |h| itself.
+//
+// Example (a complete task; see examples/out_of_tree_task/ for it as a plugin):
+//
+//   class Circle final : public ds::AutoDiffTask<Circle> {
+//    public:
+//     Circle() : AutoDiffTask(make_spec()) {}
+//     // minimise x0 + x1 subject to x0^2 + x1^2 <= y0^2
+//     template <typename T, typename P> T objective(const T* x, const P*) const {
+//       return x[0] + x[1];
+//     }
+//     template <typename T, typename P> void constraints(const T* x, const P* y, T* g, T*) const {
+//       g[0] = x[0] * x[0] + x[1] * x[1] - y[0] * y[0];
+//     }
+//     ds::Vec sample_condition(ds::Rng& rng) const override {
+//       return ds::Vec::Constant(1, rng.uniform(1.0, 2.0));
+//     }
+//    private:
+//     static ds::TaskSpec make_spec();  // name, n = 2, k = 1, 1 inequality, bounds
+//   };
+#pragma once
+
+#include <ceres/jet.h>
+
+#include <algorithm>
+#include <utility>
+#include <vector>
+
+#include "diffusolve/task.hpp"
+
+namespace ds {
+
+/// CRTP base that implements the ds::Task derivative interface from the templates of Derived.
+/// kChunk is the number of variables seeded per forward pass (Jet width).
+template <class Derived, int kChunk = 16>
+class AutoDiffTask : public Task {
+ public:
+  using Jet = ceres::Jet<double, kChunk>;
+
+  explicit AutoDiffTask(TaskSpec spec) : spec_(std::move(spec)) {}
+
+  const TaskSpec& spec() const override { return spec_; }
+
+  double objective(const Vec& x, const Vec& y) const override {
+    return derived().template objective<double, double>(x.data(), y.data());
+  }
+
+  void constraints(const Vec& x, const Vec& y, Vec& g, Vec& h) const override {
+    g.resize(spec_.num_inequalities);
+    h.resize(spec_.num_equalities);
+    derived().template constraints<double, double>(x.data(), y.data(), g.data(), h.data());
+  }
+
+  double objective_gradient(const Vec& x, const Vec& y, Vec& grad) const override {
+    const int n = spec_.num_variables;
+    grad.resize(n);
+    std::vector<Jet> xj(n);
+    double value = 0.0;
+    for (int start = 0; start < n; start += kChunk) {
+      seed(x, start, xj);
+      const Jet f = derived().template objective<Jet, double>(xj.data(), y.data());
+      value = f.a;
+      for (int c = 0; c < kChunk && start + c < n; ++c) grad[start + c] = f.v[c];
+    }
+    return value;
+  }
+
+  void constraint_jacobian(const Vec& x, const Vec& y, Vec& g, Vec& h,
+                           RowMat& jac) const override {
+    const int n = spec_.num_variables, mi = spec_.num_inequalities, me = spec_.num_equalities;
+    g.resize(mi);
+    h.resize(me);
+    jac.resize(mi + me, n);
+    std::vector<Jet> xj(n), gj(mi), hj(me);
+    for (int start = 0; start < n; start += kChunk) {
+      seed(x, start, xj);
+      derived().template constraints<Jet, double>(xj.data(), y.data(), gj.data(), hj.data());
+      const int width = std::min(kChunk, n - start);
+      for (int r = 0; r < mi; ++r) {
+        g[r] = gj[r].a;
+        for (int c = 0; c < width; ++c) jac(r, start + c) = gj[r].v[c];
+      }
+      for (int r = 0; r < me; ++r) {
+        h[r] = hj[r].a;
+        for (int c = 0; c < width; ++c) jac(mi + r, start + c) = hj[r].v[c];
+      }
+    }
+  }
+
+  /// Structural sparsity found by probing: the union of non-zeros of exact Jacobians at three
+  /// pseudo-random points of the box (Jets give exact zeros for independent variables).
+  std::vector<std::pair<int, int>> jacobian_sparsity() const override {
+    const int n = spec_.num_variables, m = spec_.num_inequalities + spec_.num_equalities;
+    RowMat any = RowMat::Zero(m, n);
+    Rng rng(0x5eed5eedULL);
+    Vec x(n), g, h;
+    RowMat jac;
+    const std::vector<Vec> ys = test_conditions(3);
+    for (const Vec& y : ys) {
+      for (int i = 0; i < n; ++i) x[i] = rng.uniform(spec_.lower[i], spec_.upper[i]);
+      constraint_jacobian(x, y, g, h, jac);
+      any += jac.cwiseAbs();
+    }
+    std::vector<std::pair<int, int>> nz;
+    for (int r = 0; r < m; ++r)
+      for (int c = 0; c < n; ++c)
+        if (any(r, c) != 0.0 || !std::isfinite(any(r, c))) nz.emplace_back(r, c);
+    return nz;
+  }
+
+ protected:
+  const Derived& derived() const { return static_cast<const Derived&>(*this); }
+  /// Tasks whose dimensions depend on options update spec_ in options_changed().
+  TaskSpec spec_;
+
+ private:
+  static void seed(const Vec& x, int start, std::vector<Jet>& xj) {
+    const int n = static_cast<int>(x.size());
+    for (int i = 0; i < n; ++i) {
+      xj[i] = Jet(x[i]);
+      if (i >= start && i < start + kChunk) xj[i].v[i - start] = 1.0;
+    }
+  }
+};
+
+}  // namespace ds

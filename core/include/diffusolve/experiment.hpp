@@ -1,0 +1,91 @@
+// diffusolve/experiment.hpp — generate -> solve -> verify over a set of conditions, and the
+// protocol's summary (DESIGN.md section 5). This is what `dsrun` runs; benchmarks reuse it.
+//
+// Samples are spread over the conditions round-robin: with C conditions and N samples, condition
+// c gets N / C samples (the first N % C conditions one more). The guesses of condition c are
+// generator.generate(task, y_c, count_c, derive_seed(seed, c)): independent of the worker count.
+//
+// Example:
+//   ds::ExperimentRequest req;
+//   req.conditions = task.test_conditions();
+//   req.samples = 600;
+//   ds::ExperimentResult res = ds::run_experiment(task, generator, solver, req, nullptr);
+//   std::cout << res.summary.feasible_optimal_ratio << "\n";
+#pragma once
+
+#include <cstdint>
+#include <functional>
+#include <string>
+#include <vector>
+
+#include "diffusolve/generator.hpp"
+#include "diffusolve/metrics.hpp"
+#include "diffusolve/pipeline.hpp"
+
+namespace ds {
+
+struct ExperimentRequest {
+  std::vector<Vec> conditions;
+  int samples = 60;             ///< total initial guesses over all conditions
+  std::uint64_t seed = 1;
+  SolveContext context;         ///< per-solve time limit and hint (hint filled from generator)
+  VerifyOptions verify;
+  PoolOptions pool;
+  double distinct_tol = 1e-3;   ///< two solutions are the same when max |x - x'| <= this
+};
+
+/// One solve's record (one line of records.jsonl).
+struct ExperimentRecord {
+  int index = 0;
+  int condition = 0;
+  int sample = 0;               ///< index within its condition
+  double sample_time_s = 0.0;   ///< generator time per guess of its condition
+  bool success = false;         ///< converged AND verified feasible
+  Vec x0;
+  JobResult job;
+};
+
+struct ConditionSummary {
+  int condition = 0;
+  Vec y;
+  int samples = 0;
+  int successes = 0;
+  int distinct_solutions = 0;
+  double best_objective = 0.0;  ///< NaN when no success
+  double vendi_samples = 0.0;
+  double vendi_solutions = 0.0;
+};
+
+struct ExperimentSummary {
+  int samples = 0;
+  int successes = 0;
+  double feasible_optimal_ratio = 0.0;  ///< successes / samples
+  Stats time_s;                 ///< sampling + solving, over successful solves
+  Stats solve_time_s;           ///< solving only, over successful solves
+  Stats iterations;             ///< over successful solves
+  double best_objective = 0.0;  ///< NaN when no success
+  double vendi_samples = 0.0;   ///< mean over conditions of the Vendi score of the raw samples
+  double vendi_solutions = 0.0; ///< mean over conditions with a success, distinct solutions
+  Stats violation_raw;          ///< V of the raw samples
+  double feasible_ratio_raw = 0.0;
+  std::map<std::string, int> status_counts;  ///< solver status name -> count
+  int converged_infeasible = 0; ///< solver claimed convergence but verification failed
+  double wall_time_s = 0.0;     ///< whole run
+  std::vector<ConditionSummary> conditions;
+};
+
+struct ExperimentResult {
+  std::vector<ExperimentRecord> records;
+  ExperimentSummary summary;
+};
+
+using ProgressFn = std::function<void(std::size_t done, std::size_t total, int successes)>;
+
+ExperimentResult run_experiment(const Task& task, Generator& generator, const Solver& solver,
+                                const ExperimentRequest& request, const ProgressFn& progress);
+
+/// Summary statistics from records (also used to re-summarise saved records).
+ExperimentSummary summarise(const std::vector<ExperimentRecord>& records,
+                            const std::vector<Vec>& conditions, double distinct_tol);
+
+}  // namespace ds

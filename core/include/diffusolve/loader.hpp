@@ -1,0 +1,87 @@
+// diffusolve/loader.hpp — finds, checks and loads plugins.
+//
+// A plugin is named either by path (anything containing '/' or ending in ".so", e.g.
+// `plugins/libtwo_car.so`, resolved against the current directory like any path) or by name
+// (`two_car`), which is looked up on the search path, in this order:
+//   1. each directory of $DIFFUSOLVE_PLUGIN_PATH (colon-separated),
+//   2. `plugins/` beside the running executable, then `../plugins/` (build tree and install
+//      prefix layouts),
+//   3. the install directory compiled into libds_core (DS_INSTALL_PLUGIN_DIR).
+// The current directory is never searched implicitly. In each directory the file names tried are
+// `lib<prefix><name>.so` and then `lib<name>.so`, where prefix is "" for tasks, "solver_" for
+// solvers and "generator_" for generators.
+//
+// Every failure throws ds::PluginError with a distinct code and a message naming the plugin:
+// file missing (every path tried), not a loadable shared library (dlerror), no entry symbol,
+// ABI version mismatch (both versions), wrong kind (what was found, what was wanted), creation
+// failed (the plugin's own message).
+//
+// Example:
+//   std::shared_ptr<ds::Task> task = ds::load_task("two_car");
+//   std::shared_ptr<ds::Solver> ipopt = ds::load_solver("build/plugins/libsolver_ipopt.so");
+#pragma once
+
+#include <memory>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+#include "diffusolve/generator.hpp"
+#include "diffusolve/plugin.hpp"
+#include "diffusolve/solver.hpp"
+#include "diffusolve/task.hpp"
+
+namespace ds {
+
+enum class PluginErrorCode {
+  kNotFound,
+  kNotLoadable,
+  kNoEntry,
+  kAbiMismatch,
+  kWrongKind,
+  kCreateFailed,
+  kUnsafeFile,
+};
+
+class PluginError : public std::runtime_error {
+ public:
+  PluginError(PluginErrorCode code, const std::string& message)
+      : std::runtime_error(message), code_(code) {}
+  PluginErrorCode code() const { return code_; }
+
+ private:
+  PluginErrorCode code_;
+};
+
+std::string_view to_string(ds_plugin_kind kind);
+
+/// Metadata of a plugin file (no object created).
+struct PluginDescription {
+  std::string path;  ///< absolute path of the file that was loaded
+  ds_plugin_kind kind = DS_PLUGIN_TASK;
+  std::string name;
+  std::string description;
+};
+
+/// The directories searched for plugins by name, in order (existing ones only).
+std::vector<std::string> plugin_search_path();
+
+/// Resolves a name or path to an existing file; throws PluginError(kNotFound) listing every path
+/// tried.
+std::string resolve_plugin(const std::string& name_or_path, ds_plugin_kind kind);
+
+/// Reads a plugin's info, checking ABI version and kind (pass kind = 0 to accept any kind).
+PluginDescription describe_plugin(const std::string& name_or_path, std::uint32_t kind = 0);
+
+/// Every plugin file found on the search path (unloadable files are reported in `errors`).
+std::vector<PluginDescription> discover_plugins(std::vector<std::string>* errors = nullptr);
+
+/// Load and create. The returned object keeps its library loaded until it is destroyed.
+std::shared_ptr<Task> load_task(const std::string& name_or_path,
+                                PluginDescription* description = nullptr);
+std::shared_ptr<Solver> load_solver(const std::string& name_or_path,
+                                    PluginDescription* description = nullptr);
+std::shared_ptr<Generator> load_generator(const std::string& name_or_path,
+                                          PluginDescription* description = nullptr);
+
+}  // namespace ds

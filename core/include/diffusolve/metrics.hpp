@@ -1,0 +1,31 @@
+// diffusolve/metrics.hpp — the evaluation protocol's statistics.
+//
+// Example:
+//   ds::Stats t = ds::describe({0.1, 0.2, 0.4});   // mean, std, q25, median, min, max
+//   double vs = ds::vendi_score(samples);          // rows are points
+#pragma once
+
+#include <vector>
+
+#include "diffusolve/types.hpp"
+
+namespace ds {
+
+struct Stats {
+  int count = 0;
+  double mean = 0, std = 0, q25 = 0, median = 0, q75 = 0, min = 0, max = 0;
+};
+
+/// Sample statistics; std is the population standard deviation (ddof = 0, as numpy's default),
+/// quantiles by linear interpolation (numpy's default). Empty input gives count = 0, zeros.
+Stats describe(std::vector<double> values);
+
+/// Vendi score (Friedman & Dieng 2023) of the rows of `points` with the kernel
+/// k(x, x') = exp(-||x - x'||_2): exp of the Shannon entropy of the eigenvalues of K / n.
+/// 1 for identical points, n for points infinitely far apart. Empty input gives 0.
+double vendi_score(const Mat& points);
+
+/// Rows of `points` that differ from every earlier kept row by more than `tol` in the max norm.
+Mat distinct_rows(const Mat& points, double tol);
+
+}  // namespace ds

@@ -1,0 +1,109 @@
+// diffusolve/task.hpp — the abstract parametric trajectory problem P_y.
+//
+//   minimise    J(x; y)
+//   subject to  g(x; y) <= 0   (num_inequalities() rows)
+//               h(x; y)  = 0   (num_equalities() rows)
+//               lower <= x <= upper
+//
+// x is the decision vector (dimension n = num_variables()), y the condition (dimension
+// k = num_conditions(), e.g. obstacle centres and radii). Units are the task's own and are
+// documented by each task plugin (README next to it and `dsrun info --task NAME`).
+//
+// Task authors normally do not implement this interface by hand: they write their math once,
+// generic in the scalar type, and derive from ds::AutoDiffTask (autodiff_task.hpp), which fills in
+// exact derivatives. See examples/out_of_tree_task/ for a complete plugin.
+//
+// Thread safety: every const member must be safe to call concurrently (no hidden mutable state).
+// Options are set before solving starts.
+//
+// Example (the framework's view of a task):
+//   const ds::Task& task = *loaded;
+//   ds::Rng rng(1);
+//   ds::Vec y = task.sample_condition(rng);
+//   ds::Vec g, h;
+//   task.constraints(x, y, g, h);          // g.size() == task.num_inequalities()
+#pragma once
+
+#include <map>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include "diffusolve/options.hpp"
+#include "diffusolve/rng.hpp"
+#include "diffusolve/types.hpp"
+
+namespace ds {
+
+/// Static description of a task: dimensions, bounds, names and protocol defaults.
+struct TaskSpec {
+  std::string name;
+  std::string description;
+  int num_variables = 0;
+  int num_conditions = 0;
+  int num_inequalities = 0;
+  int num_equalities = 0;
+  Vec lower, upper;                          ///< box of x (finite: generators sample it)
+  Vec condition_lower, condition_upper;      ///< box of y
+  std::vector<std::string> variable_names;   ///< optional, size n
+  std::vector<std::string> condition_names;  ///< optional, size k
+  int protocol_conditions = 20;              ///< default number of test conditions
+  std::uint64_t protocol_seed = 20250101;    ///< seed of the default test conditions
+  double objective_threshold = 1e300;        ///< training-data filter (keep J <= threshold)
+};
+
+class Task : public Configurable {
+ public:
+  ~Task() override = default;
+
+  /// Dimensions, bounds and names. Valid after construction and after every options change.
+  virtual const TaskSpec& spec() const = 0;
+  const std::string& name() const { return spec().name; }
+  int num_variables() const { return spec().num_variables; }
+  int num_conditions() const { return spec().num_conditions; }
+  int num_inequalities() const { return spec().num_inequalities; }
+  int num_equalities() const { return spec().num_equalities; }
+  int num_constraints() const { return num_inequalities() + num_equalities(); }
+  const Vec& lower_bounds() const { return spec().lower; }
+  const Vec& upper_bounds() const { return spec().upper; }
+
+  /// Draws one condition y from the task's distribution (deterministic for a given rng state).
+  virtual Vec sample_condition(Rng& rng) const = 0;
+  /// The protocol's unseen test conditions: `count` conditions sampled with protocol_seed
+  /// (count <= 0: protocol_conditions). Tasks with a fixed test grid override this.
+  virtual std::vector<Vec> test_conditions(int count = 0) const;
+  /// Throws InvalidInput naming the offending entry when y has the wrong size, is not finite,
+  /// or lies outside the condition box. Tasks may add their own checks (call the base first).
+  virtual void check_condition(const Vec& y) const;
+
+  /// J(x; y).
+  virtual double objective(const Vec& x, const Vec& y) const = 0;
+  /// J and its gradient (size n).
+  virtual double objective_gradient(const Vec& x, const Vec& y, Vec& grad) const = 0;
+  /// g (size num_inequalities) and h (size num_equalities).
+  virtual void constraints(const Vec& x, const Vec& y, Vec& g, Vec& h) const = 0;
+  /// g, h and the dense Jacobian of c = [g; h] (rows: inequalities first), exact.
+  virtual void constraint_jacobian(const Vec& x, const Vec& y, Vec& g, Vec& h,
+                                   RowMat& jac) const = 0;
+  /// Structurally non-zero (row, col) entries of the Jacobian of [g; h], row-major order.
+  /// Default: all entries.
+  virtual std::vector<std::pair<int, int>> jacobian_sparsity() const;
+
+  /// True when lagrangian_hessian is available (exact second derivatives).
+  virtual bool has_lagrangian_hessian() const { return false; }
+  /// H = sigma * d2J + sum_i lambda_g[i] d2g_i + sum_j lambda_h[j] d2h_j (dense, symmetric n x n).
+  virtual void lagrangian_hessian(const Vec& x, const Vec& y, double sigma, const Vec& lambda_g,
+                                  const Vec& lambda_h, Mat& hess) const;
+  /// Structurally non-zero lower-triangle (row >= col) entries of the Hessian. Default: all.
+  virtual std::vector<std::pair<int, int>> hessian_sparsity() const;
+
+  /// State trajectory for plotting. Default: none (empty trajectory).
+  virtual Trajectory rollout(const Vec& x, const Vec& y) const;
+  /// Extra per-solution figures recorded next to each solve (e.g. inter-step clearance).
+  virtual std::map<std::string, double> diagnostics(const Vec& x, const Vec& y) const;
+};
+
+/// Throws InvalidInput unless x has size n and is finite. `what` names the input in the message.
+void check_point(const Task& task, const Vec& x, const std::string& what);
+
+}  // namespace ds

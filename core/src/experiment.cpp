@@ -1,0 +1,150 @@
+#include "diffusolve/experiment.hpp"
+
+#include <chrono>
+#include <cmath>
+#include <limits>
+
+namespace ds {
+
+ExperimentResult run_experiment(const Task& task, Generator& generator, const Solver& solver,
+                                const ExperimentRequest& req, const ProgressFn& progress) {
+  if (req.conditions.empty()) throw InvalidInput("no conditions to run (expected at least one)");
+  if (req.samples < 1)
+    throw InvalidInput("samples is " + std::to_string(req.samples) + ", expected at least 1");
+  for (const Vec& y : req.conditions) task.check_condition(y);
+  const auto t_start = std::chrono::steady_clock::now();
+  generator.prepare(task);
+
+  const int nc = static_cast<int>(req.conditions.size());
+  ExperimentResult out;
+  std::vector<Job> jobs;
+  for (int c = 0; c < nc; ++c) {
+    const int count = req.samples / nc + (c < req.samples % nc ? 1 : 0);
+    if (count == 0) continue;
+    const auto t0 = std::chrono::steady_clock::now();
+    Mat guesses = generator.generate(task, req.conditions[c], count, derive_seed(req.seed, c));
+    const double per_sample =
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count() / count;
+    if (guesses.rows() != count || guesses.cols() != task.num_variables())
+      throw InvalidInput("generator '" + generator.name() + "' returned a " +
+                         std::to_string(guesses.rows()) + "x" + std::to_string(guesses.cols()) +
+                         " matrix, expected " + std::to_string(count) + "x" +
+                         std::to_string(task.num_variables()));
+    for (int s = 0; s < count; ++s) {
+      Job j;
+      j.index = static_cast<int>(jobs.size());
+      j.condition = c;
+      j.y = req.conditions[c];
+      j.x0 = guesses.row(s).transpose();
+      ExperimentRecord rec;
+      rec.index = j.index;
+      rec.condition = c;
+      rec.sample = s;
+      rec.sample_time_s = per_sample;
+      rec.x0 = j.x0;
+      out.records.push_back(std::move(rec));
+      jobs.push_back(std::move(j));
+    }
+  }
+
+  SolveContext ctx = req.context;
+  ctx.hint = generator.hint();
+  WorkerPool pool([&](const Job& j) { return solve_job(task, solver, j, ctx, req.verify); },
+                  req.pool);
+  int successes = 0;
+  std::vector<JobResult> results =
+      pool.run(jobs, [&](const JobResult& r, std::size_t done) {
+        if (is_success(r.result.status, r.final)) ++successes;
+        if (progress) progress(done, jobs.size(), successes);
+      });
+  for (std::size_t i = 0; i < results.size(); ++i) {
+    out.records[i].job = std::move(results[i]);
+    out.records[i].success = is_success(out.records[i].job.result.status, out.records[i].job.final);
+  }
+  out.summary = summarise(out.records, req.conditions, req.distinct_tol);
+  out.summary.wall_time_s =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start).count();
+  return out;
+}
+
+ExperimentSummary summarise(const std::vector<ExperimentRecord>& records,
+                            const std::vector<Vec>& conditions, double distinct_tol) {
+  ExperimentSummary s;
+  const double nan = std::numeric_limits<double>::quiet_NaN();
+  s.samples = static_cast<int>(records.size());
+  s.best_objective = nan;
+  std::vector<double> times, solve_times, iters, raw_v;
+  int raw_feasible = 0, raw_count = 0;
+  const int nc = static_cast<int>(conditions.size());
+  std::vector<std::vector<const ExperimentRecord*>> by_condition(nc);
+  for (const auto& r : records) {
+    if (r.condition >= 0 && r.condition < nc) by_condition[r.condition].push_back(&r);
+    ++s.status_counts[std::string(to_string(r.job.result.status))];
+    if (r.job.result.status == SolveStatus::kConverged && !r.job.final.feasible)
+      ++s.converged_infeasible;
+    if (!std::isnan(r.job.raw.violation)) {  // NaN: the worker died before verifying x0
+      raw_v.push_back(r.job.raw.violation);
+      ++raw_count;
+      if (r.job.raw.feasible) ++raw_feasible;
+    }
+    if (!r.success) continue;
+    ++s.successes;
+    times.push_back(r.sample_time_s + r.job.result.wall_time_s);
+    solve_times.push_back(r.job.result.wall_time_s);
+    iters.push_back(r.job.result.iterations);
+    if (std::isnan(s.best_objective) || r.job.final.objective < s.best_objective)
+      s.best_objective = r.job.final.objective;
+  }
+  s.feasible_optimal_ratio = s.samples ? static_cast<double>(s.successes) / s.samples : 0.0;
+  s.time_s = describe(times);
+  s.solve_time_s = describe(solve_times);
+  s.iterations = describe(iters);
+  s.violation_raw = describe(raw_v);
+  s.feasible_ratio_raw = raw_count ? static_cast<double>(raw_feasible) / raw_count : 0.0;
+
+  double vs_sum = 0, vsol_sum = 0;
+  int vs_n = 0, vsol_n = 0;
+  for (int c = 0; c < nc; ++c) {
+    const auto& rs = by_condition[c];
+    ConditionSummary cs;
+    cs.condition = c;
+    cs.y = conditions[c];
+    cs.samples = static_cast<int>(rs.size());
+    cs.best_objective = nan;
+    if (rs.empty()) {
+      s.conditions.push_back(cs);
+      continue;
+    }
+    const int n = static_cast<int>(rs.front()->x0.size());
+    Mat samples(cs.samples, n);
+    std::vector<Vec> sols;
+    for (int i = 0; i < cs.samples; ++i) {
+      samples.row(i) = rs[i]->x0.transpose();
+      if (rs[i]->success) {
+        sols.push_back(rs[i]->job.result.x);
+        const double obj = rs[i]->job.final.objective;
+        if (std::isnan(cs.best_objective) || obj < cs.best_objective) cs.best_objective = obj;
+      }
+    }
+    cs.successes = static_cast<int>(sols.size());
+    cs.vendi_samples = vendi_score(samples);
+    vs_sum += cs.vendi_samples;
+    ++vs_n;
+    if (!sols.empty()) {
+      Mat sm(static_cast<Eigen::Index>(sols.size()), n);
+      for (std::size_t i = 0; i < sols.size(); ++i)
+        sm.row(static_cast<Eigen::Index>(i)) = sols[i].transpose();
+      const Mat distinct = distinct_rows(sm, distinct_tol);
+      cs.distinct_solutions = static_cast<int>(distinct.rows());
+      cs.vendi_solutions = vendi_score(distinct);
+      vsol_sum += cs.vendi_solutions;
+      ++vsol_n;
+    }
+    s.conditions.push_back(cs);
+  }
+  s.vendi_samples = vs_n ? vs_sum / vs_n : 0.0;
+  s.vendi_solutions = vsol_n ? vsol_sum / vsol_n : 0.0;
+  return s;
+}
+
+}  // namespace ds

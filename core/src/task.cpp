@@ -1,0 +1,83 @@
+#include "diffusolve/task.hpp"
+
+#include <cmath>
+#include <sstream>
+
+namespace ds {
+
+std::vector<Vec> Task::test_conditions(int count) const {
+  if (count <= 0) count = spec().protocol_conditions;
+  Rng rng(spec().protocol_seed);
+  std::vector<Vec> out;
+  out.reserve(count);
+  for (int i = 0; i < count; ++i) out.push_back(sample_condition(rng));
+  return out;
+}
+
+void Task::check_condition(const Vec& y) const {
+  const TaskSpec& s = spec();
+  if (y.size() != s.num_conditions) {
+    std::ostringstream os;
+    os << "condition for task '" << s.name << "' has " << y.size() << " values, expected "
+       << s.num_conditions;
+    if (!s.condition_names.empty()) {
+      os << " (";
+      for (std::size_t i = 0; i < s.condition_names.size(); ++i)
+        os << (i ? "," : "") << s.condition_names[i];
+      os << ")";
+    }
+    throw InvalidInput(os.str());
+  }
+  for (int i = 0; i < y.size(); ++i) {
+    const std::string label =
+        i < static_cast<int>(s.condition_names.size()) ? s.condition_names[i] : std::to_string(i);
+    if (!std::isfinite(y[i]))
+      throw InvalidInput("condition entry " + label + " of task '" + s.name +
+                         "' is not finite (got " + std::to_string(y[i]) + ")");
+    if (s.condition_lower.size() == y.size() &&
+        (y[i] < s.condition_lower[i] || y[i] > s.condition_upper[i])) {
+      std::ostringstream os;
+      os << "condition entry " << label << " of task '" << s.name << "' is " << y[i]
+         << ", expected a value in [" << s.condition_lower[i] << ", " << s.condition_upper[i]
+         << "]";
+      throw InvalidInput(os.str());
+    }
+  }
+}
+
+std::vector<std::pair<int, int>> Task::jacobian_sparsity() const {
+  std::vector<std::pair<int, int>> nz;
+  const int m = num_constraints(), n = num_variables();
+  nz.reserve(static_cast<std::size_t>(m) * n);
+  for (int r = 0; r < m; ++r)
+    for (int c = 0; c < n; ++c) nz.emplace_back(r, c);
+  return nz;
+}
+
+void Task::lagrangian_hessian(const Vec&, const Vec&, double, const Vec&, const Vec&,
+                              Mat&) const {
+  throw InvalidInput("task '" + name() + "' provides no exact Hessian of the Lagrangian");
+}
+
+std::vector<std::pair<int, int>> Task::hessian_sparsity() const {
+  std::vector<std::pair<int, int>> nz;
+  const int n = num_variables();
+  for (int r = 0; r < n; ++r)
+    for (int c = 0; c <= r; ++c) nz.emplace_back(r, c);
+  return nz;
+}
+
+Trajectory Task::rollout(const Vec&, const Vec&) const { return {}; }
+
+std::map<std::string, double> Task::diagnostics(const Vec&, const Vec&) const { return {}; }
+
+void check_point(const Task& task, const Vec& x, const std::string& what) {
+  if (x.size() != task.num_variables())
+    throw InvalidInput(what + " for task '" + task.name() + "' has " + std::to_string(x.size()) +
+                       " values, expected " + std::to_string(task.num_variables()));
+  for (int i = 0; i < x.size(); ++i)
+    if (!std::isfinite(x[i]))
+      throw InvalidInput(what + " entry " + std::to_string(i) + " is not finite");
+}
+
+}  // namespace ds
