@@ -25,23 +25,16 @@ set(DS_PLUGIN_OUTPUT_DIR ${CMAKE_BINARY_DIR}/plugins)
 
 add_library(ds_warnings INTERFACE)
 target_compile_options(ds_warnings INTERFACE -Wall -Wextra -Wpedantic -Wshadow
-                       -Wno-unused-parameter $<$<BOOL:${DS_WERROR}>:-Werror>)
+                       -Wno-unused-parameter -Wno-missing-field-initializers $<$<BOOL:${DS_WERROR}>:-Werror>)
 
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_path(DS_CERES_INCLUDE_DIR ceres/jet.h REQUIRED)
 find_package(PkgConfig REQUIRED)
 
-# Git revision for provenance.
-execute_process(COMMAND git rev-parse --short=12 HEAD WORKING_DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR}
-                OUTPUT_VARIABLE DS_GIT_REVISION OUTPUT_STRIP_TRAILING_WHITESPACE ERROR_QUIET)
-execute_process(COMMAND git status --porcelain --untracked-files=no
-                WORKING_DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR}
-                OUTPUT_VARIABLE DS_GIT_DIRTY OUTPUT_STRIP_TRAILING_WHITESPACE ERROR_QUIET)
-if(NOT DS_GIT_REVISION)
-  set(DS_GIT_REVISION "unknown")
-elseif(DS_GIT_DIRTY)
-  set(DS_GIT_REVISION "${DS_GIT_REVISION}-dirty")
-endif()
+# Git revision for provenance, refreshed at every build (cmake/GitRevision.cmake).
+add_custom_target(ds_git_revision BYPRODUCTS ${CMAKE_BINARY_DIR}/generated/ds_git_revision.h
+  COMMAND ${CMAKE_COMMAND} -DSRC=${CMAKE_CURRENT_SOURCE_DIR}
+          -DOUT=${CMAKE_BINARY_DIR}/generated/ds_git_revision.h -P ${CMAKE_CURRENT_SOURCE_DIR}/cmake/GitRevision.cmake)
 
 include(DiffusolvePlugin)
 

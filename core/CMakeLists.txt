@@ -1,6 +1,6 @@
 add_library(ds_core SHARED
   src/types.cpp src/rng.cpp src/options.cpp src/task.cpp src/verify.cpp src/metrics.cpp
-  src/loader.cpp src/pipeline.cpp src/experiment.cpp)
+  src/loader.cpp src/pipeline.cpp src/experiment.cpp src/provenance.cpp)
 add_library(diffusolve::core ALIAS ds_core)
 set_target_properties(ds_core PROPERTIES EXPORT_NAME core VERSION ${PROJECT_VERSION}
   SOVERSION ${PROJECT_VERSION_MAJOR})
@@ -10,7 +10,10 @@ target_include_directories(ds_core PUBLIC
   ${DS_CERES_INCLUDE_DIR})
 target_link_libraries(ds_core PUBLIC Eigen3::Eigen PRIVATE ds_warnings ${CMAKE_DL_LIBS})
 target_compile_definitions(ds_core PRIVATE
+  DS_VERSION="${PROJECT_VERSION}"
   DS_INSTALL_PLUGIN_DIR="${CMAKE_INSTALL_PREFIX}/${DS_INSTALL_PLUGINDIR}")
 install(TARGETS ds_core EXPORT diffusolveTargets
         LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR})
 install(DIRECTORY include/diffusolve DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
+add_dependencies(ds_core ds_git_revision)
+target_include_directories(ds_core PRIVATE ${CMAKE_BINARY_DIR}/generated)

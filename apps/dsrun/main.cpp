@@ -1,1 +1,479 @@
-int main(){}
+// dsrun — the diffusolve command line: generate -> solve -> verify, and plugin inspection.
+//
+//   dsrun --task plugins/libtwo_car.so --generator uniform --solver ipopt --samples 60 --seed 1
+//   dsrun list
+//   dsrun info --task two_car | --solver ipopt | --generator uniform
+//
+// Exit codes: 0 success, 2 bad input (flags, values, files), 3 plugin could not be loaded,
+// 1 anything else.
+#include <sys/stat.h>
+
+#include <CLI/CLI.hpp>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <fstream>
+#include <iostream>
+#include <nlohmann/json.hpp>
+#include <sstream>
+
+#include "diffusolve/experiment.hpp"
+#include "diffusolve/loader.hpp"
+#include "diffusolve/provenance.hpp"
+#include "progress.hpp"
+
+using nlohmann::json;
+
+namespace {
+
+struct Args {
+  std::string task, solver = "ipopt", generator = "uniform";
+  int samples = 600;
+  std::uint64_t seed = 1;
+  int conditions = 0;
+  std::vector<std::string> condition;
+  int jobs = 0;
+  bool in_process = false;
+  std::string out, json_file, records_format = "jsonl";
+  std::vector<std::string> solver_opts, task_opts, generator_opts;
+  double time_limit = 0.0;
+  double hard_timeout = -1.0;
+  double feas_tol = 1e-5;
+  bool no_progress = false;
+  bool quiet = false;
+};
+
+json stats_json(const ds::Stats& s) {
+  return {{"count", s.count}, {"mean", s.mean},     {"std", s.std}, {"q25", s.q25},
+          {"median", s.median}, {"q75", s.q75},     {"min", s.min}, {"max", s.max}};
+}
+
+json vec_json(const ds::Vec& v) { return std::vector<double>(v.data(), v.data() + v.size()); }
+
+ds::Vec parse_condition(const std::string& text, int k, const std::string& task) {
+  std::vector<double> vals;
+  std::stringstream ss(text);
+  std::string item;
+  while (std::getline(ss, item, ',')) {
+    char* end = nullptr;
+    const double v = std::strtod(item.c_str(), &end);
+    if (item.empty() || end != item.c_str() + item.size())
+      throw ds::InvalidInput("--condition '" + text + "': '" + item +
+                             "' is not a number (expected " + std::to_string(k) +
+                             " comma-separated numbers for task '" + task + "')");
+    vals.push_back(v);
+  }
+  ds::Vec y = Eigen::Map<ds::Vec>(vals.data(), static_cast<Eigen::Index>(vals.size()));
+  return y;
+}
+
+json record_json(const ds::ExperimentRecord& r) {
+  const ds::JobResult& j = r.job;
+  json d = json::object();
+  for (const auto& [k, v] : j.diagnostics) d[k] = v;
+  return {{"index", r.index},
+          {"condition", r.condition},
+          {"sample", r.sample},
+          {"status", std::string(ds::to_string(j.result.status))},
+          {"success", r.success},
+          {"feasible", j.final.feasible},
+          {"objective", j.final.objective},
+          {"max_violation", j.final.max_violation},
+          {"violation", j.final.violation},
+          {"raw_violation", j.raw.violation},
+          {"raw_feasible", j.raw.feasible},
+          {"iterations", j.result.iterations},
+          {"evaluations", j.result.evaluations},
+          {"solve_time_s", j.result.wall_time_s},
+          {"sample_time_s", r.sample_time_s},
+          {"solver_code", j.result.solver_code},
+          {"solver_message", j.result.solver_message},
+          {"error", j.error},
+          {"diagnostics", d},
+          {"x0", vec_json(r.x0)},
+          {"x", vec_json(j.result.x)}};
+}
+
+class RecordWriter {
+ public:
+  RecordWriter(const std::string& dir, const std::string& format) : format_(format) {
+    if (dir.empty()) return;
+    path_ = dir + "/records." + (format == "csv" ? "csv" : "jsonl");
+    out_.open(path_, std::ios::trunc);
+    if (!out_) throw ds::InvalidInput("--out " + dir + ": cannot write " + path_);
+    if (format_ == "csv")
+      out_ << "index,condition,sample,status,success,feasible,objective,max_violation,violation,"
+              "raw_violation,iterations,solve_time_s,sample_time_s,solver_code,x\n";
+  }
+  void write(const ds::ExperimentRecord& r) {
+    if (!out_.is_open()) return;
+    if (format_ == "csv") {
+      const ds::JobResult& j = r.job;
+      out_.precision(17);
+      out_ << r.index << ',' << r.condition << ',' << r.sample << ','
+           << ds::to_string(j.result.status) << ',' << r.success << ',' << j.final.feasible << ','
+           << j.final.objective << ',' << j.final.max_violation << ',' << j.final.violation << ','
+           << j.raw.violation << ',' << j.result.iterations << ',' << j.result.wall_time_s << ','
+           << r.sample_time_s << ',' << j.result.solver_code << ',';
+      for (int i = 0; i < j.result.x.size(); ++i) out_ << (i ? ";" : "") << j.result.x[i];
+      out_ << '\n';
+    } else {
+      out_ << record_json(r).dump() << '\n';
+    }
+    out_.flush();
+  }
+  const std::string& path() const { return path_; }
+
+ private:
+  std::string format_, path_;
+  std::ofstream out_;
+};
+
+void apply_options(ds::Configurable& c, const std::vector<std::string>& assignments,
+                   const std::string& flag) {
+  for (const auto& a : assignments) {
+    try {
+      const auto eq = a.find('=');
+      if (eq == std::string::npos || eq == 0)
+        throw ds::InvalidInput("expected NAME=VALUE, got '" + a + "'");
+      c.set_option(a.substr(0, eq), a.substr(eq + 1));
+    } catch (const ds::InvalidInput& e) {
+      throw ds::InvalidInput(flag + " " + a + ": " + e.what());
+    }
+  }
+}
+
+json options_json(const ds::OptionSet& o) {
+  json j = json::object();
+  for (const auto& [k, v] : o.values()) j[k] = v;
+  return j;
+}
+
+void print_options(const ds::OptionSet& o) {
+  if (o.specs().empty()) {
+    std::cout << "  (no options)\n";
+    return;
+  }
+  for (const auto& s : o.specs()) {
+    std::cout << "  " << s.name << " (" << ds::to_string(s.type) << ", default " << s.default_value
+              << ")";
+    if (!s.choices.empty()) {
+      std::cout << " {";
+      for (std::size_t i = 0; i < s.choices.size(); ++i) std::cout << (i ? "|" : "") << s.choices[i];
+      std::cout << "}";
+    }
+    std::cout << "\n      " << s.doc << "\n";
+  }
+}
+
+void print_bounds(const ds::Vec& lo, const ds::Vec& hi, const std::vector<std::string>& names) {
+  // Group consecutive entries with identical bounds.
+  const int n = static_cast<int>(lo.size());
+  for (int i = 0; i < n;) {
+    int j = i;
+    while (j + 1 < n && lo[j + 1] == lo[i] && hi[j + 1] == hi[i]) ++j;
+    const auto label = [&](int k) {
+      return k < static_cast<int>(names.size()) ? names[k] : "x" + std::to_string(k);
+    };
+    std::cout << "  [" << i;
+    if (j > i) std::cout << ".." << j;
+    std::cout << "] " << label(i);
+    if (j > i) std::cout << " .. " << label(j);
+    std::cout << "  in [" << lo[i] << ", " << hi[i] << "]\n";
+    i = j + 1;
+  }
+}
+
+int cmd_list() {
+  std::vector<std::string> errors;
+  const auto plugins = ds::discover_plugins(&errors);
+  std::cout << "plugin search path:\n";
+  for (const auto& d : ds::plugin_search_path()) std::cout << "  " << d << "\n";
+  for (auto kind : {DS_PLUGIN_TASK, DS_PLUGIN_SOLVER, DS_PLUGIN_GENERATOR}) {
+    std::cout << ds::to_string(kind) << "s:\n";
+    int count = 0;
+    for (const auto& p : plugins) {
+      if (p.kind != kind) continue;
+      ++count;
+      std::printf("  %-16s %s\n  %-16s   %s\n", p.name.c_str(), p.description.c_str(), "",
+                  p.path.c_str());
+    }
+    if (count == 0) std::cout << "  (none)\n";
+  }
+  for (const auto& e : errors) std::cerr << "warning: " << e << "\n";
+  return 0;
+}
+
+int cmd_info(const Args& a, bool task_given, bool solver_given, bool generator_given) {
+  if (!task_given && !solver_given && !generator_given)
+    throw ds::InvalidInput("dsrun info needs --task, --solver or --generator");
+  if (task_given) {
+    ds::PluginDescription d;
+    auto task = ds::load_task(a.task, &d);
+    apply_options(*task, a.task_opts, "--task-opt");
+    const ds::TaskSpec& s = task->spec();
+    std::cout << "task " << s.name << " — " << s.description << "\n  plugin: " << d.path
+              << "\n  variables n = " << s.num_variables << ", conditions k = " << s.num_conditions
+              << ", inequalities = " << s.num_inequalities
+              << ", equalities = " << s.num_equalities << "\n  protocol: " << s.protocol_conditions
+              << " test conditions (seed " << s.protocol_seed << ")";
+    if (s.objective_threshold < 1e299)
+      std::cout << ", training filter J <= " << s.objective_threshold;
+    std::cout << "\nvariable bounds:\n";
+    print_bounds(s.lower, s.upper, s.variable_names);
+    std::cout << "condition box:\n";
+    print_bounds(s.condition_lower, s.condition_upper, s.condition_names);
+    std::cout << "options:\n";
+    print_options(task->options());
+  }
+  if (solver_given) {
+    ds::PluginDescription d;
+    auto solver = ds::load_solver(a.solver, &d);
+    std::cout << "solver " << d.name << " — " << d.description << "\n  plugin: " << d.path
+              << "\n  thread safe: " << (solver->thread_safe() ? "yes" : "no") << "\noptions:\n";
+    print_options(solver->options());
+  }
+  if (generator_given) {
+    ds::PluginDescription d;
+    auto gen = ds::load_generator(a.generator, &d);
+    std::cout << "generator " << d.name << " — " << d.description << "\n  plugin: " << d.path
+              << "\noptions:\n";
+    print_options(gen->options());
+  }
+  return 0;
+}
+
+void print_summary(const ds::ExperimentSummary& s, const std::string& header) {
+  std::printf("\n%s\n", header.c_str());
+  std::printf("  %-24s %d / %d  (%.1f%%)\n", "feasible-optimal", s.successes, s.samples,
+              100.0 * s.feasible_optimal_ratio);
+  const auto row = [](const char* name, const ds::Stats& t, const char* unit) {
+    if (t.count == 0) {
+      std::printf("  %-24s (no successful solve)\n", name);
+      return;
+    }
+    std::printf("  %-24s mean %.4g ± %.3g  q25 %.4g  median %.4g  %s\n", name, t.mean, t.std, t.q25,
+                t.median, unit);
+  };
+  row("time to solution", s.time_s, "s (sampling + solving)");
+  row("solve time", s.solve_time_s, "s");
+  row("iterations", s.iterations, "");
+  std::printf("  %-24s %.6g\n", "best objective", s.best_objective);
+  std::printf("  %-24s samples %.3f, solutions %.3f\n", "Vendi score", s.vendi_samples,
+              s.vendi_solutions);
+  std::printf("  %-24s mean %.4g ± %.3g  q25 %.4g  median %.4g\n", "raw violation V",
+              s.violation_raw.mean, s.violation_raw.std, s.violation_raw.q25,
+              s.violation_raw.median);
+  std::printf("  %-24s %.1f permille\n", "raw feasible", 1000.0 * s.feasible_ratio_raw);
+  std::string statuses;
+  for (const auto& [k, v] : s.status_counts)
+    statuses += (statuses.empty() ? "" : ", ") + k + " " + std::to_string(v);
+  std::printf("  %-24s %s\n", "solver status", statuses.c_str());
+  if (s.converged_infeasible > 0)
+    std::printf("  %-24s %d (solver claimed convergence, core's check failed)\n",
+                "rejected by verification", s.converged_infeasible);
+  std::printf("  %-24s %.2f s (%.2f solves/s)\n", "wall time", s.wall_time_s,
+              s.wall_time_s > 0 ? s.samples / s.wall_time_s : 0.0);
+  std::printf("\n  %4s %7s %7s %8s %12s\n", "cond", "samples", "success", "distinct", "best J");
+  for (const auto& c : s.conditions)
+    std::printf("  %4d %7d %7d %8d %12.6g\n", c.condition, c.samples, c.successes,
+                c.distinct_solutions, c.best_objective);
+}
+
+int cmd_run(const Args& a, const std::string& command_line) {
+  if (a.task.empty()) throw ds::InvalidInput("--task is required (a path or a name; see dsrun list)");
+  if (a.samples < 1)
+    throw ds::InvalidInput("--samples " + std::to_string(a.samples) + ": expected at least 1");
+  if (a.jobs < 0) throw ds::InvalidInput("--jobs " + std::to_string(a.jobs) + ": expected >= 1");
+  if (!(a.time_limit >= 0) || !std::isfinite(a.time_limit))
+    throw ds::InvalidInput("--time-limit: expected a non-negative number of seconds");
+  if (!(a.feas_tol > 0)) throw ds::InvalidInput("--feas-tol: expected a positive number");
+  if (a.records_format != "jsonl" && a.records_format != "csv")
+    throw ds::InvalidInput("--records-format " + a.records_format + ": expected jsonl or csv");
+
+  ds::PluginDescription td, sd, gd;
+  auto task = ds::load_task(a.task, &td);
+  auto solver = ds::load_solver(a.solver, &sd);
+  auto generator = ds::load_generator(a.generator, &gd);
+  apply_options(*task, a.task_opts, "--task-opt");
+  apply_options(*solver, a.solver_opts, "--solver-opt");
+  apply_options(*generator, a.generator_opts, "--generator-opt");
+
+  ds::ExperimentRequest req;
+  if (!a.condition.empty()) {
+    if (a.conditions > 0)
+      throw ds::InvalidInput("--conditions and --condition exclude each other");
+    for (const auto& c : a.condition) {
+      ds::Vec y = parse_condition(c, task->num_conditions(), task->name());
+      try {
+        task->check_condition(y);
+      } catch (const ds::InvalidInput& e) {
+        throw ds::InvalidInput("--condition " + c + ": " + e.what());
+      }
+      req.conditions.push_back(y);
+    }
+  } else {
+    if (a.conditions < 0)
+      throw ds::InvalidInput("--conditions " + std::to_string(a.conditions) + ": expected >= 1");
+    req.conditions = task->test_conditions(a.conditions);
+  }
+  req.samples = a.samples;
+  req.seed = a.seed;
+  req.context.time_limit_s = a.time_limit;
+  req.verify.constraint_tol = a.feas_tol;
+  req.pool.workers = a.jobs;
+  req.pool.in_process = a.in_process;
+  req.pool.hard_timeout_s =
+      a.hard_timeout >= 0 ? a.hard_timeout
+                          : (a.time_limit > 0 ? a.time_limit * 1.5 + 1.0 : 0.0);
+
+  if (!a.out.empty()) {
+    ::mkdir(a.out.c_str(), 0755);
+    struct stat st {};
+    if (::stat(a.out.c_str(), &st) != 0 || !S_ISDIR(st.st_mode))
+      throw ds::InvalidInput("--out " + a.out + ": cannot create the directory");
+  }
+  RecordWriter writer(a.out, a.records_format);
+  const int workers = a.in_process ? 1 : (a.jobs > 0 ? a.jobs : ds::available_cores());
+  const std::string header = "diffusolve: task " + task->name() + ", generator " + gd.name +
+                             ", solver " + sd.name + ", " + std::to_string(a.samples) +
+                             " samples over " + std::to_string(req.conditions.size()) +
+                             " conditions, seed " + std::to_string(a.seed) + ", " +
+                             std::to_string(workers) + " worker(s)";
+  if (!a.quiet) std::fprintf(stderr, "%s\n", header.c_str());
+  dsrun::ProgressBar bar("solving", !a.no_progress && !a.quiet);
+  ds::ExperimentResult res = ds::run_experiment(
+      *task, *generator, *solver, req,
+      [&](std::size_t done, std::size_t total, int ok) { bar.update(done, total, ok); },
+      [&](const ds::ExperimentRecord& r) { writer.write(r); });
+  const ds::ExperimentSummary& s = res.summary;
+
+  const ds::MachineInfo m = ds::machine_info();
+  json prov = {
+      {"seed", a.seed},
+      {"git_revision", ds::git_revision()},
+      {"diffusolve_version", ds::version()},
+      {"command", command_line},
+      {"timestamp_utc", ds::utc_timestamp()},
+      {"machine",
+       {{"hostname", m.hostname}, {"cpu", m.cpu_model}, {"cores", m.cores},
+        {"memory_gib", m.memory_gib}, {"os", m.os}}},
+      {"workers", workers},
+      {"plugins",
+       {{"task", {{"path", td.path}, {"sha256", ds::sha256_file(td.path)}}},
+        {"solver", {{"path", sd.path}, {"sha256", ds::sha256_file(sd.path)}}},
+        {"generator", {{"path", gd.path}, {"sha256", ds::sha256_file(gd.path)}}}}},
+      {"task_options", options_json(task->options())},
+      {"solver_options", options_json(solver->options())},
+      {"generator_options", options_json(generator->options())},
+      {"generator_provenance", generator->provenance()},
+      {"time_limit_s", a.time_limit},
+      {"hard_timeout_s", req.pool.hard_timeout_s},
+      {"verify", {{"constraint_tol", req.verify.constraint_tol},
+                  {"bound_tol", req.verify.bound_tol}}},
+  };
+  json conds = json::array();
+  for (const auto& c : s.conditions)
+    conds.push_back({{"condition", c.condition}, {"y", vec_json(c.y)}, {"samples", c.samples},
+                     {"successes", c.successes}, {"distinct_solutions", c.distinct_solutions},
+                     {"best_objective", c.best_objective}, {"vendi_samples", c.vendi_samples},
+                     {"vendi_solutions", c.vendi_solutions}});
+  json summary = {
+      {"task", task->name()},
+      {"generator", gd.name},
+      {"solver", sd.name},
+      {"samples", s.samples},
+      {"seed", a.seed},
+      {"conditions", static_cast<int>(req.conditions.size())},
+      {"successes", s.successes},
+      {"feasible_optimal_ratio", s.feasible_optimal_ratio},
+      {"time_s", stats_json(s.time_s)},
+      {"solve_time_s", stats_json(s.solve_time_s)},
+      {"iterations", stats_json(s.iterations)},
+      {"best_objective", s.best_objective},
+      {"vendi_samples", s.vendi_samples},
+      {"vendi_solutions", s.vendi_solutions},
+      {"violation_raw", stats_json(s.violation_raw)},
+      {"feasible_ratio_raw", s.feasible_ratio_raw},
+      {"status_counts", s.status_counts},
+      {"converged_but_infeasible", s.converged_infeasible},
+      {"wall_time_s", s.wall_time_s},
+      {"solves_per_second", s.wall_time_s > 0 ? s.samples / s.wall_time_s : 0.0},
+      {"per_condition", conds},
+      {"provenance", prov},
+  };
+  if (!a.quiet) print_summary(s, header);
+  const auto write_json = [&](const std::string& path) {
+    const std::string tmp = path + ".tmp";
+    std::ofstream f(tmp, std::ios::trunc);
+    if (!f) throw ds::InvalidInput("cannot write " + path);
+    f << summary.dump(2) << "\n";
+    f.close();
+    if (!f || std::rename(tmp.c_str(), path.c_str()) != 0)
+      throw ds::InvalidInput("cannot write " + path);
+  };
+  if (!a.out.empty()) write_json(a.out + "/summary.json");
+  if (!a.json_file.empty()) write_json(a.json_file);
+  if (!a.quiet) {
+    if (!writer.path().empty()) std::printf("  records: %s\n", writer.path().c_str());
+    if (!a.out.empty()) std::printf("  summary: %s/summary.json\n", a.out.c_str());
+    if (!a.json_file.empty()) std::printf("  json: %s\n", a.json_file.c_str());
+  }
+  return 0;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  std::string command_line;
+  for (int i = 0; i < argc; ++i) command_line += (i ? " " : "") + std::string(argv[i]);
+  Args a;
+  CLI::App app{"diffusolve: diverse locally optimal solutions of trajectory problems, fast.\n"
+               "Runs generate -> solve -> verify; see also the subcommands."};
+  app.set_version_flag("--version", ds::version() + " (" + ds::git_revision() + ")");
+  auto* task_opt = app.add_option("--task", a.task, "Task plugin: a path (plugins/libtwo_car.so) or a name (two_car)");
+  auto* solver_opt = app.add_option("--solver", a.solver, "Solver plugin: ipopt or slsqp, or a path")->capture_default_str();
+  auto* gen_opt = app.add_option("--generator", a.generator, "Generator plugin: uniform, ..., or a path")->capture_default_str();
+  app.add_option("--samples", a.samples, "Total number of initial guesses over all conditions")->capture_default_str();
+  app.add_option("--seed", a.seed, "Seed of the generator (per condition: derived from it)")->capture_default_str();
+  app.add_option("--conditions", a.conditions, "Number of the task's protocol test conditions (default: the task's protocol)");
+  app.add_option("--condition", a.condition, "An explicit condition y, comma-separated (repeatable)");
+  app.add_option("--jobs,-j", a.jobs, "Worker processes (default: number of cores)");
+  app.add_flag("--in-process", a.in_process, "Solve in the dsrun process (debugging; no crash isolation)");
+  app.add_option("--out", a.out, "Directory for records (one per solve) and summary.json");
+  app.add_option("--records-format", a.records_format, "Records format: jsonl or csv")->capture_default_str();
+  app.add_option("--json", a.json_file, "Write the summary as one JSON object to this file");
+  app.add_option("--solver-opt", a.solver_opts, "Solver option NAME=VALUE (repeatable; dsrun info --solver S lists them)");
+  app.add_option("--task-opt", a.task_opts, "Task option NAME=VALUE (repeatable)");
+  app.add_option("--generator-opt", a.generator_opts, "Generator option NAME=VALUE (repeatable)");
+  app.add_option("--time-limit", a.time_limit, "Per-solve time limit in seconds for the solver (0 = none)");
+  app.add_option("--hard-timeout", a.hard_timeout, "Kill a worker whose solve runs longer (s; default 1.5 x time limit + 1, none without a time limit)");
+  app.add_option("--feas-tol", a.feas_tol, "Verification: max constraint violation allowed")->capture_default_str();
+  app.add_flag("--no-progress", a.no_progress, "No progress bar");
+  app.add_flag("--quiet,-q", a.quiet, "Print nothing but errors");
+  app.fallthrough();
+  auto* run = app.add_subcommand("run", "Generate, solve and verify (the default command)");
+  auto* list = app.add_subcommand("list", "List the plugins found on the search path");
+  auto* info = app.add_subcommand("info", "Describe a task, solver or generator (--task/--solver/--generator)");
+  app.require_subcommand(0, 1);
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    return app.exit(e) == 0 ? 0 : 2;
+  }
+  try {
+    if (*list) return cmd_list();
+    if (*info) return cmd_info(a, task_opt->count() > 0, solver_opt->count() > 0, gen_opt->count() > 0);
+    (void)run;
+    return cmd_run(a, command_line);
+  } catch (const ds::PluginError& e) {
+    std::cerr << "dsrun: " << e.what() << "\n";
+    return 3;
+  } catch (const ds::InvalidInput& e) {
+    std::cerr << "dsrun: " << e.what() << "\n";
+    return 2;
+  } catch (const std::exception& e) {
+    std::cerr << "dsrun: error: " << e.what() << "\n";
+    return 1;
+  }
+}

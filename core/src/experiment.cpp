@@ -7,7 +7,8 @@
 namespace ds {
 
 ExperimentResult run_experiment(const Task& task, Generator& generator, const Solver& solver,
-                                const ExperimentRequest& req, const ProgressFn& progress) {
+                                const ExperimentRequest& req, const ProgressFn& progress,
+                                const RecordFn& on_record) {
   if (req.conditions.empty()) throw InvalidInput("no conditions to run (expected at least one)");
   if (req.samples < 1)
     throw InvalidInput("samples is " + std::to_string(req.samples) + ", expected at least 1");
@@ -52,15 +53,14 @@ ExperimentResult run_experiment(const Task& task, Generator& generator, const So
   WorkerPool pool([&](const Job& j) { return solve_job(task, solver, j, ctx, req.verify); },
                   req.pool);
   int successes = 0;
-  std::vector<JobResult> results =
-      pool.run(jobs, [&](const JobResult& r, std::size_t done) {
-        if (is_success(r.result.status, r.final)) ++successes;
-        if (progress) progress(done, jobs.size(), successes);
-      });
-  for (std::size_t i = 0; i < results.size(); ++i) {
-    out.records[i].job = std::move(results[i]);
-    out.records[i].success = is_success(out.records[i].job.result.status, out.records[i].job.final);
-  }
+  pool.run(jobs, [&](const JobResult& r, std::size_t done) {
+    ExperimentRecord& rec = out.records.at(static_cast<std::size_t>(r.index));
+    rec.job = r;
+    rec.success = is_success(r.result.status, r.final);
+    if (rec.success) ++successes;
+    if (on_record) on_record(rec);
+    if (progress) progress(done, jobs.size(), successes);
+  });
   out.summary = summarise(out.records, req.conditions, req.distinct_tol);
   out.summary.wall_time_s =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start).count();

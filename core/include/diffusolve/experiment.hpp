@@ -34,6 +34,11 @@ struct ExperimentRequest {
   double distinct_tol = 1e-3;   ///< two solutions are the same when max |x - x'| <= this
 };
 
+struct ExperimentRecord;
+/// Called in the calling process as each record completes (completion order), e.g. to stream
+/// records to disk so that nothing computed is lost if the run is interrupted.
+using RecordFn = std::function<void(const ExperimentRecord&)>;
+
 /// One solve's record (one line of records.jsonl).
 struct ExperimentRecord {
   int index = 0;
@@ -82,7 +87,8 @@ struct ExperimentResult {
 using ProgressFn = std::function<void(std::size_t done, std::size_t total, int successes)>;
 
 ExperimentResult run_experiment(const Task& task, Generator& generator, const Solver& solver,
-                                const ExperimentRequest& request, const ProgressFn& progress);
+                                const ExperimentRequest& request, const ProgressFn& progress,
+                                const RecordFn& on_record = nullptr);
 
 /// Summary statistics from records (also used to re-summarise saved records).
 ExperimentSummary summarise(const std::vector<ExperimentRecord>& records,

@@ -1,0 +1,49 @@
+// Progress bar for dsrun: redraws one line on a terminal, prints a line every 10% otherwise.
+#pragma once
+
+#include <unistd.h>
+
+#include <chrono>
+#include <cstdio>
+#include <string>
+
+namespace dsrun {
+
+class ProgressBar {
+ public:
+  ProgressBar(std::string label, bool enabled)
+      : label_(std::move(label)), enabled_(enabled), tty_(::isatty(2) != 0),
+        start_(std::chrono::steady_clock::now()) {}
+
+  void update(std::size_t done, std::size_t total, int successes) {
+    if (!enabled_ || total == 0) return;
+    const double elapsed =
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - start_).count();
+    const double rate = elapsed > 0 ? static_cast<double>(done) / elapsed : 0.0;
+    const double eta = rate > 0 ? static_cast<double>(total - done) / rate : 0.0;
+    const int pct = static_cast<int>(100.0 * static_cast<double>(done) / static_cast<double>(total));
+    if (!tty_) {
+      if (pct / 10 == last_decile_ && done != total) return;
+      last_decile_ = pct / 10;
+    }
+    constexpr int kWidth = 30;
+    const int filled = static_cast<int>(kWidth * static_cast<double>(done) / total);
+    std::string bar(static_cast<std::size_t>(filled), '#');
+    bar.resize(kWidth, '.');
+    std::fprintf(stderr, "%s%s [%s] %3d%% %zu/%zu  %.1f solves/s  ok %d (%.0f%%)  ETA %.0fs%s",
+                 tty_ ? "\r" : "", label_.c_str(), bar.c_str(), pct, done, total, rate, successes,
+                 done ? 100.0 * successes / static_cast<double>(done) : 0.0, eta,
+                 tty_ ? "\033[K" : "\n");
+    if (tty_ && done == total) std::fputc('\n', stderr);
+    std::fflush(stderr);
+  }
+
+ private:
+  std::string label_;
+  bool enabled_;
+  bool tty_;
+  int last_decile_ = -1;
+  std::chrono::steady_clock::time_point start_;
+};
+
+}  // namespace dsrun

@@ -1,0 +1,1 @@
+diffusolve_add_plugin(generator_uniform KIND generator NAME uniform SOURCES uniform.cpp)

@@ -1,0 +1,599 @@
+// ipopt — diffusolve solver plugin wrapping Ipopt 3.11 (interior point, MUMPS).
+//
+// Solves P_y of a ds::Task as the Ipopt TNLP
+//   min J(x; y)  s.t.  lower <= x <= upper,  [g; h](x; y) in [-inf, 0]^mi x [0, 0]^me
+// with exact first derivatives from the task (objective_gradient, constraint_jacobian with the
+// structure of jacobian_sparsity(), computed once per solve). Second derivatives: a limited-memory
+// quasi-Newton approximation by default (option hessian_approximation=limited-memory); with
+// hessian_approximation=exact the task's lagrangian_hessian is used (lower triangle from
+// hessian_sparsity()), and a task without one yields kError.
+//
+// Evaluation: one task.constraint_jacobian call per new point serves both eval_g and the
+// following eval_jac_g (cached per x); the objective value and gradient are cached the same way.
+// Exceptions thrown by the task never reach Ipopt: the callback returns false and the solve
+// reports kError with the task's message.
+//
+// Every solve builds its own IpoptApplication (all state lives in solve(), which is const). No
+// output unless print_level > 0; the banner is suppressed (sb=yes); ipopt.opt is never read.
+// Not thread-safe: MUMPS in Ipopt 3.11 crashes when used from several threads.
+//
+// Options (see plugins/solvers/README.md): Ipopt's own options of the same names, plus
+// `profile` = auto|cold|warm. "warm" starts the barrier close to the boundary (mu_init 1e-6,
+// bound/slack push and frac 1e-6); "auto" picks warm when the generator claims near-optimal
+// guesses (ctx.hint == kNearOptimal), cold otherwise. Explicitly set options win over a profile.
+//
+// Example:
+//   auto ipopt = ds::load_solver("ipopt");
+//   ipopt->set_option("tol", "1e-6");
+//   ds::SolveResult r = ipopt->solve(task, y, x0, ds::SolveContext{});
+#include <coin/IpIpoptApplication.hpp>
+#include <coin/IpSolveStatistics.hpp>
+#include <coin/IpTNLP.hpp>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstring>
+#include <exception>
+#include <istream>
+#include <limits>
+#include <map>
+#include <sstream>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include "diffusolve/plugin.hpp"
+#include "diffusolve/solver.hpp"
+
+namespace {
+
+using Ipopt::Index;
+using Ipopt::Number;
+
+constexpr double kInfBound = 1e19;  // Ipopt's nlp_lower_bound_inf default (magnitude)
+
+const char* status_name(Ipopt::ApplicationReturnStatus s) {
+  switch (s) {
+    case Ipopt::Solve_Succeeded:
+      return "Solve_Succeeded";
+    case Ipopt::Solved_To_Acceptable_Level:
+      return "Solved_To_Acceptable_Level";
+    case Ipopt::Infeasible_Problem_Detected:
+      return "Infeasible_Problem_Detected";
+    case Ipopt::Search_Direction_Becomes_Too_Small:
+      return "Search_Direction_Becomes_Too_Small";
+    case Ipopt::Diverging_Iterates:
+      return "Diverging_Iterates";
+    case Ipopt::User_Requested_Stop:
+      return "User_Requested_Stop";
+    case Ipopt::Feasible_Point_Found:
+      return "Feasible_Point_Found";
+    case Ipopt::Maximum_Iterations_Exceeded:
+      return "Maximum_Iterations_Exceeded";
+    case Ipopt::Restoration_Failed:
+      return "Restoration_Failed";
+    case Ipopt::Error_In_Step_Computation:
+      return "Error_In_Step_Computation";
+    case Ipopt::Maximum_CpuTime_Exceeded:
+      return "Maximum_CpuTime_Exceeded";
+    case Ipopt::Not_Enough_Degrees_Of_Freedom:
+      return "Not_Enough_Degrees_Of_Freedom";
+    case Ipopt::Invalid_Problem_Definition:
+      return "Invalid_Problem_Definition";
+    case Ipopt::Invalid_Option:
+      return "Invalid_Option";
+    case Ipopt::Invalid_Number_Detected:
+      return "Invalid_Number_Detected";
+    case Ipopt::Unrecoverable_Exception:
+      return "Unrecoverable_Exception";
+    case Ipopt::NonIpopt_Exception_Thrown:
+      return "NonIpopt_Exception_Thrown";
+    case Ipopt::Insufficient_Memory:
+      return "Insufficient_Memory";
+    case Ipopt::Internal_Error:
+      return "Internal_Error";
+  }
+  return "Unknown_Status";
+}
+
+ds::SolveStatus map_status(Ipopt::ApplicationReturnStatus s) {
+  switch (s) {
+    case Ipopt::Solve_Succeeded:
+      return ds::SolveStatus::kConverged;
+    case Ipopt::Solved_To_Acceptable_Level:
+      return ds::SolveStatus::kAcceptable;
+    case Ipopt::Infeasible_Problem_Detected:
+      return ds::SolveStatus::kInfeasible;
+    case Ipopt::Maximum_Iterations_Exceeded:
+      return ds::SolveStatus::kIterationLimit;
+    case Ipopt::Maximum_CpuTime_Exceeded:
+      return ds::SolveStatus::kTimeLimit;
+    case Ipopt::Restoration_Failed:
+    case Ipopt::Error_In_Step_Computation:
+    case Ipopt::Invalid_Number_Detected:
+    case Ipopt::Search_Direction_Becomes_Too_Small:
+      return ds::SolveStatus::kNumericalError;
+    default:
+      return ds::SolveStatus::kError;
+  }
+}
+
+/// The TNLP view of (task, y). Lives for one solve only.
+class TaskNlp final : public Ipopt::TNLP {
+ public:
+  TaskNlp(const ds::Task& task, const ds::Vec& y, const ds::Vec& x0, bool exact_hessian,
+          double mu_init)
+      : task_(task),
+        y_(y),
+        x0_(x0),
+        exact_hessian_(exact_hessian),
+        mu_init_(mu_init),
+        n_(task.num_variables()),
+        mi_(task.num_inequalities()),
+        me_(task.num_equalities()),
+        x_final_(x0) {}
+
+  // --- results, read by the solver after OptimizeTNLP ---
+  const ds::Vec& x_final() const { return x_final_; }
+  bool finalized() const { return finalized_; }
+  double final_objective() const { return obj_final_; }
+  int last_iter() const { return last_iter_; }
+  int evaluations() const { return evaluations_; }
+  bool failed() const { return !error_.empty(); }
+  const std::string& error() const { return error_; }
+
+  bool get_nlp_info(Index& n, Index& m, Index& nnz_jac_g, Index& nnz_h_lag,
+                    IndexStyleEnum& index_style) override {
+    return guard("jacobian_sparsity", [&] {
+      n = n_;
+      m = mi_ + me_;
+      jac_nz_ = task_.jacobian_sparsity();
+      for (const auto& [r, c] : jac_nz_)
+        if (r < 0 || r >= m || c < 0 || c >= n)
+          throw ds::InvalidInput("task '" + task_.name() +
+                                 "': jacobian_sparsity() entry out of range");
+      nnz_jac_g = static_cast<Index>(jac_nz_.size());
+      nnz_h_lag = 0;
+      if (exact_hessian_) {
+        hess_nz_ = task_.hessian_sparsity();
+        for (const auto& [r, c] : hess_nz_)
+          if (r < c || r >= n || c < 0)
+            throw ds::InvalidInput("task '" + task_.name() +
+                                   "': hessian_sparsity() entry not in the lower triangle");
+        nnz_h_lag = static_cast<Index>(hess_nz_.size());
+      }
+      index_style = TNLP::C_STYLE;
+    });
+  }
+
+  bool get_bounds_info(Index n, Number* x_l, Number* x_u, Index m, Number* g_l,
+                       Number* g_u) override {
+    const ds::Vec& lo = task_.lower_bounds();
+    const ds::Vec& hi = task_.upper_bounds();
+    for (Index i = 0; i < n; ++i) {
+      x_l[i] = lo[i];
+      x_u[i] = hi[i];
+    }
+    for (Index j = 0; j < m; ++j) {
+      g_l[j] = j < mi_ ? -kInfBound : 0.0;
+      g_u[j] = 0.0;
+    }
+    return true;
+  }
+
+  bool get_starting_point(Index n, bool init_x, Number* x, bool init_z, Number* z_L, Number* z_U,
+                          Index m, bool init_lambda, Number* lambda) override {
+    const ds::Vec& lo = task_.lower_bounds();
+    const ds::Vec& hi = task_.upper_bounds();
+    if (init_x)
+      for (Index i = 0; i < n; ++i) x[i] = std::clamp(x0_[i], lo[i], hi[i]);
+    if (init_z) {
+      // No multipliers are known: start on the central path of the initial barrier parameter.
+      for (Index i = 0; i < n; ++i) {
+        const double xi = std::clamp(x0_[i], lo[i], hi[i]);
+        z_L[i] = mu_init_ / std::max(xi - lo[i], 1e-8);
+        z_U[i] = mu_init_ / std::max(hi[i] - xi, 1e-8);
+      }
+    }
+    if (init_lambda)
+      for (Index j = 0; j < m; ++j) lambda[j] = 0.0;
+    return true;
+  }
+
+  bool eval_f(Index n, const Number* x, bool new_x, Number& obj_value) override {
+    return guard("objective", [&] {
+      ++evaluations_;
+      if (grad_valid_ && same(x, grad_x_)) {
+        obj_value = grad_f_;
+        return;
+      }
+      obj_value = task_.objective(map(x), y_);
+    });
+  }
+
+  bool eval_grad_f(Index n, const Number* x, bool new_x, Number* grad_f) override {
+    return guard("objective_gradient", [&] {
+      if (!(grad_valid_ && same(x, grad_x_))) {
+        grad_valid_ = false;
+        grad_x_ = map(x);
+        grad_f_ = task_.objective_gradient(grad_x_, y_, grad_);
+        if (grad_.size() != n_) throw ds::InvalidInput("objective gradient has the wrong size");
+        grad_valid_ = true;
+      }
+      std::copy(grad_.data(), grad_.data() + n, grad_f);
+    });
+  }
+
+  bool eval_g(Index n, const Number* x, bool new_x, Index m, Number* g) override {
+    return guard("constraint_jacobian", [&] {
+      update_jacobian(x);
+      for (Index j = 0; j < mi_; ++j) g[j] = g_[j];
+      for (Index j = 0; j < me_; ++j) g[mi_ + j] = h_[j];
+    });
+  }
+
+  bool eval_jac_g(Index n, const Number* x, bool new_x, Index m, Index nele_jac, Index* iRow,
+                  Index* jCol, Number* values) override {
+    if (values == nullptr) {
+      for (Index k = 0; k < nele_jac; ++k) {
+        iRow[k] = jac_nz_[k].first;
+        jCol[k] = jac_nz_[k].second;
+      }
+      return true;
+    }
+    return guard("constraint_jacobian", [&] {
+      update_jacobian(x);
+      for (Index k = 0; k < nele_jac; ++k) values[k] = jac_(jac_nz_[k].first, jac_nz_[k].second);
+    });
+  }
+
+  bool eval_h(Index n, const Number* x, bool new_x, Number obj_factor, Index m,
+              const Number* lambda, bool new_lambda, Index nele_hess, Index* iRow, Index* jCol,
+              Number* values) override {
+    if (!exact_hessian_) return false;
+    if (values == nullptr) {
+      for (Index k = 0; k < nele_hess; ++k) {
+        iRow[k] = hess_nz_[k].first;
+        jCol[k] = hess_nz_[k].second;
+      }
+      return true;
+    }
+    return guard("lagrangian_hessian", [&] {
+      ds::Vec lg(mi_), lh(me_);
+      for (Index j = 0; j < mi_; ++j) lg[j] = lambda[j];
+      for (Index j = 0; j < me_; ++j) lh[j] = lambda[mi_ + j];
+      task_.lagrangian_hessian(map(x), y_, obj_factor, lg, lh, hess_);
+      if (hess_.rows() != n_ || hess_.cols() != n_)
+        throw ds::InvalidInput("lagrangian_hessian returned a matrix of the wrong size");
+      for (Index k = 0; k < nele_hess; ++k)
+        values[k] = hess_(hess_nz_[k].first, hess_nz_[k].second);
+    });
+  }
+
+  void finalize_solution(Ipopt::SolverReturn, Index n, const Number* x, const Number*,
+                         const Number*, Index, const Number*, const Number*, Number obj_value,
+                         const Ipopt::IpoptData*, Ipopt::IpoptCalculatedQuantities*) override {
+    if (x != nullptr) x_final_ = map(x);
+    obj_final_ = obj_value;
+    finalized_ = true;
+  }
+
+  bool intermediate_callback(Ipopt::AlgorithmMode, Index iter, Number, Number, Number, Number,
+                             Number, Number, Number, Number, Index, const Ipopt::IpoptData*,
+                             Ipopt::IpoptCalculatedQuantities*) override {
+    last_iter_ = iter;
+    return error_.empty();
+  }
+
+ private:
+  ds::Vec map(const Number* x) const { return Eigen::Map<const ds::Vec>(x, n_); }
+  bool same(const Number* x, const ds::Vec& v) const {
+    return v.size() == n_ && (n_ == 0 || std::memcmp(x, v.data(), sizeof(double) * n_) == 0);
+  }
+
+  void update_jacobian(const Number* x) {
+    if (jac_valid_ && same(x, jac_x_)) return;
+    jac_valid_ = false;
+    jac_x_ = map(x);
+    task_.constraint_jacobian(jac_x_, y_, g_, h_, jac_);
+    if (g_.size() != mi_ || h_.size() != me_ || jac_.rows() != mi_ + me_ || jac_.cols() != n_)
+      throw ds::InvalidInput("constraint_jacobian returned arrays of the wrong size");
+    jac_valid_ = true;
+  }
+
+  /// Runs a task evaluation; an exception is recorded (first one wins) and turned into `false`.
+  template <class F>
+  bool guard(const char* what, F&& f) {
+    if (!error_.empty()) return false;
+    try {
+      f();
+      return true;
+    } catch (const std::exception& e) {
+      error_ = std::string("task evaluation failed in ") + what + ": " + e.what();
+    } catch (...) {
+      error_ = std::string("task evaluation failed in ") + what + ": unknown exception";
+    }
+    return false;
+  }
+
+  const ds::Task& task_;
+  const ds::Vec& y_;
+  const ds::Vec& x0_;
+  const bool exact_hessian_;
+  const double mu_init_;
+  const int n_, mi_, me_;
+
+  std::vector<std::pair<int, int>> jac_nz_, hess_nz_;
+  bool jac_valid_ = false, grad_valid_ = false;
+  ds::Vec jac_x_, g_, h_, grad_x_, grad_;
+  ds::RowMat jac_;
+  ds::Mat hess_;
+  double grad_f_ = 0.0;
+
+  ds::Vec x_final_;
+  double obj_final_ = 0.0;
+  bool finalized_ = false;
+  int last_iter_ = 0;
+  int evaluations_ = 0;
+  std::string error_;
+};
+
+std::vector<ds::OptionSpec> ipopt_specs() {
+  using T = ds::OptionType;
+  const double big = 1e300;
+  return {
+      {"tol",
+       T::kDouble,
+       "1e-8",
+       "desired convergence tolerance (relative, scaled NLP)",
+       {},
+       0,
+       big},
+      {"constr_viol_tol",
+       T::kDouble,
+       "1e-6",
+       "absolute tolerance on the constraint violation for convergence",
+       {},
+       0,
+       big},
+      {"acceptable_tol",
+       T::kDouble,
+       "1e-6",
+       "'acceptable' convergence tolerance (kAcceptable after acceptable_iter such iterations)",
+       {},
+       0,
+       big},
+      {"max_iter",
+       T::kInt,
+       "3000",
+       "maximum number of iterations (-> kIterationLimit)",
+       {},
+       0,
+       2147483647.0},
+      {"hessian_approximation",
+       T::kString,
+       "limited-memory",
+       "limited-memory: L-BFGS quasi-Newton; exact: the task's lagrangian_hessian (kError if the "
+       "task has none)",
+       {"limited-memory", "exact"}},
+      {"limited_memory_max_history",
+       T::kInt,
+       "30",
+       "number of most recent iterations kept by the L-BFGS approximation",
+       {},
+       0,
+       2147483647.0},
+      {"limited_memory_aug_solver",
+       T::kString,
+       "extended",
+       "how the augmented system with the L-BFGS matrix is solved",
+       {"sherman-morrison", "extended"}},
+      {"mu_strategy",
+       T::kString,
+       "monotone",
+       "barrier parameter update: monotone (Fiacco-McCormick) or adaptive",
+       {"monotone", "adaptive"}},
+      {"mu_init", T::kDouble, "0.1", "initial barrier parameter (profile warm: 1e-6)", {}, 0, big},
+      {"bound_push",
+       T::kDouble,
+       "1e-2",
+       "absolute push of the initial point into the box (profile warm: 1e-6)",
+       {},
+       0,
+       big},
+      {"bound_frac",
+       T::kDouble,
+       "1e-2",
+       "relative push of the initial point into the box, <= 0.5 (profile warm: 1e-6)",
+       {},
+       0,
+       0.5},
+      {"slack_bound_push",
+       T::kDouble,
+       "1e-2",
+       "absolute push of the initial slacks off their bounds (profile warm: 1e-6)",
+       {},
+       0,
+       big},
+      {"slack_bound_frac",
+       T::kDouble,
+       "1e-2",
+       "relative push of the initial slacks off their bounds, <= 0.5 (profile warm: 1e-6)",
+       {},
+       0,
+       0.5},
+      {"warm_start_init_point",
+       T::kString,
+       "no",
+       "yes: Ipopt's warm-start initialisation (bound multipliers start at mu_init / distance to "
+       "the bound, constraint multipliers at 0)",
+       {"no", "yes"}},
+      {"nlp_scaling_method",
+       T::kString,
+       "gradient-based",
+       "problem scaling: gradient-based or none",
+       {"gradient-based", "none"}},
+      {"linear_solver", T::kString, "mumps",
+       "linear solver passed to Ipopt (the Debian build has only mumps)"},
+      {"print_level",
+       T::kInt,
+       "0",
+       "Ipopt output verbosity to stdout, 0 = silent, up to 12",
+       {},
+       0,
+       12},
+      {"profile",
+       T::kString,
+       "auto",
+       "cold: the values above; warm: warm-start profile (mu_init 1e-6, bound_push/bound_frac/"
+       "slack_bound_push/slack_bound_frac 1e-6); auto: warm when the start hint is near-optimal, "
+       "else cold. Explicitly set options override the profile",
+       {"auto", "cold", "warm"}},
+  };
+}
+
+class IpoptSolver final : public ds::Solver {
+ public:
+  IpoptSolver() { options_ = ds::OptionSet(ipopt_specs()); }
+
+  std::string name() const override { return "ipopt"; }
+  bool thread_safe() const override { return false; }
+
+  ds::SolveResult solve(const ds::Task& task, const ds::Vec& y, const ds::Vec& x0,
+                        const ds::SolveContext& ctx) const override {
+    const auto t0 = std::chrono::steady_clock::now();
+    ds::check_point(task, x0, "initial guess");
+    task.check_condition(y);
+    ds::SolveResult r;
+    r.x = x0.cwiseMax(task.lower_bounds()).cwiseMin(task.upper_bounds());
+    const auto finish = [&](ds::SolveResult& res) -> ds::SolveResult {
+      res.wall_time_s =
+          std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+      return res;
+    };
+
+    // Effective option values: declared values, then the profile for those not set explicitly.
+    std::map<std::string, std::string> values = options_.values();
+    values.erase("profile");
+    const std::string profile = options_.get_string("profile");
+    const bool warm =
+        profile == "warm" || (profile == "auto" && ctx.hint == ds::StartHint::kNearOptimal);
+    if (warm) {
+      const std::map<std::string, std::string> warm_profile = {
+          {"mu_init", "1e-6"},          {"bound_push", "1e-6"},       {"bound_frac", "1e-6"},
+          {"slack_bound_push", "1e-6"}, {"slack_bound_frac", "1e-6"},
+      };
+      for (const auto& [k, v] : warm_profile)
+        if (!options_.is_set(k)) values[k] = v;
+    }
+    const bool exact = values.at("hessian_approximation") == "exact";
+    if (exact && !task.has_lagrangian_hessian()) {
+      r.status = ds::SolveStatus::kError;
+      r.solver_message = "hessian_approximation=exact requested, but task '" + task.name() +
+                         "' provides no exact Hessian of the Lagrangian (lagrangian_hessian)";
+      return finish(r);
+    }
+
+    // No console journal unless output is wanted: nothing is printed, not even option errors.
+    Ipopt::SmartPtr<Ipopt::IpoptApplication> app = new Ipopt::IpoptApplication(false);
+    const long long print_level = options_.get_int("print_level");
+    if (print_level > 0)
+      app->Jnlst()->AddFileJournal("console", "stdout",
+                                   static_cast<Ipopt::EJournalLevel>(print_level));
+    std::vector<std::string> rejected;
+    const auto set = [&](const std::string& key, const std::string& value) {
+      const ds::OptionType type = spec_type(key);
+      bool ok = false;
+      if (type == ds::OptionType::kInt)
+        ok = app->Options()->SetIntegerValue(key, static_cast<Index>(std::stoll(value)));
+      else if (type == ds::OptionType::kDouble)
+        ok = app->Options()->SetNumericValue(key, std::stod(value));
+      else
+        ok = app->Options()->SetStringValue(key, value);
+      if (!ok) rejected.push_back(key + "=" + value);
+    };
+    for (const auto& [k, v] : values) set(k, v);
+    if (ctx.time_limit_s > 0) {
+      if (!app->Options()->SetNumericValue("max_cpu_time", ctx.time_limit_s))
+        rejected.push_back("max_cpu_time=" + std::to_string(ctx.time_limit_s));
+    }
+    app->Options()->SetStringValue("sb", "yes");  // banner off (undocumented in 3.11)
+    if (!rejected.empty()) {
+      r.status = ds::SolveStatus::kError;
+      r.solver_code = static_cast<int>(Ipopt::Invalid_Option);
+      std::string list;
+      for (const auto& s : rejected) list += (list.empty() ? "" : ", ") + s;
+      r.solver_message = "Ipopt rejected option(s): " + list;
+      return finish(r);
+    }
+
+    std::istringstream no_options_file;  // never read ./ipopt.opt
+    Ipopt::ApplicationReturnStatus status = app->Initialize(no_options_file);
+    if (status != Ipopt::Solve_Succeeded) {
+      r.status = ds::SolveStatus::kError;
+      r.solver_code = static_cast<int>(status);
+      r.solver_message = std::string("Ipopt initialisation failed: ") + status_name(status);
+      return finish(r);
+    }
+
+    Ipopt::SmartPtr<TaskNlp> nlp = new TaskNlp(task, y, x0, exact, std::stod(values.at("mu_init")));
+    try {
+      status = app->OptimizeTNLP(Ipopt::SmartPtr<Ipopt::TNLP>(Ipopt::GetRawPtr(nlp)));
+    } catch (const std::exception& e) {
+      status = Ipopt::NonIpopt_Exception_Thrown;
+      r.solver_message = e.what();
+    } catch (...) {
+      status = Ipopt::Unrecoverable_Exception;
+    }
+
+    r.solver_code = static_cast<int>(status);
+    if (nlp->finalized()) r.x = nlp->x_final();
+    r.evaluations = nlp->evaluations();
+    r.iterations = nlp->last_iter();
+    if (Ipopt::IsValid(app->Statistics())) r.iterations = app->Statistics()->IterationCount();
+
+    if (nlp->failed()) {
+      r.status = ds::SolveStatus::kError;
+      r.solver_message = nlp->error() + " (Ipopt: " + status_name(status) + ")";
+    } else {
+      r.status = map_status(status);
+      if (r.solver_message.empty())
+        r.solver_message = status_name(status);
+      else
+        r.solver_message = std::string(status_name(status)) + ": " + r.solver_message;
+    }
+
+    // Objective and violation at the final point, evaluated here (not in Ipopt's scaling).
+    r.objective = nlp->final_objective();
+    try {
+      ds::Vec g, h;
+      task.constraints(r.x, y, g, h);
+      double viol = 0.0;
+      for (int i = 0; i < g.size(); ++i) viol = std::max(viol, std::max(g[i], 0.0));
+      for (int j = 0; j < h.size(); ++j) viol = std::max(viol, std::abs(h[j]));
+      if (!g.allFinite() || !h.allFinite()) viol = std::numeric_limits<double>::infinity();
+      r.max_violation = viol;
+      r.objective = task.objective(r.x, y);
+    } catch (const std::exception& e) {
+      r.max_violation = std::numeric_limits<double>::infinity();
+      if (r.status != ds::SolveStatus::kError) {
+        r.status = ds::SolveStatus::kError;
+        r.solver_message += std::string("; task evaluation at the final point failed: ") + e.what();
+      }
+    }
+    return finish(r);
+  }
+
+ private:
+  ds::OptionType spec_type(const std::string& key) const {
+    for (const auto& s : options_.specs())
+      if (s.name == key) return s.type;
+    return ds::OptionType::kString;
+  }
+};
+
+}  // namespace
+
+DS_SOLVER_PLUGIN(IpoptSolver, "ipopt",
+                 "Ipopt 3.11 interior-point NLP solver (MUMPS, L-BFGS or exact Hessian)")

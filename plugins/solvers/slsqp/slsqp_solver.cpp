@@ -1,0 +1,411 @@
+// slsqp — diffusolve solver plugin wrapping NLopt 2.7's LD_SLSQP (Kraft's sequential least
+// squares quadratic programming, dense, quasi-Newton BFGS Hessian).
+//
+// Solves P_y of a ds::Task: box bounds from the task, the objective with its exact gradient, the
+// inequalities g <= 0 as one vector ("m") constraint and the equalities h = 0 as another (only
+// when the task has any). NLopt's m-constraint gradient layout is m x n row-major, the same as
+// the task's RowMat Jacobian, whose g rows come first. One task.constraint_jacobian call per point
+// serves both constraint callbacks (cached per x).
+//
+// NLopt 2.7.1 SLSQP bug: it returns XTOL_REACHED / FTOL_REACHED (success codes) at points that
+// violate the constraints. This plugin never trusts the status alone: after a success code it
+// checks max(max g+, max |h|) <= feasibility_tol itself, restarts from the final point up to
+// `restarts` times if that fails, and reports kInfeasible (never kConverged) if it still fails.
+//
+// NLopt does not expose SLSQP's major iterations, so SolveResult::iterations counts objective
+// evaluations (the same number as SolveResult::evaluations), summed over restarts.
+//
+// Exceptions thrown by the task inside a callback stop NLopt (nlopt::forced_stop) and the solve
+// reports kError with the task's message. thread_safe(): NLopt keeps all state in the nlopt::opt
+// object, which lives inside solve().
+//
+// Options (see plugins/solvers/README.md): ftol_rel, xtol_rel, maxeval, constraint_tol,
+// feasibility_tol, restarts, profile (auto|cold|warm: warm tightens ftol_rel and xtol_rel to
+// 1e-12 so that a start that is already nearly optimal is not stopped at its first small step;
+// auto = warm when ctx.hint == kNearOptimal). Explicitly set options override the profile.
+//
+// Example:
+//   auto slsqp = ds::load_solver("slsqp");
+//   slsqp->set_option("maxeval", "500");
+//   ds::SolveResult r = slsqp->solve(task, y, x0, ds::SolveContext{});
+#include <nlopt.hpp>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstring>
+#include <exception>
+#include <limits>
+#include <new>
+#include <sstream>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+#include "diffusolve/plugin.hpp"
+#include "diffusolve/solver.hpp"
+
+namespace {
+
+const char* result_name(nlopt::result r) {
+  switch (r) {
+    case nlopt::FAILURE:
+      return "FAILURE";
+    case nlopt::INVALID_ARGS:
+      return "INVALID_ARGS";
+    case nlopt::OUT_OF_MEMORY:
+      return "OUT_OF_MEMORY";
+    case nlopt::ROUNDOFF_LIMITED:
+      return "ROUNDOFF_LIMITED";
+    case nlopt::FORCED_STOP:
+      return "FORCED_STOP";
+    case nlopt::SUCCESS:
+      return "SUCCESS";
+    case nlopt::STOPVAL_REACHED:
+      return "STOPVAL_REACHED";
+    case nlopt::FTOL_REACHED:
+      return "FTOL_REACHED";
+    case nlopt::XTOL_REACHED:
+      return "XTOL_REACHED";
+    case nlopt::MAXEVAL_REACHED:
+      return "MAXEVAL_REACHED";
+    case nlopt::MAXTIME_REACHED:
+      return "MAXTIME_REACHED";
+    default:
+      return "UNKNOWN";
+  }
+}
+
+bool is_success(nlopt::result r) {
+  return r == nlopt::SUCCESS || r == nlopt::STOPVAL_REACHED || r == nlopt::FTOL_REACHED ||
+         r == nlopt::XTOL_REACHED;
+}
+
+/// Per-solve evaluation state shared by the NLopt callbacks.
+struct Problem {
+  Problem(const ds::Task& t, const ds::Vec& cond)
+      : task(t), y(cond), n(t.num_variables()), mi(t.num_inequalities()), me(t.num_equalities()) {}
+
+  const ds::Task& task;
+  const ds::Vec& y;
+  int n, mi, me;
+  int evaluations = 0;
+  std::string error;  // first task exception, if any
+
+  // Constraint cache (values and, when computed, the Jacobian) at cx.
+  std::vector<double> cx;
+  bool have_values = false, have_jac = false;
+  ds::Vec g, h;
+  ds::RowMat jac;
+
+  ds::Vec map(const double* x) const { return Eigen::Map<const ds::Vec>(x, n); }
+
+  [[noreturn]] void fail(const char* what, const std::string& message) {
+    if (error.empty()) error = std::string("task evaluation failed in ") + what + ": " + message;
+    throw nlopt::forced_stop();
+  }
+
+  template <class F>
+  void guard(const char* what, F&& f) {
+    try {
+      f();
+    } catch (const nlopt::forced_stop&) {
+      throw;
+    } catch (const std::exception& e) {
+      fail(what, e.what());
+    } catch (...) {
+      fail(what, "unknown exception");
+    }
+  }
+
+  void update_constraints(const double* x, bool need_jac) {
+    const bool same = !cx.empty() && std::memcmp(x, cx.data(), sizeof(double) * n) == 0;
+    if (same && have_values && (have_jac || !need_jac)) return;
+    have_values = have_jac = false;
+    cx.assign(x, x + n);
+    const ds::Vec xv = map(x);
+    if (need_jac) {
+      guard("constraint_jacobian", [&] { task.constraint_jacobian(xv, y, g, h, jac); });
+      if (jac.rows() != mi + me || jac.cols() != n)
+        fail("constraint_jacobian", "Jacobian has the wrong size");
+      have_jac = true;
+    } else {
+      guard("constraints", [&] { task.constraints(xv, y, g, h); });
+    }
+    if (g.size() != mi || h.size() != me) fail("constraints", "g or h has the wrong size");
+    have_values = true;
+  }
+};
+
+double objective_cb(unsigned n, const double* x, double* grad, void* data) {
+  auto& p = *static_cast<Problem*>(data);
+  ++p.evaluations;
+  double f = 0.0;
+  p.guard(grad ? "objective_gradient" : "objective", [&] {
+    const ds::Vec xv = p.map(x);
+    if (grad) {
+      ds::Vec gr;
+      f = p.task.objective_gradient(xv, p.y, gr);
+      if (gr.size() != static_cast<int>(n)) throw ds::InvalidInput("gradient has the wrong size");
+      std::copy(gr.data(), gr.data() + n, grad);
+    } else {
+      f = p.task.objective(xv, p.y);
+    }
+  });
+  return f;
+}
+
+void inequality_cb(unsigned m, double* result, unsigned n, const double* x, double* grad,
+                   void* data) {
+  auto& p = *static_cast<Problem*>(data);
+  p.update_constraints(x, grad != nullptr);
+  for (unsigned i = 0; i < m; ++i) result[i] = p.g[i];
+  if (grad)
+    for (unsigned i = 0; i < m; ++i)
+      for (unsigned j = 0; j < n; ++j) grad[i * n + j] = p.jac(i, j);
+}
+
+void equality_cb(unsigned m, double* result, unsigned n, const double* x, double* grad,
+                 void* data) {
+  auto& p = *static_cast<Problem*>(data);
+  p.update_constraints(x, grad != nullptr);
+  for (unsigned i = 0; i < m; ++i) result[i] = p.h[i];
+  if (grad)
+    for (unsigned i = 0; i < m; ++i)
+      for (unsigned j = 0; j < n; ++j) grad[i * n + j] = p.jac(p.mi + i, j);
+}
+
+std::vector<ds::OptionSpec> slsqp_specs() {
+  using T = ds::OptionType;
+  const double big = 1e300;
+  return {
+      {"ftol_rel",
+       T::kDouble,
+       "1e-10",
+       "stop when the objective changes by less than this, relative (profile warm: 1e-12)",
+       {},
+       0,
+       big},
+      {"xtol_rel",
+       T::kDouble,
+       "1e-10",
+       "stop when x changes by less than this, relative (profile warm: 1e-12)",
+       {},
+       0,
+       big},
+      {"maxeval",
+       T::kInt,
+       "3000",
+       "maximum number of objective evaluations, over all restarts (-> kIterationLimit)",
+       {},
+       1,
+       2147483647.0},
+      {"constraint_tol",
+       T::kDouble,
+       "1e-8",
+       "NLopt's tolerance on each constraint (g <= tol, |h| <= tol)",
+       {},
+       0,
+       big},
+      {"feasibility_tol",
+       T::kDouble,
+       "1e-6",
+       "the plugin's own check after NLopt reports success: max(g+, |h|) <= feasibility_tol, "
+       "otherwise restart or report kInfeasible",
+       {},
+       0,
+       big},
+      {"restarts",
+       T::kInt,
+       "2",
+       "restarts from the final point when NLopt reports success at an infeasible point",
+       {},
+       0,
+       1000},
+      {"profile",
+       T::kString,
+       "auto",
+       "cold: the values above; warm: ftol_rel = xtol_rel = 1e-12; auto: warm when the start "
+       "hint is near-optimal, else cold. Explicitly set options override the profile",
+       {"auto", "cold", "warm"}},
+  };
+}
+
+class SlsqpSolver final : public ds::Solver {
+ public:
+  SlsqpSolver() { options_ = ds::OptionSet(slsqp_specs()); }
+
+  std::string name() const override { return "slsqp"; }
+  bool thread_safe() const override { return true; }
+
+  ds::SolveResult solve(const ds::Task& task, const ds::Vec& y, const ds::Vec& x0,
+                        const ds::SolveContext& ctx) const override {
+    using clock = std::chrono::steady_clock;
+    const auto t0 = clock::now();
+    const auto elapsed = [&] { return std::chrono::duration<double>(clock::now() - t0).count(); };
+    ds::check_point(task, x0, "initial guess");
+    task.check_condition(y);
+
+    const std::string profile = options_.get_string("profile");
+    const bool warm =
+        profile == "warm" || (profile == "auto" && ctx.hint == ds::StartHint::kNearOptimal);
+    const auto value = [&](const char* name, double warm_value) {
+      return warm && !options_.is_set(name) ? warm_value : options_.get_double(name);
+    };
+    const double ftol_rel = value("ftol_rel", 1e-12);
+    const double xtol_rel = value("xtol_rel", 1e-12);
+    const long long maxeval = options_.get_int("maxeval");
+    const double constraint_tol = options_.get_double("constraint_tol");
+    const double feasibility_tol = options_.get_double("feasibility_tol");
+    const long long restarts = options_.get_int("restarts");
+
+    const int n = task.num_variables(), mi = task.num_inequalities(), me = task.num_equalities();
+    Problem p(task, y);
+    const ds::Vec& lo = task.lower_bounds();
+    const ds::Vec& hi = task.upper_bounds();
+    std::vector<double> x(n);
+    for (int i = 0; i < n; ++i) x[i] = std::clamp(x0[i], lo[i], hi[i]);
+
+    ds::SolveResult r;
+    nlopt::result code = nlopt::FAILURE;
+    std::string message;
+    bool feasible = false;
+    double violation = std::numeric_limits<double>::infinity();
+    int restarts_done = 0;
+
+    for (long long attempt = 0;; ++attempt) {
+      const long long budget = maxeval - p.evaluations;
+      if (budget <= 0) {
+        code = nlopt::MAXEVAL_REACHED;
+        break;
+      }
+      double remaining_time = 0.0;
+      if (ctx.time_limit_s > 0) {
+        remaining_time = ctx.time_limit_s - elapsed();
+        if (remaining_time <= 0) {
+          code = nlopt::MAXTIME_REACHED;
+          break;
+        }
+      }
+      message.clear();
+      std::vector<double> x_run = x;
+      try {
+        nlopt::opt opt(nlopt::LD_SLSQP, static_cast<unsigned>(n));
+        opt.set_lower_bounds(std::vector<double>(lo.data(), lo.data() + n));
+        opt.set_upper_bounds(std::vector<double>(hi.data(), hi.data() + n));
+        opt.set_min_objective(&objective_cb, &p);
+        if (mi > 0)
+          opt.add_inequality_mconstraint(&inequality_cb, &p,
+                                         std::vector<double>(mi, constraint_tol));
+        if (me > 0)
+          opt.add_equality_mconstraint(&equality_cb, &p, std::vector<double>(me, constraint_tol));
+        opt.set_ftol_rel(ftol_rel);
+        opt.set_xtol_rel(xtol_rel);
+        opt.set_maxeval(static_cast<int>(std::min<long long>(budget, 2147483647LL)));
+        if (remaining_time > 0) opt.set_maxtime(remaining_time);
+        double f = 0.0;
+        code = opt.optimize(x_run, f);
+      } catch (const nlopt::roundoff_limited&) {
+        code = nlopt::ROUNDOFF_LIMITED;
+      } catch (const nlopt::forced_stop&) {
+        code = nlopt::FORCED_STOP;
+      } catch (const std::bad_alloc&) {
+        code = nlopt::OUT_OF_MEMORY;
+      } catch (const std::invalid_argument& e) {
+        code = nlopt::INVALID_ARGS;
+        message = e.what();
+      } catch (const std::exception& e) {
+        code = nlopt::FAILURE;
+        message = e.what();
+      }
+      // NLopt leaves the best point it found in x_run, also when it throws.
+      if (static_cast<int>(x_run.size()) == n) x = x_run;
+      if (!p.error.empty()) break;
+
+      violation = max_violation(task, y, x, &message);
+      feasible = violation <= feasibility_tol;
+      if (!is_success(code) || feasible || attempt >= restarts) break;
+      ++restarts_done;
+    }
+
+    r.x = Eigen::Map<const ds::Vec>(x.data(), n);
+    r.solver_code = static_cast<int>(code);
+    r.evaluations = p.evaluations;
+    r.iterations = p.evaluations;
+    std::ostringstream os;
+    os << result_name(code);
+    if (!p.error.empty()) {
+      r.status = ds::SolveStatus::kError;
+      os << ": " << p.error;
+    } else {
+      violation = max_violation(task, y, x, &message);
+      feasible = violation <= feasibility_tol;
+      switch (code) {
+        case nlopt::SUCCESS:
+        case nlopt::STOPVAL_REACHED:
+        case nlopt::FTOL_REACHED:
+        case nlopt::XTOL_REACHED:
+          if (feasible) {
+            r.status = ds::SolveStatus::kConverged;
+          } else {
+            r.status = ds::SolveStatus::kInfeasible;
+            os << " at an infeasible point (max violation " << violation << " > feasibility_tol "
+               << feasibility_tol << " after " << restarts_done
+               << " restart(s)); treated as infeasible";
+          }
+          break;
+        case nlopt::MAXEVAL_REACHED:
+          r.status = ds::SolveStatus::kIterationLimit;
+          break;
+        case nlopt::MAXTIME_REACHED:
+          r.status = ds::SolveStatus::kTimeLimit;
+          break;
+        case nlopt::ROUNDOFF_LIMITED:
+          r.status = ds::SolveStatus::kNumericalError;
+          break;
+        default:
+          r.status = ds::SolveStatus::kError;
+          break;
+      }
+      if (!message.empty()) os << ": " << message;
+      if (restarts_done > 0 && r.status == ds::SolveStatus::kConverged)
+        os << " (after " << restarts_done << " restart(s))";
+    }
+    r.solver_message = os.str();
+    r.max_violation = violation;
+    try {
+      r.objective = task.objective(r.x, y);
+    } catch (const std::exception& e) {
+      r.objective = std::numeric_limits<double>::quiet_NaN();
+      if (r.status != ds::SolveStatus::kError) {
+        r.status = ds::SolveStatus::kError;
+        r.solver_message += std::string("; objective at the final point failed: ") + e.what();
+      }
+    }
+    r.wall_time_s = elapsed();
+    return r;
+  }
+
+ private:
+  /// max(max g+, max |h|) at x; infinity when not finite or when the task throws (message set).
+  static double max_violation(const ds::Task& task, const ds::Vec& y, const std::vector<double>& x,
+                              std::string* message) {
+    try {
+      ds::Vec g, h;
+      task.constraints(Eigen::Map<const ds::Vec>(x.data(), static_cast<int>(x.size())), y, g, h);
+      if (!g.allFinite() || !h.allFinite()) return std::numeric_limits<double>::infinity();
+      double v = 0.0;
+      for (int i = 0; i < g.size(); ++i) v = std::max(v, g[i]);
+      for (int j = 0; j < h.size(); ++j) v = std::max(v, std::abs(h[j]));
+      return v;
+    } catch (const std::exception& e) {
+      if (message) *message = std::string("constraints at the final point failed: ") + e.what();
+      return std::numeric_limits<double>::infinity();
+    }
+  }
+};
+
+}  // namespace
+
+DS_SOLVER_PLUGIN(SlsqpSolver, "slsqp",
+                 "NLopt 2.7 SLSQP (sequential quadratic programming) with a feasibility post-check")

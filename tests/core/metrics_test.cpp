@@ -1,0 +1,75 @@
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <set>
+
+#include "diffusolve/metrics.hpp"
+#include "diffusolve/provenance.hpp"
+#include "diffusolve/rng.hpp"
+
+namespace {
+
+TEST(Metrics, DescribeMatchesNumpyConventions) {
+  // numpy: mean 2.5, std(ddof=0) 1.118034, percentile 25 -> 1.75, median 2.5
+  const ds::Stats s = ds::describe({4, 1, 3, 2});
+  EXPECT_EQ(s.count, 4);
+  EXPECT_DOUBLE_EQ(s.mean, 2.5);
+  EXPECT_NEAR(s.std, 1.118033988749895, 1e-12);
+  EXPECT_DOUBLE_EQ(s.q25, 1.75);
+  EXPECT_DOUBLE_EQ(s.median, 2.5);
+  EXPECT_EQ(ds::describe({}).count, 0);
+}
+
+TEST(Metrics, VendiScoreLimits) {
+  ds::Mat same = ds::Mat::Ones(5, 3);
+  EXPECT_NEAR(ds::vendi_score(same), 1.0, 1e-9);
+  ds::Mat far(4, 1);
+  far << 0, 1e3, 2e3, 3e3;
+  EXPECT_NEAR(ds::vendi_score(far), 4.0, 1e-9);
+  // Two points at distance d: K/2 has eigenvalues (1 +- e^-d)/2.
+  ds::Mat two(2, 1);
+  two << 0, 1;
+  const double l1 = (1 + std::exp(-1.0)) / 2, l2 = (1 - std::exp(-1.0)) / 2;
+  EXPECT_NEAR(ds::vendi_score(two), std::exp(-l1 * std::log(l1) - l2 * std::log(l2)), 1e-12);
+  EXPECT_EQ(ds::vendi_score(ds::Mat(0, 3)), 0.0);
+}
+
+TEST(Metrics, DistinctRows) {
+  ds::Mat m(4, 2);
+  m << 0, 0, 1e-5, 0, 1, 1, 1, 1.0005;
+  EXPECT_EQ(ds::distinct_rows(m, 1e-3).rows(), 2);
+  EXPECT_EQ(ds::distinct_rows(m, 1e-4).rows(), 3);
+  EXPECT_EQ(ds::distinct_rows(m, 1e-6).rows(), 4);
+}
+
+TEST(Rng, DeterministicAndInRange) {
+  ds::Rng a(42), b(42), c(43);
+  bool differs = false;
+  double sum = 0;
+  for (int i = 0; i < 10000; ++i) {
+    const double x = a.uniform(-2.0, 3.0);
+    EXPECT_EQ(x, b.uniform(-2.0, 3.0));
+    differs = differs || x != c.uniform(-2.0, 3.0);
+    EXPECT_GE(x, -2.0);
+    EXPECT_LT(x, 3.0);
+    sum += x;
+  }
+  EXPECT_TRUE(differs);
+  EXPECT_NEAR(sum / 10000, 0.5, 0.05);
+  EXPECT_NE(ds::derive_seed(1, 0), ds::derive_seed(1, 1));
+  EXPECT_NE(ds::derive_seed(1, 0), ds::derive_seed(2, 0));
+  std::set<std::uint64_t> seen;
+  for (int i = 0; i < 1000; ++i) seen.insert(a.below(10));
+  EXPECT_EQ(seen.size(), 10u);
+}
+
+TEST(Provenance, Sha256KnownVectors) {
+  EXPECT_EQ(ds::sha256_hex("abc"),
+            "ba7816bf8f01cfea414140de5dae2223b00361a396177a9cb410ff61f20015ad");
+  EXPECT_EQ(ds::sha256_hex(""),
+            "e3b0c44298fc1c149afbf4c8996fb92427ae41e4649b934ca495991b7852b855");
+  EXPECT_EQ(ds::sha256_hex(std::string(1000, 'a')).size(), 64u);
+  EXPECT_THROW(ds::sha256_file("/nonexistent/file"), std::runtime_error);
+}
+
+}  // namespace

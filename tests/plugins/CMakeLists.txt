@@ -1,0 +1,16 @@
+# Test-only plugins, built into <build>/tests/plugins (never installed).
+set(TP_DIR ${CMAKE_BINARY_DIR}/tests/plugins)
+function(ds_test_plugin target out)
+  add_library(${target} MODULE ${ARGN})
+  target_link_libraries(${target} PRIVATE ds_core ds_warnings)
+  set_target_properties(${target} PROPERTIES PREFIX "lib" OUTPUT_NAME ${out} SUFFIX ".so"
+    LIBRARY_OUTPUT_DIRECTORY ${TP_DIR} CXX_VISIBILITY_PRESET hidden)
+endfunction()
+ds_test_plugin(test_toy_task toy toy_task.cpp)
+ds_test_plugin(test_toy_solver solver_toy toy_solver.cpp)
+ds_test_plugin(test_bad_abi bad_abi bad_abi.cpp)
+ds_test_plugin(test_no_entry no_entry no_entry.cpp)
+ds_test_plugin(test_throwing_ctor throwing_ctor throwing_ctor.cpp)
+file(WRITE ${TP_DIR}/libnot_a_library.so "this is a text file, not an ELF shared object\n")
+add_custom_target(ds_test_plugins DEPENDS test_toy_task test_toy_solver test_bad_abi test_no_entry
+                  test_throwing_ctor)

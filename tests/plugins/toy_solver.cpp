@@ -1,0 +1,46 @@
+// Test-only solver plugin "toy": projected gradient descent with a quadratic penalty, enough
+// to drive the pipeline tests without Ipopt. Evaluates the task's constraints (so task faults
+// surface during the solve). Reports kConverged when the step becomes tiny.
+#include <algorithm>
+
+#include "diffusolve/plugin.hpp"
+#include "diffusolve/solver.hpp"
+
+namespace {
+class ToySolver final : public ds::Solver {
+ public:
+  ToySolver() {
+    options_ = ds::OptionSet({{"max_iter", ds::OptionType::kInt, "2000", "iteration limit",
+                               {}, 1, 1e9}});
+  }
+  std::string name() const override { return "toy"; }
+  ds::SolveResult solve(const ds::Task& task, const ds::Vec& y, const ds::Vec& x0,
+                        const ds::SolveContext&) const override {
+    ds::SolveResult r;
+    ds::Vec x = x0.cwiseMax(task.lower_bounds()).cwiseMin(task.upper_bounds());
+    const long long max_iter = options_.get_int("max_iter");
+    ds::Vec grad, g, h;
+    ds::RowMat jac;
+    r.status = ds::SolveStatus::kIterationLimit;
+    for (r.iterations = 0; r.iterations < max_iter; ++r.iterations) {
+      task.objective_gradient(x, y, grad);
+      task.constraint_jacobian(x, y, g, h, jac);
+      for (int i = 0; i < g.size(); ++i)
+        if (g[i] > 0) grad += 20.0 * g[i] * jac.row(i).transpose();
+      const ds::Vec next =
+          (x - 0.02 * grad).cwiseMax(task.lower_bounds()).cwiseMin(task.upper_bounds());
+      const double step = (next - x).norm();
+      x = next;
+      if (step < 1e-12) {
+        r.status = ds::SolveStatus::kConverged;
+        break;
+      }
+    }
+    r.x = x;
+    r.objective = task.objective(x, y);
+    return r;
+  }
+};
+}  // namespace
+
+DS_SOLVER_PLUGIN(ToySolver, "toy", "projected-gradient test solver")

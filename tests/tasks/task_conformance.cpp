@@ -1,0 +1,318 @@
+// Shared conformance suite for task plugins: every task plugin must pass it.
+//
+// To add a task, append its plugin file name to kTaskPlugins below (one line) and add its target
+// to the add_dependencies() line of tests/tasks/CMakeLists.txt.
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cctype>
+#include <cmath>
+#include <cstdlib>
+#include <functional>
+#include <set>
+#include <sstream>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include "diffusolve/loader.hpp"
+#include "diffusolve/task.hpp"
+
+namespace {
+
+const std::vector<std::string> kTaskPlugins = {
+    "libtwo_car.so",
+};
+
+std::string plugin_dir() {
+  const char* dir = std::getenv("DS_PLUGIN_DIR");
+  return dir != nullptr ? dir : "";
+}
+
+ds::Vec random_point(const ds::Task& task, ds::Rng& rng) {
+  ds::Vec x(task.num_variables());
+  for (int i = 0; i < x.size(); ++i)
+    x[i] = rng.uniform(task.lower_bounds()[i], task.upper_bounds()[i]);
+  return x;
+}
+
+bool all_finite(const ds::Vec& v) { return v.allFinite(); }
+
+/// Expects `f` to throw ds::InvalidInput whose message contains every string in `needles`.
+void expect_invalid(const std::function<void()>& f, const std::vector<std::string>& needles,
+                    const std::string& context) {
+  try {
+    f();
+    ADD_FAILURE() << context << ": no ds::InvalidInput thrown";
+  } catch (const ds::InvalidInput& e) {
+    const std::string msg = e.what();
+    for (const std::string& n : needles)
+      EXPECT_NE(msg.find(n), std::string::npos)
+          << context << ": message \"" << msg << "\" does not mention \"" << n << "\"";
+  } catch (const std::exception& e) {
+    ADD_FAILURE() << context << ": threw something other than ds::InvalidInput: " << e.what();
+  }
+}
+
+class TaskConformance : public ::testing::TestWithParam<std::string> {
+ protected:
+  void SetUp() override {
+    const std::string dir = plugin_dir();
+    ASSERT_FALSE(dir.empty()) << "DS_PLUGIN_DIR is not set (run through ctest, or export it)";
+    task_ = ds::load_task(dir + "/" + GetParam());
+    ASSERT_NE(task_, nullptr);
+  }
+
+  /// A few conditions to evaluate at: protocol ones and freshly sampled ones.
+  std::vector<ds::Vec> some_conditions() const {
+    std::vector<ds::Vec> ys = task_->test_conditions(2);
+    ds::Rng rng(777);
+    for (int i = 0; i < 2; ++i) ys.push_back(task_->sample_condition(rng));
+    return ys;
+  }
+
+  std::shared_ptr<ds::Task> task_;
+};
+
+TEST_P(TaskConformance, SpecIsConsistent) {
+  const ds::Task& t = *task_;
+  const ds::TaskSpec& s = t.spec();
+  const int n = s.num_variables, k = s.num_conditions;
+  EXPECT_FALSE(s.name.empty());
+  EXPECT_FALSE(s.description.empty());
+  EXPECT_GT(n, 0);
+  EXPECT_GE(k, 0);
+  EXPECT_GE(s.num_inequalities, 0);
+  EXPECT_GE(s.num_equalities, 0);
+  EXPECT_GT(s.num_inequalities + s.num_equalities, 0);
+  ASSERT_EQ(s.lower.size(), n);
+  ASSERT_EQ(s.upper.size(), n);
+  ASSERT_EQ(s.condition_lower.size(), k);
+  ASSERT_EQ(s.condition_upper.size(), k);
+  EXPECT_TRUE(s.variable_names.empty() || static_cast<int>(s.variable_names.size()) == n);
+  EXPECT_TRUE(s.condition_names.empty() || static_cast<int>(s.condition_names.size()) == k);
+  for (int i = 0; i < n; ++i) {
+    EXPECT_TRUE(std::isfinite(s.lower[i]) && std::isfinite(s.upper[i])) << "variable " << i;
+    EXPECT_LT(s.lower[i], s.upper[i]) << "variable " << i;
+  }
+  for (int i = 0; i < k; ++i) {
+    EXPECT_TRUE(std::isfinite(s.condition_lower[i]) && std::isfinite(s.condition_upper[i]))
+        << "condition " << i;
+    EXPECT_LE(s.condition_lower[i], s.condition_upper[i]) << "condition " << i;
+  }
+  std::set<std::string> names(s.variable_names.begin(), s.variable_names.end());
+  EXPECT_EQ(names.size(), s.variable_names.size()) << "duplicate variable names";
+  EXPECT_GT(s.protocol_conditions, 0);
+  EXPECT_EQ(t.name(), s.name);
+  EXPECT_EQ(t.num_constraints(), s.num_inequalities + s.num_equalities);
+  // Re-setting every option to its default leaves the spec as it was.
+  for (const ds::OptionSpec& o : t.options().specs()) {
+    const ds::TaskSpec before = t.spec();
+    task_->set_option(o.name, o.default_value);
+    EXPECT_EQ(t.spec().num_inequalities, before.num_inequalities) << o.name;
+    EXPECT_EQ(t.spec().num_equalities, before.num_equalities) << o.name;
+    EXPECT_EQ(t.spec().num_variables, before.num_variables) << o.name;
+  }
+}
+
+TEST_P(TaskConformance, ValuesFiniteAcrossTheBox) {
+  const ds::Task& t = *task_;
+  ds::Rng rng(11);
+  for (const ds::Vec& y : some_conditions()) {
+    std::vector<ds::Vec> xs = {t.lower_bounds(), t.upper_bounds(),
+                               0.5 * (t.lower_bounds() + t.upper_bounds())};
+    for (int i = 0; i < 20; ++i) xs.push_back(random_point(t, rng));
+    for (const ds::Vec& x : xs) {
+      ds::Vec g, h;
+      t.constraints(x, y, g, h);
+      ASSERT_EQ(g.size(), t.num_inequalities());
+      ASSERT_EQ(h.size(), t.num_equalities());
+      EXPECT_TRUE(all_finite(g)) << "g not finite";
+      EXPECT_TRUE(all_finite(h)) << "h not finite";
+      EXPECT_TRUE(std::isfinite(t.objective(x, y)));
+    }
+  }
+}
+
+TEST_P(TaskConformance, JacobianMatchesFiniteDifferences) {
+  const ds::Task& t = *task_;
+  const int n = t.num_variables(), mi = t.num_inequalities(), m = t.num_constraints();
+  ds::Rng rng(12345);
+  const std::vector<ds::Vec> ys = some_conditions();
+  for (std::size_t yi = 0; yi < ys.size(); ++yi) {
+    const ds::Vec& y = ys[yi];
+    for (int pi = 0; pi < 3; ++pi) {
+      const ds::Vec x = random_point(t, rng);
+      ds::Vec g, h, g0, h0;
+      ds::RowMat jac;
+      t.constraint_jacobian(x, y, g, h, jac);
+      t.constraints(x, y, g0, h0);
+      ASSERT_EQ(jac.rows(), m);
+      ASSERT_EQ(jac.cols(), n);
+      // constraint_jacobian's values equal constraints()'s.
+      for (int r = 0; r < mi; ++r)
+        EXPECT_NEAR(g[r], g0[r], 1e-12 * (1 + std::abs(g0[r]))) << "g row " << r;
+      for (int r = 0; r < m - mi; ++r)
+        EXPECT_NEAR(h[r], h0[r], 1e-12 * (1 + std::abs(h0[r]))) << "h row " << r;
+      ds::Vec c0(m);
+      c0 << g0, h0;
+      int failures = 0;
+      double worst = 0.0;
+      for (int i = 0; i < n; ++i) {
+        const double step = 1e-6 * std::max(1.0, std::abs(x[i]));
+        ds::Vec xp = x, xm = x, gp, hp, gm, hm;
+        xp[i] += step;
+        xm[i] -= step;
+        t.constraints(xp, y, gp, hp);
+        t.constraints(xm, y, gm, hm);
+        for (int r = 0; r < m; ++r) {
+          const double cp = r < mi ? gp[r] : hp[r - mi], cm = r < mi ? gm[r] : hm[r - mi];
+          const double fd = (cp - cm) / (2 * step);
+          // truncation (relative) + round-off of the difference quotient (eps * |c| / step)
+          const double tol = 1e-5 * (1 + std::abs(jac(r, i))) +
+                             1e-13 * (1 + std::abs(c0[r])) / step;
+          const double err = std::abs(jac(r, i) - fd);
+          worst = std::max(worst, err / tol);
+          if (err > tol && ++failures <= 5) {
+            ADD_FAILURE() << "condition " << yi << ", point " << pi << ": d c[" << r << "] / d x["
+                          << i << "] = " << jac(r, i) << ", central FD " << fd;
+          }
+        }
+      }
+      EXPECT_EQ(failures, 0) << "worst error / tolerance " << worst;
+    }
+  }
+}
+
+TEST_P(TaskConformance, ObjectiveGradientMatchesFiniteDifferences) {
+  const ds::Task& t = *task_;
+  ds::Rng rng(54321);
+  for (const ds::Vec& y : some_conditions()) {
+    for (int pi = 0; pi < 3; ++pi) {
+      const ds::Vec x = random_point(t, rng);
+      ds::Vec grad;
+      const double f = t.objective_gradient(x, y, grad);
+      ASSERT_EQ(grad.size(), t.num_variables());
+      EXPECT_NEAR(f, t.objective(x, y), 1e-12 * (1 + std::abs(f)));
+      for (int i = 0; i < x.size(); ++i) {
+        const double step = 1e-6 * std::max(1.0, std::abs(x[i]));
+        ds::Vec xp = x, xm = x;
+        xp[i] += step;
+        xm[i] -= step;
+        const double fd = (t.objective(xp, y) - t.objective(xm, y)) / (2 * step);
+        EXPECT_NEAR(grad[i], fd, 1e-5 * (1 + std::abs(grad[i])) + 1e-13 * (1 + std::abs(f)) / step)
+            << "d J / d x[" << i << "]";
+      }
+    }
+  }
+}
+
+TEST_P(TaskConformance, SparsityCoversEveryNonZero) {
+  const ds::Task& t = *task_;
+  const int n = t.num_variables(), m = t.num_constraints();
+  const std::vector<std::pair<int, int>> nz = t.jacobian_sparsity();
+  for (std::size_t i = 0; i < nz.size(); ++i) {
+    ASSERT_TRUE(nz[i].first >= 0 && nz[i].first < m && nz[i].second >= 0 && nz[i].second < n)
+        << "entry (" << nz[i].first << ", " << nz[i].second << ") out of range";
+    if (i > 0) {
+      ASSERT_LT(nz[i - 1], nz[i]) << "entries not unique and in row-major order";
+    }
+  }
+  const std::set<std::pair<int, int>> pattern(nz.begin(), nz.end());
+  ds::Rng rng(999);
+  ds::Rng crng(4242);
+  for (int trial = 0; trial < 6; ++trial) {
+    const ds::Vec y = t.sample_condition(crng);
+    const ds::Vec x = random_point(t, rng);
+    ds::Vec g, h;
+    ds::RowMat jac;
+    t.constraint_jacobian(x, y, g, h, jac);
+    int missing = 0;
+    for (int r = 0; r < m; ++r)
+      for (int c = 0; c < n; ++c)
+        if (jac(r, c) != 0.0 && pattern.count({r, c}) == 0 && ++missing <= 5) {
+          ADD_FAILURE() << "non-zero Jacobian entry (" << r << ", " << c << ") = " << jac(r, c)
+                        << " not in jacobian_sparsity()";
+        }
+    EXPECT_EQ(missing, 0);
+  }
+}
+
+TEST_P(TaskConformance, ConditionsAreDeterministicAndValid) {
+  const ds::Task& t = *task_;
+  ds::Rng a(2024), b(2024);
+  for (int i = 0; i < 10; ++i) EXPECT_EQ(t.sample_condition(a), t.sample_condition(b));
+
+  const std::vector<ds::Vec> t1 = t.test_conditions(), t2 = t.test_conditions();
+  ASSERT_EQ(static_cast<int>(t1.size()), t.spec().protocol_conditions);
+  ASSERT_EQ(t1.size(), t2.size());
+  for (std::size_t i = 0; i < t1.size(); ++i) EXPECT_EQ(t1[i], t2[i]);
+  EXPECT_EQ(t.test_conditions(3).size(), 3u);
+
+  std::vector<ds::Vec> ys = t1;
+  ds::Rng rng(31337);
+  for (int i = 0; i < 200; ++i) ys.push_back(t.sample_condition(rng));
+  for (const ds::Vec& y : ys) {
+    ASSERT_EQ(y.size(), t.num_conditions());
+    EXPECT_NO_THROW(t.check_condition(y));
+    for (int i = 0; i < y.size(); ++i) {
+      EXPECT_GE(y[i], t.spec().condition_lower[i]);
+      EXPECT_LE(y[i], t.spec().condition_upper[i]);
+    }
+  }
+}
+
+TEST_P(TaskConformance, CheckConditionRejectsBadInput) {
+  const ds::Task& t = *task_;
+  const std::string name = t.name();
+  const int k = t.num_conditions();
+  ds::Rng rng(5);
+  const ds::Vec good = t.sample_condition(rng);
+  expect_invalid([&] { t.check_condition(ds::Vec::Zero(k + 1)); }, {name}, "length k + 1");
+  expect_invalid([&] { t.check_condition(ds::Vec()); }, {name}, "empty condition");
+  for (int i = 0; i < k; ++i) {
+    ds::Vec y = good;
+    y[i] = std::nan("");
+    expect_invalid([&] { t.check_condition(y); }, {name}, "NaN at " + std::to_string(i));
+    const double lo = t.spec().condition_lower[i], hi = t.spec().condition_upper[i];
+    y = good;
+    y[i] = hi + (hi - lo) + 1.0;
+    expect_invalid([&] { t.check_condition(y); }, {name}, "above box at " + std::to_string(i));
+    y = good;
+    y[i] = lo - (hi - lo) - 1.0;
+    expect_invalid([&] { t.check_condition(y); }, {name}, "below box at " + std::to_string(i));
+  }
+}
+
+TEST_P(TaskConformance, RolloutAndDiagnosticsAreConsistent) {
+  const ds::Task& t = *task_;
+  ds::Rng rng(8);
+  for (const ds::Vec& y : some_conditions()) {
+    const ds::Vec x = random_point(t, rng);
+    const ds::Trajectory tr = t.rollout(x, y);
+    if (tr.times.size() > 0 || tr.states.size() > 0) {
+      ASSERT_EQ(tr.times.size(), tr.states.rows());
+      ASSERT_EQ(static_cast<std::size_t>(tr.states.cols()), tr.state_names.size());
+      EXPECT_TRUE(tr.times.allFinite());
+      EXPECT_TRUE(tr.states.allFinite());
+      for (int i = 1; i < tr.times.size(); ++i) EXPECT_LE(tr.times[i - 1], tr.times[i]);
+    }
+    for (const auto& [key, value] : t.diagnostics(x, y)) {
+      EXPECT_FALSE(key.empty());
+      EXPECT_TRUE(std::isfinite(value)) << key;
+    }
+  }
+}
+
+std::string param_name(const ::testing::TestParamInfo<std::string>& info) {
+  std::string s = info.param;
+  if (s.rfind("lib", 0) == 0) s = s.substr(3);
+  if (s.size() > 3 && s.substr(s.size() - 3) == ".so") s = s.substr(0, s.size() - 3);
+  for (char& c : s)
+    if (!std::isalnum(static_cast<unsigned char>(c))) c = '_';
+  return s;
+}
+
+INSTANTIATE_TEST_SUITE_P(Tasks, TaskConformance, ::testing::ValuesIn(kTaskPlugins), param_name);
+
+}  // namespace
