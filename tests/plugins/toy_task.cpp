@@ -52,7 +52,7 @@ class Toy final : public ds::AutoDiffTask<Toy> {
   static double value(double v) { return v; }
   template <typename J>
   static double value(const J& j) {
-    return j.a;
+    return value(j.a);  // first- and second-order Jets
   }
   void fault(double x0) const {
     if (x0 < 1.0) return;

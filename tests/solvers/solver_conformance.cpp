@@ -35,6 +35,30 @@ ds::TaskSpec make_spec(const std::string& name, int n, int mi, int me, const Vec
   return s;
 }
 
+/// k(v, like): the constant v as the scalar type of `like` (double, Jet, Jet of Jets). Local to
+/// the tests so that the problems compile for every scalar type core instantiates them with.
+template <class T>
+struct ConstantOf {
+  static T make(double v) { return T(v); }
+};
+template <class T, int N>
+struct ConstantOf<ceres::Jet<T, N>> {
+  static ceres::Jet<T, N> make(double v) { return ceres::Jet<T, N>(ConstantOf<T>::make(v)); }
+};
+template <class T>
+T k(double v, const T&) {
+  return ConstantOf<T>::make(v);
+}
+
+/// Plain value of a scalar (for the deliberately throwing test task only).
+double value_of(double v) {
+  return v;
+}
+template <class T, int N>
+double value_of(const ceres::Jet<T, N>& v) {
+  return value_of(v.a);
+}
+
 /// Base for the condition-free test problems.
 template <class D>
 class TestTask : public ds::AutoDiffTask<D> {
@@ -53,8 +77,8 @@ class Hs71 final : public TestTask<Hs71> {
   }
   template <typename T, typename P>
   void constraints(const T* x, const P*, T* g, T* h) const {
-    g[0] = 25.0 - x[0] * x[1] * x[2] * x[3];
-    h[0] = x[0] * x[0] + x[1] * x[1] + x[2] * x[2] + x[3] * x[3] - 40.0;
+    g[0] = k(25.0, x[0]) - x[0] * x[1] * x[2] * x[3];
+    h[0] = x[0] * x[0] + x[1] * x[1] + x[2] * x[2] + x[3] * x[3] - k(40.0, x[0]);
   }
 };
 
@@ -67,12 +91,14 @@ class Hs35 final : public TestTask<Hs35> {
         with_hessian_(with_hessian) {}
   template <typename T, typename P>
   T objective(const T* x, const P*) const {
-    return 9.0 - 8.0 * x[0] - 6.0 * x[1] - 4.0 * x[2] + 2.0 * x[0] * x[0] + 2.0 * x[1] * x[1] +
-           x[2] * x[2] + 2.0 * x[0] * x[1] + 2.0 * x[0] * x[2];
+    const T two = k(2.0, x[0]);
+    return k(9.0, x[0]) - k(8.0, x[0]) * x[0] - k(6.0, x[0]) * x[1] - k(4.0, x[0]) * x[2] +
+           two * x[0] * x[0] + two * x[1] * x[1] + x[2] * x[2] + two * x[0] * x[1] +
+           two * x[0] * x[2];
   }
   template <typename T, typename P>
   void constraints(const T* x, const P*, T* g, T*) const {
-    g[0] = x[0] + x[1] + 2.0 * x[2] - 3.0;
+    g[0] = x[0] + x[1] + k(2.0, x[0]) * x[2] - k(3.0, x[0]);
   }
   bool has_lagrangian_hessian() const override { return with_hessian_; }
   void lagrangian_hessian(const Vec&, const Vec&, double sigma, const Vec&, const Vec&,
@@ -94,7 +120,8 @@ class BoundedRosenbrock final : public TestTask<BoundedRosenbrock> {
                            (Vec(2) << 0.5, 2.0).finished())) {}
   template <typename T, typename P>
   T objective(const T* x, const P*) const {
-    return 100.0 * (x[1] - x[0] * x[0]) * (x[1] - x[0] * x[0]) + (1.0 - x[0]) * (1.0 - x[0]);
+    const T a = x[1] - x[0] * x[0], b = k(1.0, x[0]) - x[0];
+    return k(100.0, x[0]) * a * a + b * b;
   }
   template <typename T, typename P>
   void constraints(const T*, const P*, T*, T*) const {}
@@ -106,11 +133,12 @@ class Hs6 final : public TestTask<Hs6> {
   Hs6() : TestTask(make_spec("hs6", 2, 0, 1, Vec::Constant(2, -5.0), Vec::Constant(2, 5.0))) {}
   template <typename T, typename P>
   T objective(const T* x, const P*) const {
-    return (1.0 - x[0]) * (1.0 - x[0]);
+    const T b = k(1.0, x[0]) - x[0];
+    return b * b;
   }
   template <typename T, typename P>
   void constraints(const T* x, const P*, T*, T* h) const {
-    h[0] = 10.0 * (x[1] - x[0] * x[0]);
+    h[0] = k(10.0, x[0]) * (x[1] - x[0] * x[0]);
   }
 };
 
@@ -124,7 +152,7 @@ class Disk final : public TestTask<Disk> {
   }
   template <typename T, typename P>
   void constraints(const T* x, const P*, T* g, T*) const {
-    g[0] = x[0] * x[0] + x[1] * x[1] - 1.0;
+    g[0] = x[0] * x[0] + x[1] * x[1] - k(1.0, x[0]);
   }
 };
 
@@ -139,18 +167,10 @@ class NoFeasiblePoint final : public TestTask<NoFeasiblePoint> {
   }
   template <typename T, typename P>
   void constraints(const T* x, const P*, T* g, T*) const {
-    g[0] = x[0] * x[0] + x[1] * x[1] - 1.0;
-    g[1] = 3.0 - x[0];
+    g[0] = x[0] * x[0] + x[1] * x[1] - k(1.0, x[0]);
+    g[1] = k(3.0, x[0]) - x[0];
   }
 };
-
-double value_of(double v) {
-  return v;
-}
-template <int N>
-double value_of(const ceres::Jet<double, N>& v) {
-  return v.a;
-}
 
 // min (x0 - 2)^2 + x1^2; the constraint evaluation throws once x0 > 1.5 (reached mid-solve).
 class ThrowingTask final : public TestTask<ThrowingTask> {
@@ -159,12 +179,13 @@ class ThrowingTask final : public TestTask<ThrowingTask> {
       : TestTask(make_spec("throwing", 2, 1, 0, Vec::Constant(2, -5.0), Vec::Constant(2, 5.0))) {}
   template <typename T, typename P>
   T objective(const T* x, const P*) const {
-    return (x[0] - 2.0) * (x[0] - 2.0) + x[1] * x[1];
+    const T d = x[0] - k(2.0, x[0]);
+    return d * d + x[1] * x[1];
   }
   template <typename T, typename P>
   void constraints(const T* x, const P*, T* g, T*) const {
     if (value_of(x[0]) > 1.5) throw std::runtime_error("boom: constraint model out of range");
-    g[0] = x[0] + x[1] - 10.0;
+    g[0] = x[0] + x[1] - k(10.0, x[0]);
   }
   // Dense structure, without probing evaluations (which could throw).
   std::vector<std::pair<int, int>> jacobian_sparsity() const override { return {{0, 0}, {0, 1}}; }
@@ -272,11 +293,12 @@ TEST_P(SolverConformance, NoFeasiblePoint) {
   // Ipopt detects local infeasibility; NLopt's SLSQP stops with ROUNDOFF_LIMITED (an incompatible
   // QP subproblem), which maps to kNumericalError, or with a success code that the plugin's own
   // feasibility check turns into kInfeasible.
-  if (is_ipopt())
+  if (is_ipopt()) {
     EXPECT_EQ(r.status, SolveStatus::kInfeasible) << r.solver_message;
-  else
+  } else {
     EXPECT_TRUE(r.status == SolveStatus::kInfeasible || r.status == SolveStatus::kNumericalError)
         << ds::to_string(r.status) << ": " << r.solver_message;
+  }
   EXPECT_EQ(r.x.size(), 2);
 }
 
@@ -357,7 +379,9 @@ TEST_P(SolverConformance, ExplicitOptionsOverrideProfile) {
   const ds::SolveResult overridden = run(task, x0);
   EXPECT_EQ(overridden.x, cold.x);
   EXPECT_EQ(overridden.iterations, cold.iterations);
-  if (is_ipopt()) EXPECT_NE(warm.iterations, cold.iterations);
+  if (is_ipopt()) {
+    EXPECT_NE(warm.iterations, cold.iterations);
+  }
 }
 
 TEST_P(SolverConformance, UnknownOptionNamesIt) {
@@ -426,6 +450,20 @@ TEST_F(IpoptSolver, ExactHessian) {
   EXPECT_NEAR(r.objective, 1.0 / 9.0, 1e-8);
 }
 
+TEST_F(IpoptSolver, ExactHessianOfAutoDiffTask) {
+  // Whatever core's AutoDiffTask provides: exact second derivatives are used when present,
+  // otherwise the request is refused with kError.
+  Hs71 task;
+  solver_->set_option("hessian_approximation", "exact");
+  const ds::SolveResult r = solver_->solve(task, Vec(0), (Vec(4) << 1, 5, 5, 1).finished(), {});
+  if (task.has_lagrangian_hessian()) {
+    EXPECT_EQ(r.status, SolveStatus::kConverged) << r.solver_message;
+    EXPECT_NEAR(r.objective, kHs71F, 1e-6);
+  } else {
+    EXPECT_EQ(r.status, SolveStatus::kError) << r.solver_message;
+  }
+}
+
 TEST_F(IpoptSolver, ExactHessianWithoutTaskHessianFails) {
   Hs35 task(false);
   solver_->set_option("hessian_approximation", "exact");
@@ -440,6 +478,16 @@ TEST_F(IpoptSolver, OptionRejectedByIpoptIsNamed) {
   const ds::SolveResult r = solver_->solve(task, Vec(0), Vec::Constant(3, 0.5), {});
   EXPECT_EQ(r.status, SolveStatus::kError);
   EXPECT_NE(r.solver_message.find("linear_solver"), std::string::npos) << r.solver_message;
+}
+
+TEST_F(IpoptSolver, UnavailableLinearSolverIsExplained) {
+  // ma27 is a valid Ipopt value, but the Debian build has no HSL: Ipopt fails at solve time.
+  Hs35 task;
+  solver_->set_option("linear_solver", "ma27");
+  const ds::SolveResult r = solver_->solve(task, Vec(0), Vec::Constant(3, 0.5), {});
+  EXPECT_EQ(r.status, SolveStatus::kError);
+  EXPECT_EQ(r.solver_code, -12);  // Invalid_Option
+  EXPECT_NE(r.solver_message.find("linear_solver=ma27"), std::string::npos) << r.solver_message;
 }
 
 TEST_F(IpoptSolver, AllOptionsAcceptedByIpopt) {

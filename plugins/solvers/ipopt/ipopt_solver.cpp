@@ -496,11 +496,29 @@ class IpoptSolver final : public ds::Solver {
     }
 
     // No console journal unless output is wanted: nothing is printed, not even option errors.
+    // Ipopt's error messages (e.g. "Selected linear solver MA27 not available") are captured in
+    // `ipopt_errors` and appended to solver_message. Declared before `app`, which refers to it.
+    std::ostringstream ipopt_errors;
     Ipopt::SmartPtr<Ipopt::IpoptApplication> app = new Ipopt::IpoptApplication(false);
+    Ipopt::SmartPtr<Ipopt::StreamJournal> error_journal =
+        new Ipopt::StreamJournal("diffusolve_errors", Ipopt::J_ERROR);
+    error_journal->SetOutputStream(&ipopt_errors);
+    app->Jnlst()->AddJournal(Ipopt::GetRawPtr(error_journal));
     const long long print_level = options_.get_int("print_level");
     if (print_level > 0)
       app->Jnlst()->AddFileJournal("console", "stdout",
                                    static_cast<Ipopt::EJournalLevel>(print_level));
+    const auto ipopt_said = [&]() -> std::string {
+      std::string text;
+      for (char c : ipopt_errors.str()) {
+        const bool space = c == '\n' || c == '\t' || c == ' ';
+        if (space && (text.empty() || text.back() == ' ')) continue;
+        text += space ? ' ' : c;
+      }
+      while (!text.empty() && text.back() == ' ') text.pop_back();
+      if (text.size() > 600) text = text.substr(0, 600) + "...";
+      return text.empty() ? text : " (Ipopt: " + text + ")";
+    };
     std::vector<std::string> rejected;
     const auto set = [&](const std::string& key, const std::string& value) {
       const ds::OptionType type = spec_type(key);
@@ -524,7 +542,7 @@ class IpoptSolver final : public ds::Solver {
       r.solver_code = static_cast<int>(Ipopt::Invalid_Option);
       std::string list;
       for (const auto& s : rejected) list += (list.empty() ? "" : ", ") + s;
-      r.solver_message = "Ipopt rejected option(s): " + list;
+      r.solver_message = "Ipopt rejected option(s): " + list + ipopt_said();
       return finish(r);
     }
 
@@ -533,7 +551,8 @@ class IpoptSolver final : public ds::Solver {
     if (status != Ipopt::Solve_Succeeded) {
       r.status = ds::SolveStatus::kError;
       r.solver_code = static_cast<int>(status);
-      r.solver_message = std::string("Ipopt initialisation failed: ") + status_name(status);
+      r.solver_message =
+          std::string("Ipopt initialisation failed: ") + status_name(status) + ipopt_said();
       return finish(r);
     }
 
@@ -562,6 +581,15 @@ class IpoptSolver final : public ds::Solver {
         r.solver_message = status_name(status);
       else
         r.solver_message = std::string(status_name(status)) + ": " + r.solver_message;
+      if (r.status == ds::SolveStatus::kError) r.solver_message += ipopt_said();
+      // Ipopt explains an unusable option value only at a verbose print level.
+      if (status == Ipopt::Invalid_Option) {
+        const std::string& ls = values.at("linear_solver");
+        r.solver_message += ls != "mumps" ? " (linear_solver=" + ls +
+                                                " is not available in this Ipopt build; the Debian "
+                                                "build provides only mumps)"
+                                          : " (an option value is not usable in this Ipopt build)";
+      }
     }
 
     // Objective and violation at the final point, evaluated here (not in Ipopt's scaling).
