@@ -24,6 +24,8 @@
 #include <map>
 #include <sstream>
 #include <string>
+#include <type_traits>
+#include <utility>
 #include <vector>
 
 #include "diffusolve/autodiff_task.hpp"
@@ -32,11 +34,11 @@
 namespace {
 
 // ---- constants of the formulation -------------------------------------------------------------
-constexpr int kSteps = 20;                            // control intervals (zero-order hold)
-constexpr int kCarsControls = 4;                      // (a1, omega1, a2, omega2) per interval
+constexpr int kSteps = 20;                                 // control intervals (zero-order hold)
+constexpr int kCarsControls = 4;                           // (a1, omega1, a2, omega2) per interval
 constexpr int kNumVariables = 1 + kSteps * kCarsControls;  // 81
-constexpr int kNumConditions = 6;                     // (ox1, oy1, ox2, oy2, r1, r2)
-constexpr double kTfMin = 5.0;                        // bounds of t_f (change here)
+constexpr int kNumConditions = 6;                          // (ox1, oy1, ox2, oy2, r1, r2)
+constexpr double kTfMin = 5.0;                             // bounds of t_f (change here)
 constexpr double kTfMax = 20.0;
 constexpr double kControlMax = 1.0;                   // |a|, |omega| <= 1
 constexpr double kCarRadius = 0.2;                    // obstacle clearance r_o + 0.2
@@ -65,31 +67,58 @@ struct Car {
   T px, py, v, th, c, s;
 };
 
+/// s = sin(th), c = cos(th). Generic version (double, torch tensors): two calls.
+template <typename T>
+void sin_cos(const T& th, T& s, T& c) {
+  using std::cos;
+  using std::sin;
+  s = sin(th);
+  c = cos(th);
+}
+/// ceres::Jet: one scalar sincos for both (ceres' own sin and cos each evaluate both).
+template <typename S, int N>
+void sin_cos(const ceres::Jet<S, N>& th, ceres::Jet<S, N>& s, ceres::Jet<S, N>& c) {
+  using std::cos;
+  using std::sin;
+  const S sa = sin(th.a), ca = cos(th.a);
+  s = ceres::Jet<S, N>(sa, ca * th.v);
+  c = ceres::Jet<S, N>(ca, -sa * th.v);
+}
+
+template <typename T>
+struct IsFirstOrderJet : std::false_type {};
+template <int N>
+struct IsFirstOrderJet<ceres::Jet<double, N>> : std::true_type {};
+
+/// Step length h of one RK4 sub-step and the derived h/2, h/6 (shared by all steps).
+template <typename T>
+struct StepSize {
+  T h, half, sixth;
+};
+
 /// One classical RK4 step of length h for px' = v cos th, py' = v sin th, v' = a, th' = omega
 /// with constant (a, omega). Since v and th are linear in time within the step, the stage values
 /// are exact: stages 2 and 3 both see (v + h/2 a, th + h/2 omega) and stage 4 sees the next
 /// step's (v + h a, th + h omega). The classical update px += h/6 (k1 + 2 k2 + 2 k3 + k4) thus
-/// reduces to the Simpson form below, with two sin/cos evaluations instead of four.
+/// reduces to the Simpson form below, with two sin/cos evaluations instead of four (the heading
+/// of stage 4 is carried over as the next step's stage 1). Tested against the plain tableau.
 template <typename T>
-void rk4_step(Car<T>& car, const T& a, const T& w, const T& h) {
-  using std::cos;
-  using std::sin;
-  const T half = 0.5 * h;
-  const T vm = car.v + half * a;
-  const T thm = car.th + half * w;
-  const T cm = cos(thm);
-  const T sm = sin(thm);
-  const T v1 = car.v + h * a;
-  const T th1 = car.th + h * w;
-  const T c1 = cos(th1);
-  const T s1 = sin(th1);
-  const T sixth = h * (1.0 / 6.0);
-  car.px = car.px + sixth * (car.v * car.c + 4.0 * (vm * cm) + v1 * c1);
-  car.py = car.py + sixth * (car.v * car.s + 4.0 * (vm * sm) + v1 * s1);
-  car.v = v1;
-  car.th = th1;
-  car.c = c1;
-  car.s = s1;
+void rk4_step(Car<T>& car, const T& a, const T& w, const StepSize<T>& st) {
+  const T dv = st.half * a, dth = st.half * w;  // half-step increments
+  const T vm = car.v + dv;
+  const T thm = car.th + dth;
+  T sm, cm;
+  sin_cos(thm, sm, cm);
+  T v1 = vm + dv;
+  T th1 = thm + dth;
+  T s1, c1;
+  sin_cos(th1, s1, c1);
+  car.px = car.px + st.sixth * (car.v * car.c + 4.0 * (vm * cm) + v1 * c1);
+  car.py = car.py + st.sixth * (car.v * car.s + 4.0 * (vm * sm) + v1 * s1);
+  car.v = std::move(v1);
+  car.th = std::move(th1);
+  car.c = std::move(c1);
+  car.s = std::move(s1);
 }
 
 /// Integrates both cars over the kSteps control intervals with `substeps` RK4 sub-steps each and
@@ -98,20 +127,20 @@ void rk4_step(Car<T>& car, const T& a, const T& w, const T& h) {
 /// Straight-line in T.
 template <typename T, typename Visit>
 std::array<Car<T>, 2> simulate(const T* x, int substeps, Visit&& visit) {
-  using std::cos;
-  using std::sin;
-  const T zero = x[0] * 0.0;  // a T of the right shape (batched tensors later)
+  const T zero = ds::constant(0.0, x[0]);  // shaped like x[0] (batched tensors later)
   const T h = x[0] * (1.0 / (kSteps * substeps));
-  const T c0 = cos(zero), s0 = sin(zero);
-  Car<T> car1{zero + kStart[0].x, zero + kStart[0].y, zero, zero, c0, s0};
-  Car<T> car2{zero + kStart[1].x, zero + kStart[1].y, zero, zero, c0, s0};
+  const StepSize<T> st{h, 0.5 * h, h * (1.0 / 6.0)};
+  T s0, c0;
+  sin_cos(zero, s0, c0);
+  Car<T> car1{ds::constant(kStart[0].x, x[0]), ds::constant(kStart[0].y, x[0]), zero, zero, c0, s0};
+  Car<T> car2{ds::constant(kStart[1].x, x[0]), ds::constant(kStart[1].y, x[0]), zero, zero, c0, s0};
   int k = 0;
   visit(k, car1, car2);
   for (int i = 0; i < kSteps; ++i) {
     const T* u = x + 1 + kCarsControls * i;
     for (int j = 0; j < substeps; ++j) {
-      rk4_step(car1, u[0], u[1], h);
-      rk4_step(car2, u[2], u[3], h);
+      rk4_step(car1, u[0], u[1], st);
+      rk4_step(car2, u[2], u[3], st);
       visit(++k, car1, car2);
     }
   }
@@ -130,8 +159,8 @@ std::string condition_violation(const double* y) {
   const double d12 = std::hypot(y[0] - y[2], y[1] - y[3]);
   if (d12 < y[4] + y[5])
     return "obstacles overlap: the distance between centres (ox1, oy1) = (" + fmt(y[0]) + ", " +
-           fmt(y[1]) + ") and (ox2, oy2) = (" + fmt(y[2]) + ", " + fmt(y[3]) + ") is " +
-           fmt(d12) + ", expected >= r1 + r2 = " + fmt(y[4] + y[5]);
+           fmt(y[1]) + ") and (ox2, oy2) = (" + fmt(y[2]) + ", " + fmt(y[3]) + ") is " + fmt(d12) +
+           ", expected >= r1 + r2 = " + fmt(y[4] + y[5]);
   for (int o = 0; o < 2; ++o) {
     const double ox = y[2 * o], oy = y[2 * o + 1], r = y[4 + o];
     for (int c = 0; c < 2; ++c) {
@@ -143,8 +172,8 @@ std::string condition_violation(const double* y) {
           return "obstacle " + std::to_string(o + 1) + " (centre (" + fmt(ox) + ", " + fmt(oy) +
                  "), radius " + fmt(r) + ") is too close to the " +
                  (which == 0 ? "start" : "goal") + " of car " + std::to_string(c + 1) + " (" +
-                 fmt(p.x) + ", " + fmt(p.y) + "): distance " + fmt(d) + ", expected >= r + 0.4 = " +
-                 fmt(need);
+                 fmt(p.x) + ", " + fmt(p.y) + "): distance " + fmt(d) +
+                 ", expected >= r + 0.4 = " + fmt(need);
       }
     }
   }
@@ -188,10 +217,7 @@ ds::TaskSpec make_spec(int substeps) {
   return s;
 }
 
-#ifndef TC_CHUNK
-#define TC_CHUNK 16
-#endif
-class TwoCar final : public ds::AutoDiffTask<TwoCar, TC_CHUNK> {
+class TwoCar final : public ds::AutoDiffTask<TwoCar> {
  public:
   using AutoDiffTask::constraints;
   using AutoDiffTask::objective;
@@ -221,27 +247,14 @@ class TwoCar final : public ds::AutoDiffTask<TwoCar, TC_CHUNK> {
 
   template <typename T, typename P>
   void constraints(const T* x, const P* y, T* g, T* /*h*/) const {
-    const int points = kSteps * substeps_;
-    T* g_obstacle = g + 2;
-    T* g_cars = g + 2 + 4 * points;
-    T* g_speed = g + 2 + 5 * points;
-    const P clear1 = sq(y[4] + kCarRadius), clear2 = sq(y[5] + kCarRadius);
-    const double sep2 = sq(kCarSeparation), speed2 = sq(kMaxSpeed);
-    const std::array<Car<T>, 2> end = simulate(x, substeps_, [&](int k, const Car<T>& c1, const Car<T>& c2) {
-      if (k == 0) return;  // initial state: fixed, not constrained
-      const int p = k - 1;
-      T* go = g_obstacle + 4 * p;
-      go[0] = clear1 - (sq(c1.px - y[0]) + sq(c1.py - y[1]));
-      go[1] = clear2 - (sq(c1.px - y[2]) + sq(c1.py - y[3]));
-      go[2] = clear1 - (sq(c2.px - y[0]) + sq(c2.py - y[1]));
-      go[3] = clear2 - (sq(c2.px - y[2]) + sq(c2.py - y[3]));
-      g_cars[p] = sep2 - (sq(c1.px - c2.px) + sq(c1.py - c2.py));
-      g_speed[2 * p] = sq(c1.v) - speed2;
-      g_speed[2 * p + 1] = sq(c2.v) - speed2;
-    });
-    const double goal2 = sq(kGoalRadius);
-    for (int c = 0; c < 2; ++c)
-      g[c] = sq(end[c].px - kGoal[c].x) + sq(end[c].py - kGoal[c].y) - goal2;
+    // First-order Jets (the Jacobian, the hot path): inline everything into one function. GCC
+    // otherwise stops inlining Eigen's small Jet kernels once the translation unit's inline
+    // budget is spent (the nested-Jet Hessian instantiation spends it), which costs ~4x.
+    // Flattening the nested-Jet instantiation too would multiply compile time by ~10.
+    if constexpr (IsFirstOrderJet<T>::value)
+      constraints_flat(x, y, g);
+    else
+      constraints_impl(x, y, g);
   }
 
   ds::Vec sample_condition(ds::Rng& rng) const override {
@@ -279,22 +292,50 @@ class TwoCar final : public ds::AutoDiffTask<TwoCar, TC_CHUNK> {
   std::map<std::string, double> diagnostics(const ds::Vec& x, const ds::Vec& y) const override {
     check_inputs(x, y, "diagnostics");
     double min_obstacle = std::numeric_limits<double>::infinity(), min_car = min_obstacle;
-    simulate(x.data(), kDiagnosticSubsteps,
-             [&](int, const Car<double>& c1, const Car<double>& c2) {
-               for (const Car<double>* c : {&c1, &c2})
-                 for (int o = 0; o < 2; ++o)
-                   min_obstacle = std::min(min_obstacle, std::hypot(c->px - y[2 * o],
-                                                                    c->py - y[2 * o + 1]) -
-                                                             (y[4 + o] + kCarRadius));
-               min_car = std::min(min_car, std::hypot(c1.px - c2.px, c1.py - c2.py) -
-                                               kCarSeparation);
-             });
+    simulate(x.data(), kDiagnosticSubsteps, [&](int, const Car<double>& c1, const Car<double>& c2) {
+      for (const Car<double>* c : {&c1, &c2})
+        for (int o = 0; o < 2; ++o)
+          min_obstacle = std::min(min_obstacle, std::hypot(c->px - y[2 * o], c->py - y[2 * o + 1]) -
+                                                    (y[4 + o] + kCarRadius));
+      min_car = std::min(min_car, std::hypot(c1.px - c2.px, c1.py - c2.py) - kCarSeparation);
+    });
     return {{"interstep_min_obstacle_margin", min_obstacle},
             {"interstep_min_car_margin", min_car},
             {"interstep_clear", (min_obstacle >= -1e-6 && min_car >= -1e-6) ? 1.0 : 0.0}};
   }
 
  private:
+  template <typename T, typename P>
+  [[gnu::flatten]] void constraints_flat(const T* x, const P* y, T* g) const {
+    constraints_impl(x, y, g);
+  }
+
+  template <typename T, typename P>
+  void constraints_impl(const T* x, const P* y, T* g) const {
+    const int points = kSteps * substeps_;
+    T* g_obstacle = g + 2;
+    T* g_cars = g + 2 + 4 * points;
+    T* g_speed = g + 2 + 5 * points;
+    const P clear1 = sq(y[4] + kCarRadius), clear2 = sq(y[5] + kCarRadius);
+    const double sep2 = sq(kCarSeparation), speed2 = sq(kMaxSpeed);
+    const std::array<Car<T>, 2> end =
+        simulate(x, substeps_, [&](int k, const Car<T>& c1, const Car<T>& c2) {
+          if (k == 0) return;  // initial state: fixed, not constrained
+          const int p = k - 1;
+          T* go = g_obstacle + 4 * p;
+          go[0] = clear1 - (sq(c1.px - y[0]) + sq(c1.py - y[1]));
+          go[1] = clear2 - (sq(c1.px - y[2]) + sq(c1.py - y[3]));
+          go[2] = clear1 - (sq(c2.px - y[0]) + sq(c2.py - y[1]));
+          go[3] = clear2 - (sq(c2.px - y[2]) + sq(c2.py - y[3]));
+          g_cars[p] = sep2 - (sq(c1.px - c2.px) + sq(c1.py - c2.py));
+          g_speed[2 * p] = sq(c1.v) - speed2;
+          g_speed[2 * p + 1] = sq(c2.v) - speed2;
+        });
+    const double goal2 = sq(kGoalRadius);
+    for (int c = 0; c < 2; ++c)
+      g[c] = sq(end[c].px - kGoal[c].x) + sq(end[c].py - kGoal[c].y) - goal2;
+  }
+
   void check_inputs(const ds::Vec& x, const ds::Vec& y, const std::string& what) const {
     ds::check_point(*this, x, "x given to " + what);
     if (y.size() != kNumConditions)

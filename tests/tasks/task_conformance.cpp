@@ -36,7 +36,9 @@ ds::Vec random_point(const ds::Task& task, ds::Rng& rng) {
   return x;
 }
 
-bool all_finite(const ds::Vec& v) { return v.allFinite(); }
+bool all_finite(const ds::Vec& v) {
+  return v.allFinite();
+}
 
 /// Expects `f` to throw ds::InvalidInput whose message contains every string in `needles`.
 void expect_invalid(const std::function<void()>& f, const std::vector<std::string>& needles,
@@ -169,8 +171,8 @@ TEST_P(TaskConformance, JacobianMatchesFiniteDifferences) {
           const double cp = r < mi ? gp[r] : hp[r - mi], cm = r < mi ? gm[r] : hm[r - mi];
           const double fd = (cp - cm) / (2 * step);
           // truncation (relative) + round-off of the difference quotient (eps * |c| / step)
-          const double tol = 1e-5 * (1 + std::abs(jac(r, i))) +
-                             1e-13 * (1 + std::abs(c0[r])) / step;
+          const double tol =
+              1e-5 * (1 + std::abs(jac(r, i))) + 1e-13 * (1 + std::abs(c0[r])) / step;
           const double err = std::abs(jac(r, i) - fd);
           worst = std::max(worst, err / tol);
           if (err > tol && ++failures <= 5) {
@@ -204,6 +206,64 @@ TEST_P(TaskConformance, ObjectiveGradientMatchesFiniteDifferences) {
             << "d J / d x[" << i << "]";
       }
     }
+  }
+}
+
+/// sigma * grad J + jac^T [lambda_g; lambda_h], from first derivatives only.
+ds::Vec lagrangian_gradient(const ds::Task& t, const ds::Vec& x, const ds::Vec& y, double sigma,
+                            const ds::Vec& lambda) {
+  ds::Vec grad, g, h;
+  ds::RowMat jac;
+  t.objective_gradient(x, y, grad);
+  t.constraint_jacobian(x, y, g, h, jac);
+  return sigma * grad + jac.transpose() * lambda;
+}
+
+TEST_P(TaskConformance, LagrangianHessianMatchesFiniteDifferences) {
+  const ds::Task& t = *task_;
+  if (!t.has_lagrangian_hessian()) GTEST_SKIP() << "task provides no exact Hessian";
+  const int n = t.num_variables(), mi = t.num_inequalities(), m = t.num_constraints();
+  const std::vector<std::pair<int, int>> nz = t.hessian_sparsity();
+  const std::set<std::pair<int, int>> pattern(nz.begin(), nz.end());
+  for (const auto& [r, c] : nz) ASSERT_TRUE(r >= 0 && r < n && c >= 0 && c <= r);
+  ds::Rng rng(2718);
+  const std::vector<ds::Vec> ys = t.test_conditions(2);
+  for (std::size_t yi = 0; yi < ys.size(); ++yi) {
+    const ds::Vec& y = ys[yi];
+    const ds::Vec x = random_point(t, rng);
+    const double sigma = 0.7;
+    ds::Vec lambda(m);
+    for (int r = 0; r < m; ++r) lambda[r] = r < mi ? rng.uniform(0, 1) : rng.uniform(-1, 1);
+    ds::Mat hess;
+    t.lagrangian_hessian(x, y, sigma, lambda.head(mi), lambda.tail(m - mi), hess);
+    ASSERT_EQ(hess.rows(), n);
+    ASSERT_EQ(hess.cols(), n);
+    EXPECT_TRUE(hess.allFinite());
+    EXPECT_LE((hess - hess.transpose()).cwiseAbs().maxCoeff(),
+              1e-12 * (1 + hess.cwiseAbs().maxCoeff()));
+    const ds::Vec gl = lagrangian_gradient(t, x, y, sigma, lambda);
+    int failures = 0;
+    for (int i = 0; i < n; ++i) {
+      const double step = 1e-6 * std::max(1.0, std::abs(x[i]));
+      ds::Vec xp = x, xm = x;
+      xp[i] += step;
+      xm[i] -= step;
+      const ds::Vec fd = (lagrangian_gradient(t, xp, y, sigma, lambda) -
+                          lagrangian_gradient(t, xm, y, sigma, lambda)) /
+                         (2 * step);
+      for (int r = 0; r < n; ++r) {
+        const double tol = 1e-5 * (1 + std::abs(hess(r, i))) + 1e-13 * (1 + std::abs(gl[r])) / step;
+        if (std::abs(hess(r, i) - fd[r]) > tol && ++failures <= 5) {
+          ADD_FAILURE() << "condition " << yi << ": H(" << r << ", " << i << ") = " << hess(r, i)
+                        << ", FD of the Lagrangian gradient " << fd[r];
+        }
+        if (r >= i && hess(r, i) != 0.0 && pattern.count({r, i}) == 0 && ++failures <= 5) {
+          ADD_FAILURE() << "non-zero Hessian entry (" << r << ", " << i
+                        << ") not in hessian_sparsity()";
+        }
+      }
+    }
+    EXPECT_EQ(failures, 0);
   }
 }
 

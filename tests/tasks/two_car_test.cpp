@@ -2,6 +2,7 @@
 // the substeps option, diagnostics, and the generator's determinism.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <array>
 #include <chrono>
 #include <cmath>
@@ -51,8 +52,7 @@ ds::Vec make_y(double ox1, double oy1, double ox2, double oy2, double r1, double
 
 ds::Vec random_point(const ds::Task& t, ds::Rng& rng) {
   ds::Vec x(t.num_variables());
-  for (int i = 0; i < x.size(); ++i)
-    x[i] = rng.uniform(t.lower_bounds()[i], t.upper_bounds()[i]);
+  for (int i = 0; i < x.size(); ++i) x[i] = rng.uniform(t.lower_bounds()[i], t.upper_bounds()[i]);
   return x;
 }
 
@@ -345,16 +345,27 @@ TEST_F(TwoCarTest, TimingOfConstraintsAndJacobian) {
   const ds::Vec x = random_point(*task_, rng);
   ds::Vec g, h;
   ds::RowMat jac;
+  // Minimum over 5 blocks of the mean time per call (robust against other load).
   auto time_us = [](const std::function<void()>& f, int reps) {
     f();
-    const auto t0 = std::chrono::steady_clock::now();
-    for (int i = 0; i < reps; ++i) f();
-    const auto t1 = std::chrono::steady_clock::now();
-    return std::chrono::duration<double, std::micro>(t1 - t0).count() / reps;
+    double best = 1e300;
+    for (int block = 0; block < 5; ++block) {
+      const auto t0 = std::chrono::steady_clock::now();
+      for (int i = 0; i < reps; ++i) f();
+      const auto t1 = std::chrono::steady_clock::now();
+      best = std::min(best, std::chrono::duration<double, std::micro>(t1 - t0).count() / reps);
+    }
+    return best;
   };
-  const double tc = time_us([&] { task_->constraints(x, y, g, h); }, 20000);
-  const double tj = time_us([&] { task_->constraint_jacobian(x, y, g, h, jac); }, 2000);
+  const double tc = time_us([&] { task_->constraints(x, y, g, h); }, 4000);
+  const double tj = time_us([&] { task_->constraint_jacobian(x, y, g, h, jac); }, 400);
   std::printf("two_car: constraints %.2f us/call, constraint_jacobian %.2f us/call\n", tc, tj);
+  if (task_->has_lagrangian_hessian()) {
+    ds::Mat hess;
+    const ds::Vec lg = ds::Vec::Constant(task_->num_inequalities(), 0.5), lh;
+    const double th = time_us([&] { task_->lagrangian_hessian(x, y, 1.0, lg, lh, hess); }, 3);
+    std::printf("two_car: lagrangian_hessian %.1f us/call\n", th);
+  }
   RecordProperty("constraints_us", std::to_string(tc));
   RecordProperty("constraint_jacobian_us", std::to_string(tj));
   EXPECT_LT(tj, 5000.0);  // loose: only catches pathologies (tests may run under load)

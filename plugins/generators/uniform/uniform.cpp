@@ -42,17 +42,16 @@ class Uniform final : public ds::Generator {
     const int n = task.num_variables();
     if (lo.size() != n || hi.size() != n)
       throw ds::InvalidInput("generator 'uniform': task '" + task.name() + "' has " +
-                             std::to_string(lo.size()) + " lower and " +
-                             std::to_string(hi.size()) + " upper bounds, expected " +
-                             std::to_string(n));
+                             std::to_string(lo.size()) + " lower and " + std::to_string(hi.size()) +
+                             " upper bounds, expected " + std::to_string(n));
     const auto& names = task.spec().variable_names;
     for (int i = 0; i < n; ++i) {
       if (std::isfinite(lo[i]) && std::isfinite(hi[i]) && lo[i] <= hi[i]) continue;
-      const std::string label =
-          i < static_cast<int>(names.size()) ? names[i] + " (index " + std::to_string(i) + ")"
-                                             : "index " + std::to_string(i);
-      throw ds::InvalidInput("generator 'uniform': variable " + label + " of task '" +
-                             task.name() + "' has bounds [" + std::to_string(lo[i]) + ", " +
+      const std::string label = i < static_cast<int>(names.size())
+                                    ? names[i] + " (index " + std::to_string(i) + ")"
+                                    : "index " + std::to_string(i);
+      throw ds::InvalidInput("generator 'uniform': variable " + label + " of task '" + task.name() +
+                             "' has bounds [" + std::to_string(lo[i]) + ", " +
                              std::to_string(hi[i]) +
                              "], expected finite bounds with lower <= upper");
     }

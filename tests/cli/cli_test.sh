@@ -1,0 +1,90 @@
+#!/usr/bin/env bash
+# dsrun end to end: a small real run with JSON checks, list/info, and every bad input giving one
+# clear message and the documented non-zero exit code.
+set -uo pipefail
+build=$1 py=$2
+dsrun=$build/dsrun
+tp=$build/tests/plugins
+work=$(mktemp -d /tmp/ds_cli_XXXXXX)
+trap 'rm -rf "$work"' EXIT
+fail=0
+ok() { echo "ok: $*"; }
+bad() { echo "FAIL: $*"; fail=1; }
+
+# expect CODE PATTERN -- command...: exit code and a message matching PATTERN on stderr.
+expect() {
+  local code=$1 pattern=$2
+  shift 3
+  "$@" > "$work/out" 2> "$work/err"
+  local rc=$?
+  if [ "$rc" -ne "$code" ]; then bad "exit $rc (wanted $code): $*"; cat "$work/err"; return; fi
+  if ! grep -qE -- "$pattern" "$work/err"; then bad "message /$pattern/ missing: $*"; cat "$work/err"; return; fi
+  if grep -qiE "terminate called|Segmentation|core dumped" "$work/err"; then bad "crash: $*"; return; fi
+  ok "$* -> $code"
+}
+
+# A real run on two_car with ipopt: JSON keys the issue names.
+if "$dsrun" --task "$build/plugins/libtwo_car.so" --generator uniform --solver ipopt --samples 4 \
+     --conditions 2 --seed 1 --jobs 2 --no-progress --out "$work/run" --json "$work/s.json" > "$work/run.out"; then
+  "$py" - "$work/s.json" "$work/run/records.jsonl" <<'PY' && ok "two_car run JSON" || bad "two_car run JSON"
+import json, sys
+s = json.load(open(sys.argv[1]))
+for k in ["task", "generator", "solver", "samples", "seed", "feasible_optimal_ratio", "time_s",
+          "best_objective", "vendi_samples", "vendi_solutions", "violation_raw",
+          "feasible_ratio_raw", "provenance"]:
+    assert k in s, k
+for k in ["mean", "std", "q25", "median"]:
+    assert k in s["time_s"] and k in s["violation_raw"], k
+assert s["task"] == "two_car" and s["solver"] == "ipopt" and s["generator"] == "uniform"
+assert s["samples"] == 4 and s["seed"] == 1 and 0 <= s["feasible_optimal_ratio"] <= 1
+p = s["provenance"]
+for k in ["seed", "git_revision", "machine", "plugins", "solver_options", "command"]:
+    assert k in p, k
+recs = [json.loads(l) for l in open(sys.argv[2])]
+assert len(recs) == 4 and sorted(r["index"] for r in recs) == [0, 1, 2, 3]
+assert all(len(r["x"]) == 81 for r in recs)
+PY
+else
+  bad "two_car run failed"; cat "$work/run.out"
+fi
+
+# Same seed, different worker counts: identical solutions.
+"$dsrun" --task "$tp/libtoy.so" --solver "$tp/libsolver_toy.so" --samples 9 --jobs 1 -q --out "$work/j1"
+"$dsrun" --task "$tp/libtoy.so" --solver "$tp/libsolver_toy.so" --samples 9 --jobs 2 -q --out "$work/j2"
+"$py" - "$work/j1/records.jsonl" "$work/j2/records.jsonl" <<'PY' && ok "jobs 1 == jobs 2" || bad "jobs 1 != jobs 2"
+import json, sys
+a = sorted((json.loads(l) for l in open(sys.argv[1])), key=lambda r: r["index"])
+b = sorted((json.loads(l) for l in open(sys.argv[2])), key=lambda r: r["index"])
+assert [r["x"] for r in a] == [r["x"] for r in b]
+PY
+
+"$dsrun" list > "$work/list" && grep -q two_car "$work/list" && grep -q ipopt "$work/list" && grep -q slsqp "$work/list" \
+  && grep -q uniform "$work/list" && ok "list" || bad "list"
+"$dsrun" info --task two_car > "$work/info" && grep -q "variables n = 81" "$work/info" && grep -q substeps "$work/info" \
+  && ok "info --task" || bad "info --task"
+"$dsrun" info --solver ipopt > "$work/info" && grep -q "tol" "$work/info" && ok "info --solver" || bad "info --solver"
+"$dsrun" --task "$tp/libtoy.so" --solver "$tp/libsolver_toy.so" --samples 3 -q --records-format csv --out "$work/csv" \
+  && [ "$(wc -l < "$work/csv/records.csv")" -eq 4 ] && ok "csv records" || bad "csv records"
+
+T="$tp/libtoy.so"; S="$tp/libsolver_toy.so"
+expect 2 "samples -5: expected at least 1" -- "$dsrun" --task "$T" --solver "$S" --samples -5
+expect 2 "condition entry 0 of task 'toy' is not finite" -- "$dsrun" --task "$T" --solver "$S" --condition nan
+expect 2 "has 2 values, expected 1" -- "$dsrun" --task "$T" --solver "$S" --condition 1,2
+expect 2 "'abc' is not a number" -- "$dsrun" --task "$T" --solver "$S" --condition abc
+expect 2 "expected a value in \[-1, 2\]" -- "$dsrun" --task "$T" --solver "$S" --condition 7
+expect 3 "no task plugin named 'nosuch'" -- "$dsrun" --task nosuch
+expect 3 "no solver plugin named 'nosuch'" -- "$dsrun" --task "$T" --solver nosuch
+expect 3 "is a solver plugin .* but a task plugin was expected" -- "$dsrun" --task "$S"
+expect 3 "ABI version" -- "$dsrun" --task "$tp/libbad_abi.so"
+expect 3 "no entry symbol" -- "$dsrun" --task "$tp/libno_entry.so"
+expect 3 "not a loadable shared library" -- "$dsrun" --task "$tp/libnot_a_library.so"
+expect 3 "plugin file not found" -- "$dsrun" --task ./nope/libx.so
+expect 2 "unknown option 'bogus'" -- "$dsrun" --task "$T" --solver "$S" --solver-opt bogus=1
+expect 2 "option 'max_iter': invalid value 'x'" -- "$dsrun" --task "$T" --solver "$S" --solver-opt max_iter=x
+expect 2 "expected NAME=VALUE" -- "$dsrun" --task "$T" --solver "$S" --task-opt fault
+expect 2 "jsonl or csv" -- "$dsrun" --task "$T" --solver "$S" --records-format xml
+expect 2 "task is required" -- "$dsrun"
+expect 2 "needs --task, --solver or --generator" -- "$dsrun" info
+expect 2 "samples: Value abc could not be converted|could not be converted" -- "$dsrun" --task "$T" --samples abc
+
+exit $fail

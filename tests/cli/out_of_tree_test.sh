@@ -1,0 +1,30 @@
+#!/usr/bin/env bash
+# Installs this build into a temporary prefix, builds examples/out_of_tree_task against the
+# installed CMake package, and solves it through the installed dsrun with both solvers.
+set -euo pipefail
+build=$1 src=$2 py=$3
+work=$(mktemp -d /tmp/ds_oot_XXXXXX)
+trap 'rm -rf "$work"' EXIT
+cmake --install "$build" --prefix "$work/prefix" > "$work/install.log"
+test -x "$work/prefix/bin/dsrun"
+test -f "$work/prefix/plugins/libtwo_car.so"
+test -f "$work/prefix/include/diffusolve/autodiff_task.hpp"
+cmake -S "$src/examples/out_of_tree_task" -B "$work/example" -G Ninja \
+  -DCMAKE_PREFIX_PATH="$work/prefix" -DCMAKE_BUILD_TYPE=Release > "$work/configure.log"
+cmake --build "$work/example" > "$work/build.log"
+# The documented invocation works from the prefix: plugins/ beside the directory we run from.
+cd "$work/prefix"
+bin/dsrun list | grep -q two_car
+for solver in ipopt slsqp; do
+  bin/dsrun --task "$work/example/libpoint_mass.so" --solver "$solver" --samples 8 --seed 3 \
+    --jobs 2 --no-progress --json "$work/$solver.json" > "$work/$solver.out"
+  "$py" - "$work/$solver.json" "$solver" <<'PY'
+import json, sys
+s = json.load(open(sys.argv[1]))
+assert s["task"] == "point_mass" and s["solver"] == sys.argv[2], s
+assert s["feasible_optimal_ratio"] > 0, s["status_counts"]
+print(sys.argv[2], "ratio", s["feasible_optimal_ratio"], "best", s["best_objective"])
+PY
+done
+bin/dsrun --task plugins/libtwo_car.so --samples 2 --conditions 1 --no-progress -q --json "$work/tc.json"
+echo "out-of-tree plugin built against the installed package and solved with ipopt and slsqp"
