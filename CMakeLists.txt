@@ -39,8 +39,10 @@ add_custom_target(ds_git_revision BYPRODUCTS ${CMAKE_BINARY_DIR}/generated/ds_gi
 include(DiffusolvePlugin)
 
 add_subdirectory(core)
+add_subdirectory(cr3bp)
 add_subdirectory(plugins)
 add_subdirectory(apps/dsrun)
+add_subdirectory(bench)
 
 if(DS_BUILD_TESTS)
   enable_testing()

@@ -18,7 +18,7 @@ function(ds_add_test name)
 endfunction()
 
 add_subdirectory(plugins)
-foreach(dir core solvers tasks cli)
+foreach(dir core solvers tasks cr3bp cli)
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${dir}/CMakeLists.txt)
     add_subdirectory(${dir})
   endif()

@@ -44,11 +44,13 @@ struct Args {
 };
 
 json stats_json(const ds::Stats& s) {
-  return {{"count", s.count}, {"mean", s.mean},     {"std", s.std}, {"q25", s.q25},
-          {"median", s.median}, {"q75", s.q75},     {"min", s.min}, {"max", s.max}};
+  return {{"count", s.count},   {"mean", s.mean}, {"std", s.std}, {"q25", s.q25},
+          {"median", s.median}, {"q75", s.q75},   {"min", s.min}, {"max", s.max}};
 }
 
-json vec_json(const ds::Vec& v) { return std::vector<double>(v.data(), v.data() + v.size()); }
+json vec_json(const ds::Vec& v) {
+  return std::vector<double>(v.data(), v.data() + v.size());
+}
 
 ds::Vec parse_condition(const std::string& text, int k, const std::string& task) {
   std::vector<double> vals;
@@ -159,7 +161,8 @@ void print_options(const ds::OptionSet& o) {
               << ")";
     if (!s.choices.empty()) {
       std::cout << " {";
-      for (std::size_t i = 0; i < s.choices.size(); ++i) std::cout << (i ? "|" : "") << s.choices[i];
+      for (std::size_t i = 0; i < s.choices.size(); ++i)
+        std::cout << (i ? "|" : "") << s.choices[i];
       std::cout << "}";
     }
     std::cout << "\n      " << s.doc << "\n";
@@ -214,9 +217,9 @@ int cmd_info(const Args& a, bool task_given, bool solver_given, bool generator_g
     const ds::TaskSpec& s = task->spec();
     std::cout << "task " << s.name << " — " << s.description << "\n  plugin: " << d.path
               << "\n  variables n = " << s.num_variables << ", conditions k = " << s.num_conditions
-              << ", inequalities = " << s.num_inequalities
-              << ", equalities = " << s.num_equalities << "\n  protocol: " << s.protocol_conditions
-              << " test conditions (seed " << s.protocol_seed << ")";
+              << ", inequalities = " << s.num_inequalities << ", equalities = " << s.num_equalities
+              << "\n  protocol: " << s.protocol_conditions << " test conditions (seed "
+              << s.protocol_seed << ")";
     if (s.objective_threshold < 1e299)
       std::cout << ", training filter J <= " << s.objective_threshold;
     std::cout << "\nvariable bounds:\n";
@@ -281,7 +284,8 @@ void print_summary(const ds::ExperimentSummary& s, const std::string& header) {
 }
 
 int cmd_run(const Args& a, const std::string& command_line) {
-  if (a.task.empty()) throw ds::InvalidInput("--task is required (a path or a name; see dsrun list)");
+  if (a.task.empty())
+    throw ds::InvalidInput("--task is required (a path or a name; see dsrun list)");
   if (a.samples < 1)
     throw ds::InvalidInput("--samples " + std::to_string(a.samples) + ": expected at least 1");
   if (a.jobs < 0) throw ds::InvalidInput("--jobs " + std::to_string(a.jobs) + ": expected >= 1");
@@ -301,8 +305,7 @@ int cmd_run(const Args& a, const std::string& command_line) {
 
   ds::ExperimentRequest req;
   if (!a.condition.empty()) {
-    if (a.conditions > 0)
-      throw ds::InvalidInput("--conditions and --condition exclude each other");
+    if (a.conditions > 0) throw ds::InvalidInput("--conditions and --condition exclude each other");
     for (const auto& c : a.condition) {
       ds::Vec y = parse_condition(c, task->num_conditions(), task->name());
       try {
@@ -324,8 +327,7 @@ int cmd_run(const Args& a, const std::string& command_line) {
   req.pool.workers = a.jobs;
   req.pool.in_process = a.in_process;
   req.pool.hard_timeout_s =
-      a.hard_timeout >= 0 ? a.hard_timeout
-                          : (a.time_limit > 0 ? a.time_limit * 1.5 + 1.0 : 0.0);
+      a.hard_timeout >= 0 ? a.hard_timeout : (a.time_limit > 0 ? a.time_limit * 1.5 + 1.0 : 0.0);
 
   if (!a.out.empty()) {
     ::mkdir(a.out.c_str(), 0755);
@@ -335,11 +337,10 @@ int cmd_run(const Args& a, const std::string& command_line) {
   }
   RecordWriter writer(a.out, a.records_format);
   const int workers = a.in_process ? 1 : (a.jobs > 0 ? a.jobs : ds::available_cores());
-  const std::string header = "diffusolve: task " + task->name() + ", generator " + gd.name +
-                             ", solver " + sd.name + ", " + std::to_string(a.samples) +
-                             " samples over " + std::to_string(req.conditions.size()) +
-                             " conditions, seed " + std::to_string(a.seed) + ", " +
-                             std::to_string(workers) + " worker(s)";
+  const std::string header =
+      "diffusolve: task " + task->name() + ", generator " + gd.name + ", solver " + sd.name + ", " +
+      std::to_string(a.samples) + " samples over " + std::to_string(req.conditions.size()) +
+      " conditions, seed " + std::to_string(a.seed) + ", " + std::to_string(workers) + " worker(s)";
   if (!a.quiet) std::fprintf(stderr, "%s\n", header.c_str());
   dsrun::ProgressBar bar("solving", !a.no_progress && !a.quiet);
   ds::ExperimentResult res = ds::run_experiment(
@@ -356,8 +357,11 @@ int cmd_run(const Args& a, const std::string& command_line) {
       {"command", command_line},
       {"timestamp_utc", ds::utc_timestamp()},
       {"machine",
-       {{"hostname", m.hostname}, {"cpu", m.cpu_model}, {"cores", m.cores},
-        {"memory_gib", m.memory_gib}, {"os", m.os}}},
+       {{"hostname", m.hostname},
+        {"cpu", m.cpu_model},
+        {"cores", m.cores},
+        {"memory_gib", m.memory_gib},
+        {"os", m.os}}},
       {"workers", workers},
       {"plugins",
        {{"task", {{"path", td.path}, {"sha256", ds::sha256_file(td.path)}}},
@@ -369,14 +373,18 @@ int cmd_run(const Args& a, const std::string& command_line) {
       {"generator_provenance", generator->provenance()},
       {"time_limit_s", a.time_limit},
       {"hard_timeout_s", req.pool.hard_timeout_s},
-      {"verify", {{"constraint_tol", req.verify.constraint_tol},
-                  {"bound_tol", req.verify.bound_tol}}},
+      {"verify",
+       {{"constraint_tol", req.verify.constraint_tol}, {"bound_tol", req.verify.bound_tol}}},
   };
   json conds = json::array();
   for (const auto& c : s.conditions)
-    conds.push_back({{"condition", c.condition}, {"y", vec_json(c.y)}, {"samples", c.samples},
-                     {"successes", c.successes}, {"distinct_solutions", c.distinct_solutions},
-                     {"best_objective", c.best_objective}, {"vendi_samples", c.vendi_samples},
+    conds.push_back({{"condition", c.condition},
+                     {"y", vec_json(c.y)},
+                     {"samples", c.samples},
+                     {"successes", c.successes},
+                     {"distinct_solutions", c.distinct_solutions},
+                     {"best_objective", c.best_objective},
+                     {"vendi_samples", c.vendi_samples},
                      {"vendi_solutions", c.vendi_solutions}});
   json summary = {
       {"task", task->name()},
@@ -428,33 +436,51 @@ int main(int argc, char** argv) {
   std::string command_line;
   for (int i = 0; i < argc; ++i) command_line += (i ? " " : "") + std::string(argv[i]);
   Args a;
-  CLI::App app{"diffusolve: diverse locally optimal solutions of trajectory problems, fast.\n"
-               "Runs generate -> solve -> verify; see also the subcommands."};
+  CLI::App app{
+      "diffusolve: diverse locally optimal solutions of trajectory problems, fast.\n"
+      "Runs generate -> solve -> verify; see also the subcommands."};
   app.set_version_flag("--version", ds::version() + " (" + ds::git_revision() + ")");
-  auto* task_opt = app.add_option("--task", a.task, "Task plugin: a path (plugins/libtwo_car.so) or a name (two_car)");
-  auto* solver_opt = app.add_option("--solver", a.solver, "Solver plugin: ipopt or slsqp, or a path")->capture_default_str();
-  auto* gen_opt = app.add_option("--generator", a.generator, "Generator plugin: uniform, ..., or a path")->capture_default_str();
-  app.add_option("--samples", a.samples, "Total number of initial guesses over all conditions")->capture_default_str();
-  app.add_option("--seed", a.seed, "Seed of the generator (per condition: derived from it)")->capture_default_str();
-  app.add_option("--conditions", a.conditions, "Number of the task's protocol test conditions (default: the task's protocol)");
-  app.add_option("--condition", a.condition, "An explicit condition y, comma-separated (repeatable)");
+  auto* task_opt = app.add_option(
+      "--task", a.task, "Task plugin: a path (plugins/libtwo_car.so) or a name (two_car)");
+  auto* solver_opt =
+      app.add_option("--solver", a.solver, "Solver plugin: ipopt or slsqp, or a path")
+          ->capture_default_str();
+  auto* gen_opt =
+      app.add_option("--generator", a.generator, "Generator plugin: uniform, ..., or a path")
+          ->capture_default_str();
+  app.add_option("--samples", a.samples, "Total number of initial guesses over all conditions")
+      ->capture_default_str();
+  app.add_option("--seed", a.seed, "Seed of the generator (per condition: derived from it)")
+      ->capture_default_str();
+  app.add_option("--conditions", a.conditions,
+                 "Number of the task's protocol test conditions (default: the task's protocol)");
+  app.add_option("--condition", a.condition,
+                 "An explicit condition y, comma-separated (repeatable)");
   app.add_option("--jobs,-j", a.jobs, "Worker processes (default: number of cores)");
-  app.add_flag("--in-process", a.in_process, "Solve in the dsrun process (debugging; no crash isolation)");
+  app.add_flag("--in-process", a.in_process,
+               "Solve in the dsrun process (debugging; no crash isolation)");
   app.add_option("--out", a.out, "Directory for records (one per solve) and summary.json");
-  app.add_option("--records-format", a.records_format, "Records format: jsonl or csv")->capture_default_str();
+  app.add_option("--records-format", a.records_format, "Records format: jsonl or csv")
+      ->capture_default_str();
   app.add_option("--json", a.json_file, "Write the summary as one JSON object to this file");
-  app.add_option("--solver-opt", a.solver_opts, "Solver option NAME=VALUE (repeatable; dsrun info --solver S lists them)");
+  app.add_option("--solver-opt", a.solver_opts,
+                 "Solver option NAME=VALUE (repeatable; dsrun info --solver S lists them)");
   app.add_option("--task-opt", a.task_opts, "Task option NAME=VALUE (repeatable)");
   app.add_option("--generator-opt", a.generator_opts, "Generator option NAME=VALUE (repeatable)");
-  app.add_option("--time-limit", a.time_limit, "Per-solve time limit in seconds for the solver (0 = none)");
-  app.add_option("--hard-timeout", a.hard_timeout, "Kill a worker whose solve runs longer (s; default 1.5 x time limit + 1, none without a time limit)");
-  app.add_option("--feas-tol", a.feas_tol, "Verification: max constraint violation allowed")->capture_default_str();
+  app.add_option("--time-limit", a.time_limit,
+                 "Per-solve time limit in seconds for the solver (0 = none)");
+  app.add_option("--hard-timeout", a.hard_timeout,
+                 "Kill a worker whose solve runs longer (s; default 1.5 x time limit + 1, none "
+                 "without a time limit)");
+  app.add_option("--feas-tol", a.feas_tol, "Verification: max constraint violation allowed")
+      ->capture_default_str();
   app.add_flag("--no-progress", a.no_progress, "No progress bar");
   app.add_flag("--quiet,-q", a.quiet, "Print nothing but errors");
   app.fallthrough();
   auto* run = app.add_subcommand("run", "Generate, solve and verify (the default command)");
   auto* list = app.add_subcommand("list", "List the plugins found on the search path");
-  auto* info = app.add_subcommand("info", "Describe a task, solver or generator (--task/--solver/--generator)");
+  auto* info = app.add_subcommand(
+      "info", "Describe a task, solver or generator (--task/--solver/--generator)");
   app.require_subcommand(0, 1);
   try {
     app.parse(argc, argv);
@@ -463,7 +489,8 @@ int main(int argc, char** argv) {
   }
   try {
     if (*list) return cmd_list();
-    if (*info) return cmd_info(a, task_opt->count() > 0, solver_opt->count() > 0, gen_opt->count() > 0);
+    if (*info)
+      return cmd_info(a, task_opt->count() > 0, solver_opt->count() > 0, gen_opt->count() > 0);
     (void)run;
     return cmd_run(a, command_line);
   } catch (const ds::PluginError& e) {

@@ -12,7 +12,9 @@ namespace dsrun {
 class ProgressBar {
  public:
   ProgressBar(std::string label, bool enabled)
-      : label_(std::move(label)), enabled_(enabled), tty_(::isatty(2) != 0),
+      : label_(std::move(label)),
+        enabled_(enabled),
+        tty_(::isatty(2) != 0),
         start_(std::chrono::steady_clock::now()) {}
 
   void update(std::size_t done, std::size_t total, int successes) {
@@ -21,7 +23,8 @@ class ProgressBar {
         std::chrono::duration<double>(std::chrono::steady_clock::now() - start_).count();
     const double rate = elapsed > 0 ? static_cast<double>(done) / elapsed : 0.0;
     const double eta = rate > 0 ? static_cast<double>(total - done) / rate : 0.0;
-    const int pct = static_cast<int>(100.0 * static_cast<double>(done) / static_cast<double>(total));
+    const int pct =
+        static_cast<int>(100.0 * static_cast<double>(done) / static_cast<double>(total));
     if (!tty_) {
       if (pct / 10 == last_decile_ && done != total) return;
       last_decile_ = pct / 10;

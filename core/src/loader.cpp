@@ -107,31 +107,31 @@ OpenPlugin open_plugin(const std::string& name_or_path, std::uint32_t kind) {
   void* h = ::dlopen(p.path.c_str(), RTLD_NOW | RTLD_LOCAL);
   if (h == nullptr) {
     const char* err = ::dlerror();
-    throw PluginError(PluginErrorCode::kNotLoadable,
-                      "cannot load plugin " + p.path + " (not a loadable shared library?): " +
-                          (err ? err : "unknown dlopen error"));
+    throw PluginError(PluginErrorCode::kNotLoadable, "cannot load plugin " + p.path +
+                                                         " (not a loadable shared library?): " +
+                                                         (err ? err : "unknown dlopen error"));
   }
   p.handle = std::shared_ptr<void>(h, [](void* hh) { ::dlclose(hh); });
   ::dlerror();
   void* sym = ::dlsym(h, DS_PLUGIN_ENTRY_SYMBOL);
   if (sym == nullptr)
     throw PluginError(PluginErrorCode::kNoEntry,
-                      "plugin " + p.path + " has no entry symbol '" DS_PLUGIN_ENTRY_SYMBOL
-                      "' (is it a diffusolve plugin? build it with DS_TASK_PLUGIN, "
-                      "DS_SOLVER_PLUGIN or DS_GENERATOR_PLUGIN)");
+                      "plugin " + p.path +
+                          " has no entry symbol '" DS_PLUGIN_ENTRY_SYMBOL
+                          "' (is it a diffusolve plugin? build it with DS_TASK_PLUGIN, "
+                          "DS_SOLVER_PLUGIN or DS_GENERATOR_PLUGIN)");
   auto entry = reinterpret_cast<ds_plugin_entry_fn>(sym);
   std::memset(&p.info, 0, sizeof(p.info));
   if (entry(&p.info) != 0)
-    throw PluginError(PluginErrorCode::kNoEntry,
-                      "plugin " + p.path + ": entry point '" DS_PLUGIN_ENTRY_SYMBOL
-                      "' reported failure");
+    throw PluginError(PluginErrorCode::kNoEntry, "plugin " + p.path +
+                                                     ": entry point '" DS_PLUGIN_ENTRY_SYMBOL
+                                                     "' reported failure");
   if (p.info.abi_version != DS_PLUGIN_ABI_VERSION)
-    throw PluginError(PluginErrorCode::kAbiMismatch,
-                      "plugin " + p.path + " was built for diffusolve plugin ABI version " +
-                          std::to_string(p.info.abi_version) +
-                          ", but this diffusolve uses ABI version " +
-                          std::to_string(DS_PLUGIN_ABI_VERSION) +
-                          "; rebuild the plugin against this diffusolve");
+    throw PluginError(
+        PluginErrorCode::kAbiMismatch,
+        "plugin " + p.path + " was built for diffusolve plugin ABI version " +
+            std::to_string(p.info.abi_version) + ", but this diffusolve uses ABI version " +
+            std::to_string(DS_PLUGIN_ABI_VERSION) + "; rebuild the plugin against this diffusolve");
   if (p.info.name == nullptr || p.info.create == nullptr || p.info.destroy == nullptr)
     throw PluginError(PluginErrorCode::kNoEntry,
                       "plugin " + p.path + ": entry point filled an incomplete info struct");
@@ -191,8 +191,8 @@ std::vector<std::string> plugin_search_path() {
     std::size_t start = 0;
     while (start <= s.size()) {
       const auto colon = s.find(':', start);
-      const std::string d = s.substr(start, colon == std::string::npos ? std::string::npos
-                                                                       : colon - start);
+      const std::string d =
+          s.substr(start, colon == std::string::npos ? std::string::npos : colon - start);
       if (!d.empty()) dirs.push_back(d);  // empty entries would mean "." : never implied
       if (colon == std::string::npos) break;
       start = colon + 1;
@@ -216,13 +216,11 @@ std::vector<std::string> plugin_search_path() {
 }
 
 std::string resolve_plugin(const std::string& name_or_path, ds_plugin_kind kind) {
-  if (name_or_path.empty())
-    throw PluginError(PluginErrorCode::kNotFound, "empty plugin name");
+  if (name_or_path.empty()) throw PluginError(PluginErrorCode::kNotFound, "empty plugin name");
   if (is_path(name_or_path)) {
     if (is_file(name_or_path)) return name_or_path;
-    throw PluginError(PluginErrorCode::kNotFound,
-                      "plugin file not found: " + name_or_path + " (tried: " +
-                          real_path(name_or_path) + ")");
+    throw PluginError(PluginErrorCode::kNotFound, "plugin file not found: " + name_or_path +
+                                                      " (tried: " + real_path(name_or_path) + ")");
   }
   std::vector<std::string> tried;
   const std::string prefixed = "lib" + std::string(kind_prefix(kind)) + name_or_path + ".so";
@@ -238,8 +236,9 @@ std::string resolve_plugin(const std::string& name_or_path, ds_plugin_kind kind)
   std::string msg = "no " + kind_name(kind) + " plugin named '" + name_or_path + "'; tried:";
   if (tried.empty()) msg += " (no plugin directory exists)";
   for (const auto& t : tried) msg += "\n  " + t;
-  msg += "\n(search path: $DIFFUSOLVE_PLUGIN_PATH, plugins/ beside the executable, ../plugins, "
-         "the install directory; run `dsrun list` to see what is available)";
+  msg +=
+      "\n(search path: $DIFFUSOLVE_PLUGIN_PATH, plugins/ beside the executable, ../plugins, "
+      "the install directory; run `dsrun list` to see what is available)";
   throw PluginError(PluginErrorCode::kNotFound, msg);
 }
 

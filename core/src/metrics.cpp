@@ -69,7 +69,8 @@ Mat distinct_rows(const Mat& points, double tol) {
     if (!dup) keep.push_back(i);
   }
   Mat out(static_cast<Eigen::Index>(keep.size()), points.cols());
-  for (std::size_t r = 0; r < keep.size(); ++r) out.row(static_cast<Eigen::Index>(r)) = points.row(keep[r]);
+  for (std::size_t r = 0; r < keep.size(); ++r)
+    out.row(static_cast<Eigen::Index>(r)) = points.row(keep[r]);
   return out;
 }
 

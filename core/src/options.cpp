@@ -11,9 +11,12 @@ namespace {
 std::string range_text(const OptionSpec& s) {
   std::ostringstream os;
   const bool lo = s.min > -1e299, hi = s.max < 1e299;
-  if (lo && hi) os << " in [" << s.min << ", " << s.max << "]";
-  else if (lo) os << " >= " << s.min;
-  else if (hi) os << " <= " << s.max;
+  if (lo && hi)
+    os << " in [" << s.min << ", " << s.max << "]";
+  else if (lo)
+    os << " >= " << s.min;
+  else if (hi)
+    os << " <= " << s.max;
   return os.str();
 }
 
@@ -91,8 +94,8 @@ const OptionSpec& OptionSet::spec(const std::string& name) const {
     if (s.name == name) return s;
   std::string known;
   for (const auto& s : specs_) known += (known.empty() ? "" : ", ") + s.name;
-  throw InvalidInput("unknown option '" + name + "' (known options: " +
-                     (known.empty() ? std::string("none") : known) + ")");
+  throw InvalidInput("unknown option '" + name +
+                     "' (known options: " + (known.empty() ? std::string("none") : known) + ")");
 }
 
 void OptionSet::set(const std::string& name, const std::string& value) {

@@ -191,7 +191,8 @@ JobResult solve_job(const Task& task, const Solver& solver, const Job& job, cons
 }
 
 WorkerPool::WorkerPool(SolveFn fn, PoolOptions options)
-    : fn_(std::move(fn)), options_(options),
+    : fn_(std::move(fn)),
+      options_(options),
       workers_(options.workers > 0 ? options.workers : available_cores()) {}
 
 std::vector<JobResult> WorkerPool::run(const std::vector<Job>& jobs, const ResultFn& on_result) {
@@ -216,7 +217,8 @@ std::vector<JobResult> WorkerPool::run(const std::vector<Job>& jobs, const Resul
   }
 
   // Writing to a worker that just died must not kill us.
-  struct sigaction ignore {}, old_pipe {};
+  struct sigaction ignore {
+  }, old_pipe{};
   ignore.sa_handler = SIG_IGN;
   sigemptyset(&ignore.sa_mask);
   ::sigaction(SIGPIPE, &ignore, &old_pipe);

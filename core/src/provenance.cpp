@@ -22,8 +22,12 @@
 
 namespace ds {
 
-std::string version() { return DS_VERSION; }
-std::string git_revision() { return DS_GIT_REVISION; }
+std::string version() {
+  return DS_VERSION;
+}
+std::string git_revision() {
+  return DS_GIT_REVISION;
+}
 
 MachineInfo machine_info() {
   MachineInfo m;

@@ -54,8 +54,7 @@ std::vector<std::pair<int, int>> Task::jacobian_sparsity() const {
   return nz;
 }
 
-void Task::lagrangian_hessian(const Vec&, const Vec&, double, const Vec&, const Vec&,
-                              Mat&) const {
+void Task::lagrangian_hessian(const Vec&, const Vec&, double, const Vec&, const Vec&, Mat&) const {
   throw InvalidInput("task '" + name() + "' provides no exact Hessian of the Lagrangian");
 }
 
@@ -67,9 +66,13 @@ std::vector<std::pair<int, int>> Task::hessian_sparsity() const {
   return nz;
 }
 
-Trajectory Task::rollout(const Vec&, const Vec&) const { return {}; }
+Trajectory Task::rollout(const Vec&, const Vec&) const {
+  return {};
+}
 
-std::map<std::string, double> Task::diagnostics(const Vec&, const Vec&) const { return {}; }
+std::map<std::string, double> Task::diagnostics(const Vec&, const Vec&) const {
+  return {};
+}
 
 void check_point(const Task& task, const Vec& x, const std::string& what) {
   if (x.size() != task.num_variables())

@@ -29,7 +29,8 @@ SolveStatus solve_status_from_string(std::string_view s) {
   for (const auto& [status, name] : kStatusNames)
     if (name == s) return status;
   std::string known;
-  for (const auto& [status, name] : kStatusNames) known += (known.empty() ? "" : ", ") + std::string(name);
+  for (const auto& [status, name] : kStatusNames)
+    known += (known.empty() ? "" : ", ") + std::string(name);
   throw InvalidInput("unknown solve status '" + std::string(s) + "' (expected one of: " + known +
                      ")");
 }

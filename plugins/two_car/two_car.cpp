@@ -85,11 +85,6 @@ void sin_cos(const ceres::Jet<S, N>& th, ceres::Jet<S, N>& s, ceres::Jet<S, N>& 
   c = ceres::Jet<S, N>(ca, -sa * th.v);
 }
 
-template <typename T>
-struct IsFirstOrderJet : std::false_type {};
-template <int N>
-struct IsFirstOrderJet<ceres::Jet<double, N>> : std::true_type {};
-
 /// Step length h of one RK4 sub-step and the derived h/2, h/6 (shared by all steps).
 template <typename T>
 struct StepSize {
@@ -247,14 +242,8 @@ class TwoCar final : public ds::AutoDiffTask<TwoCar> {
 
   template <typename T, typename P>
   void constraints(const T* x, const P* y, T* g, T* /*h*/) const {
-    // First-order Jets (the Jacobian, the hot path): inline everything into one function. GCC
-    // otherwise stops inlining Eigen's small Jet kernels once the translation unit's inline
-    // budget is spent (the nested-Jet Hessian instantiation spends it), which costs ~4x.
-    // Flattening the nested-Jet instantiation too would multiply compile time by ~10.
-    if constexpr (IsFirstOrderJet<T>::value)
-      constraints_flat(x, y, g);
-    else
-      constraints_impl(x, y, g);
+    // (ds::AutoDiffTask flattens the first-order Jet path, the hot one, into one function.)
+    constraints_impl(x, y, g);
   }
 
   ds::Vec sample_condition(ds::Rng& rng) const override {
@@ -305,11 +294,6 @@ class TwoCar final : public ds::AutoDiffTask<TwoCar> {
   }
 
  private:
-  template <typename T, typename P>
-  [[gnu::flatten]] void constraints_flat(const T* x, const P* y, T* g) const {
-    constraints_impl(x, y, g);
-  }
-
   template <typename T, typename P>
   void constraints_impl(const T* x, const P* y, T* g) const {
     const int points = kSteps * substeps_;

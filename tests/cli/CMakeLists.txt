@@ -7,3 +7,4 @@ add_test(NAME Cli.InstalledPackageOutOfTreePlugin
   COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/out_of_tree_test.sh ${CMAKE_BINARY_DIR}
           ${PROJECT_SOURCE_DIR} ${Python3_EXECUTABLE})
 set_tests_properties(Cli.InstalledPackageOutOfTreePlugin PROPERTIES TIMEOUT 600 RUN_SERIAL TRUE)
+add_test(NAME Style.ClangFormat COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/format_test.sh ${PROJECT_SOURCE_DIR})

@@ -85,6 +85,6 @@ expect 2 "expected NAME=VALUE" -- "$dsrun" --task "$T" --solver "$S" --task-opt 
 expect 2 "jsonl or csv" -- "$dsrun" --task "$T" --solver "$S" --records-format xml
 expect 2 "task is required" -- "$dsrun"
 expect 2 "needs --task, --solver or --generator" -- "$dsrun" info
-expect 2 "samples: Value abc could not be converted|could not be converted" -- "$dsrun" --task "$T" --samples abc
+expect 2 "Could not convert: --samples = abc" -- "$dsrun" --task "$T" --samples abc
 
 exit $fail

@@ -10,8 +10,12 @@
 
 namespace {
 
-std::string test_plugin_dir() { return std::getenv("DS_TEST_PLUGIN_DIR"); }
-std::string tp(const std::string& file) { return test_plugin_dir() + "/" + file; }
+std::string test_plugin_dir() {
+  return std::getenv("DS_TEST_PLUGIN_DIR");
+}
+std::string tp(const std::string& file) {
+  return test_plugin_dir() + "/" + file;
+}
 
 ds::PluginError expect_error(const std::function<void()>& f, ds::PluginErrorCode code) {
   try {
@@ -65,7 +69,8 @@ TEST(Loader, MissingFileListsEveryPathTried) {
   auto e = expect_error([] { ds::load_task("no_such_task"); }, ds::PluginErrorCode::kNotFound);
   EXPECT_TRUE(contains(e.what(), tp("libno_such_task.so"))) << e.what();
   EXPECT_TRUE(contains(e.what(), "no task plugin named 'no_such_task'")) << e.what();
-  auto e2 = expect_error([] { ds::load_task("./missing/libx.so"); }, ds::PluginErrorCode::kNotFound);
+  auto e2 =
+      expect_error([] { ds::load_task("./missing/libx.so"); }, ds::PluginErrorCode::kNotFound);
   EXPECT_TRUE(contains(e2.what(), "./missing/libx.so")) << e2.what();
   auto e3 = expect_error([] { ds::load_solver("zzz"); }, ds::PluginErrorCode::kNotFound);
   EXPECT_TRUE(contains(e3.what(), tp("libsolver_zzz.so"))) << e3.what();
@@ -85,8 +90,8 @@ TEST(Loader, MissingEntrySymbol) {
 }
 
 TEST(Loader, AbiMismatchNamesBothVersions) {
-  auto e = expect_error([] { ds::load_task(tp("libbad_abi.so")); },
-                        ds::PluginErrorCode::kAbiMismatch);
+  auto e =
+      expect_error([] { ds::load_task(tp("libbad_abi.so")); }, ds::PluginErrorCode::kAbiMismatch);
   EXPECT_TRUE(contains(e.what(), "ABI version " + std::to_string(DS_PLUGIN_ABI_VERSION + 41)))
       << e.what();
   EXPECT_TRUE(contains(e.what(), "ABI version " + std::to_string(DS_PLUGIN_ABI_VERSION)))
@@ -94,8 +99,8 @@ TEST(Loader, AbiMismatchNamesBothVersions) {
 }
 
 TEST(Loader, WrongKind) {
-  auto e = expect_error([] { ds::load_task(tp("libsolver_toy.so")); },
-                        ds::PluginErrorCode::kWrongKind);
+  auto e =
+      expect_error([] { ds::load_task(tp("libsolver_toy.so")); }, ds::PluginErrorCode::kWrongKind);
   EXPECT_TRUE(contains(e.what(), "is a solver plugin")) << e.what();
   EXPECT_TRUE(contains(e.what(), "task plugin was expected")) << e.what();
   expect_error([] { ds::load_generator(tp("libtoy.so")); }, ds::PluginErrorCode::kWrongKind);

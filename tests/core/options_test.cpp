@@ -37,13 +37,22 @@ TEST(Options, DefaultsAndSet) {
 
 TEST(Options, ClearErrors) {
   auto o = make();
-  EXPECT_NE(message([&] { o.set("nope", "1"); }).find("unknown option 'nope' (known options: tol, max_iter, exact, mode)"), std::string::npos);
-  EXPECT_NE(message([&] { o.set("tol", "abc"); }).find("option 'tol': invalid value 'abc' (expected a finite number in [0, 1])"), std::string::npos);
+  EXPECT_NE(message([&] {
+              o.set("nope", "1");
+            }).find("unknown option 'nope' (known options: tol, max_iter, exact, mode)"),
+            std::string::npos);
+  EXPECT_NE(message([&] {
+              o.set("tol", "abc");
+            }).find("option 'tol': invalid value 'abc' (expected a finite number in [0, 1])"),
+            std::string::npos);
   EXPECT_NE(message([&] { o.set("tol", "nan"); }).find("invalid value 'nan'"), std::string::npos);
-  EXPECT_NE(message([&] { o.set("max_iter", "0"); }).find("an integer in [1, 1e+09]"), std::string::npos);
-  EXPECT_NE(message([&] { o.set("max_iter", "1.5"); }).find("invalid value '1.5'"), std::string::npos);
+  EXPECT_NE(message([&] { o.set("max_iter", "0"); }).find("an integer in [1, 1e+09]"),
+            std::string::npos);
+  EXPECT_NE(message([&] { o.set("max_iter", "1.5"); }).find("invalid value '1.5'"),
+            std::string::npos);
   EXPECT_NE(message([&] { o.set("mode", "c"); }).find("one of: a, b"), std::string::npos);
-  EXPECT_NE(message([&] { o.set_assignment("tol"); }).find("expected NAME=VALUE"), std::string::npos);
+  EXPECT_NE(message([&] { o.set_assignment("tol"); }).find("expected NAME=VALUE"),
+            std::string::npos);
   EXPECT_DOUBLE_EQ(o.get_double("tol"), 1e-8);  // failed sets change nothing
 }
 

@@ -10,8 +10,8 @@ namespace {
 class ToySolver final : public ds::Solver {
  public:
   ToySolver() {
-    options_ = ds::OptionSet({{"max_iter", ds::OptionType::kInt, "2000", "iteration limit",
-                               {}, 1, 1e9}});
+    options_ =
+        ds::OptionSet({{"max_iter", ds::OptionType::kInt, "2000", "iteration limit", {}, 1, 1e9}});
   }
   std::string name() const override { return "toy"; }
   ds::SolveResult solve(const ds::Task& task, const ds::Vec& y, const ds::Vec& x0,

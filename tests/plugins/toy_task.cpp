@@ -1,6 +1,7 @@
-// Test-only task plugin "toy": minimise (x0 - y0)^2 + (x1 - 1)^2 s.t. x0 + x1 <= 3 (inactive at the optimum), box [0,2]^2.
-// Option `fault` makes it misbehave on purpose for the pipeline tests: when x0 >= 1 the
-// evaluation throws ("throw"), returns NaN ("nan"), segfaults ("segv") or hangs ("hang").
+// Test-only task plugin "toy": minimise (x0 - y0)^2 + (x1 - 1)^2 s.t. x0 + x1 <= 3 (inactive at the
+// optimum), box [0,2]^2. Option `fault` makes it misbehave on purpose for the pipeline tests: when
+// x0 >= 1 the evaluation throws ("throw"), returns NaN ("nan"), segfaults ("segv") or hangs
+// ("hang").
 #include <csignal>
 #include <limits>
 #include <stdexcept>
@@ -29,7 +30,9 @@ ds::TaskSpec toy_spec() {
 class Toy final : public ds::AutoDiffTask<Toy> {
  public:
   Toy() : AutoDiffTask(toy_spec()) {
-    options_ = ds::OptionSet({{"fault", ds::OptionType::kString, "none",
+    options_ = ds::OptionSet({{"fault",
+                               ds::OptionType::kString,
+                               "none",
                                "misbehave when x0 >= 1",
                                {"none", "throw", "nan", "segv", "hang"}}});
   }

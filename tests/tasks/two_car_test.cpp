@@ -339,38 +339,6 @@ TEST_F(TwoCarTest, RolloutAndDiagnosticsRejectWrongSizes) {
   EXPECT_THROW(task_->diagnostics(ds::Vec::Constant(81, 6.0), ds::Vec::Zero(5)), ds::InvalidInput);
 }
 
-TEST_F(TwoCarTest, TimingOfConstraintsAndJacobian) {
-  ds::Rng rng(1);
-  const ds::Vec y = task_->sample_condition(rng);
-  const ds::Vec x = random_point(*task_, rng);
-  ds::Vec g, h;
-  ds::RowMat jac;
-  // Minimum over 5 blocks of the mean time per call (robust against other load).
-  auto time_us = [](const std::function<void()>& f, int reps) {
-    f();
-    double best = 1e300;
-    for (int block = 0; block < 5; ++block) {
-      const auto t0 = std::chrono::steady_clock::now();
-      for (int i = 0; i < reps; ++i) f();
-      const auto t1 = std::chrono::steady_clock::now();
-      best = std::min(best, std::chrono::duration<double, std::micro>(t1 - t0).count() / reps);
-    }
-    return best;
-  };
-  const double tc = time_us([&] { task_->constraints(x, y, g, h); }, 4000);
-  const double tj = time_us([&] { task_->constraint_jacobian(x, y, g, h, jac); }, 400);
-  std::printf("two_car: constraints %.2f us/call, constraint_jacobian %.2f us/call\n", tc, tj);
-  if (task_->has_lagrangian_hessian()) {
-    ds::Mat hess;
-    const ds::Vec lg = ds::Vec::Constant(task_->num_inequalities(), 0.5), lh;
-    const double th = time_us([&] { task_->lagrangian_hessian(x, y, 1.0, lg, lh, hess); }, 3);
-    std::printf("two_car: lagrangian_hessian %.1f us/call\n", th);
-  }
-  RecordProperty("constraints_us", std::to_string(tc));
-  RecordProperty("constraint_jacobian_us", std::to_string(tj));
-  EXPECT_LT(tj, 5000.0);  // loose: only catches pathologies (tests may run under load)
-}
-
 // ---- uniform generator -------------------------------------------------------------------------
 
 /// A task with an infinite bound on its second variable "b".

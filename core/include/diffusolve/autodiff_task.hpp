@@ -91,7 +91,11 @@ class AutoDiffTask : public Task {
     derived().template constraints<double, double>(x.data(), y.data(), g.data(), h.data());
   }
 
-  double objective_gradient(const Vec& x, const Vec& y, Vec& grad) const override {
+  // First-order paths are flattened (everything inlined into one function): GCC otherwise stops
+  // inlining the small Jet kernels once a translation unit's inline budget is spent (the
+  // nested-Jet Hessian instantiation spends it), which costs ~4x on the Jacobian. The Hessian
+  // path is not flattened: that would multiply compile time by ~10.
+  [[gnu::flatten]] double objective_gradient(const Vec& x, const Vec& y, Vec& grad) const override {
     const int n = spec_.num_variables;
     grad.resize(n);
     std::vector<Jet> xj(n);
@@ -105,8 +109,8 @@ class AutoDiffTask : public Task {
     return value;
   }
 
-  void constraint_jacobian(const Vec& x, const Vec& y, Vec& g, Vec& h,
-                           RowMat& jac) const override {
+  [[gnu::flatten]] void constraint_jacobian(const Vec& x, const Vec& y, Vec& g, Vec& h,
+                                            RowMat& jac) const override {
     const int n = spec_.num_variables, mi = spec_.num_inequalities, me = spec_.num_equalities;
     g.resize(mi);
     h.resize(me);

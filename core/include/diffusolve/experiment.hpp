@@ -26,12 +26,12 @@ namespace ds {
 
 struct ExperimentRequest {
   std::vector<Vec> conditions;
-  int samples = 60;             ///< total initial guesses over all conditions
+  int samples = 60;  ///< total initial guesses over all conditions
   std::uint64_t seed = 1;
-  SolveContext context;         ///< per-solve time limit and hint (hint filled from generator)
+  SolveContext context;  ///< per-solve time limit and hint (hint filled from generator)
   VerifyOptions verify;
   PoolOptions pool;
-  double distinct_tol = 1e-3;   ///< two solutions are the same when max |x - x'| <= this
+  double distinct_tol = 1e-3;  ///< two solutions are the same when max |x - x'| <= this
 };
 
 struct ExperimentRecord;
@@ -43,9 +43,9 @@ using RecordFn = std::function<void(const ExperimentRecord&)>;
 struct ExperimentRecord {
   int index = 0;
   int condition = 0;
-  int sample = 0;               ///< index within its condition
-  double sample_time_s = 0.0;   ///< generator time per guess of its condition
-  bool success = false;         ///< converged AND verified feasible
+  int sample = 0;              ///< index within its condition
+  double sample_time_s = 0.0;  ///< generator time per guess of its condition
+  bool success = false;        ///< converged AND verified feasible
   Vec x0;
   JobResult job;
 };
@@ -65,17 +65,17 @@ struct ExperimentSummary {
   int samples = 0;
   int successes = 0;
   double feasible_optimal_ratio = 0.0;  ///< successes / samples
-  Stats time_s;                 ///< sampling + solving, over successful solves
-  Stats solve_time_s;           ///< solving only, over successful solves
-  Stats iterations;             ///< over successful solves
-  double best_objective = 0.0;  ///< NaN when no success
-  double vendi_samples = 0.0;   ///< mean over conditions of the Vendi score of the raw samples
-  double vendi_solutions = 0.0; ///< mean over conditions with a success, distinct solutions
-  Stats violation_raw;          ///< V of the raw samples
+  Stats time_s;                         ///< sampling + solving, over successful solves
+  Stats solve_time_s;                   ///< solving only, over successful solves
+  Stats iterations;                     ///< over successful solves
+  double best_objective = 0.0;          ///< NaN when no success
+  double vendi_samples = 0.0;    ///< mean over conditions of the Vendi score of the raw samples
+  double vendi_solutions = 0.0;  ///< mean over conditions with a success, distinct solutions
+  Stats violation_raw;           ///< V of the raw samples
   double feasible_ratio_raw = 0.0;
   std::map<std::string, int> status_counts;  ///< solver status name -> count
-  int converged_infeasible = 0; ///< solver claimed convergence but verification failed
-  double wall_time_s = 0.0;     ///< whole run
+  int converged_infeasible = 0;              ///< solver claimed convergence but verification failed
+  double wall_time_s = 0.0;                  ///< whole run
   std::vector<ConditionSummary> conditions;
 };
 

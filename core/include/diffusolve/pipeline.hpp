@@ -38,7 +38,7 @@ struct JobResult {
   Verification raw;    ///< verification of the initial guess x0 (raw-sample violation)
   Verification final;  ///< verification of the solver's final point
   std::map<std::string, double> diagnostics;  ///< task diagnostics of the final point
-  std::string error;   ///< what went wrong outside the solver (exception text, signal, ...)
+  std::string error;  ///< what went wrong outside the solver (exception text, signal, ...)
 };
 
 /// Refines one job in the calling process: verify x0, solve, verify x*, diagnostics. Exceptions

@@ -48,30 +48,32 @@ typedef int (*ds_plugin_entry_fn)(ds_plugin_info* info);
 
 #define DS_PLUGIN_ENTRY_SYMBOL "diffusolve_plugin"
 
-#define DS_DETAIL_PLUGIN(CLASS, BASE, KIND, NAME, DESCRIPTION)                               \
-  namespace {                                                                                 \
-  void* ds_plugin_create(char* error, std::size_t error_size) {                               \
-    try {                                                                                     \
-      return static_cast<void*>(static_cast<BASE*>(new CLASS()));                             \
-    } catch (const std::exception& e) {                                                       \
-      std::snprintf(error, error_size, "%s", e.what());                                       \
-    } catch (...) {                                                                           \
-      std::snprintf(error, error_size, "unknown exception while creating %s", NAME);          \
-    }                                                                                         \
-    return nullptr;                                                                           \
-  }                                                                                           \
-  void ds_plugin_destroy(void* object) noexcept { delete static_cast<BASE*>(object); }        \
-  }                                                                                           \
-  extern "C" __attribute__((visibility("default"))) int diffusolve_plugin(ds_plugin_info* info) \
-      noexcept {                                                                              \
-    if (info == nullptr) return 1;                                                            \
-    info->abi_version = DS_PLUGIN_ABI_VERSION;                                                \
-    info->kind = KIND;                                                                        \
-    info->name = NAME;                                                                        \
-    info->description = DESCRIPTION;                                                          \
-    info->create = &ds_plugin_create;                                                         \
-    info->destroy = &ds_plugin_destroy;                                                       \
-    return 0;                                                                                 \
+#define DS_DETAIL_PLUGIN(CLASS, BASE, KIND, NAME, DESCRIPTION)                       \
+  namespace {                                                                        \
+  void* ds_plugin_create(char* error, std::size_t error_size) {                      \
+    try {                                                                            \
+      return static_cast<void*>(static_cast<BASE*>(new CLASS()));                    \
+    } catch (const std::exception& e) {                                              \
+      std::snprintf(error, error_size, "%s", e.what());                              \
+    } catch (...) {                                                                  \
+      std::snprintf(error, error_size, "unknown exception while creating %s", NAME); \
+    }                                                                                \
+    return nullptr;                                                                  \
+  }                                                                                  \
+  void ds_plugin_destroy(void* object) noexcept {                                    \
+    delete static_cast<BASE*>(object);                                               \
+  }                                                                                  \
+  }                                                                                  \
+  extern "C" __attribute__((visibility("default"))) int diffusolve_plugin(           \
+      ds_plugin_info* info) noexcept {                                               \
+    if (info == nullptr) return 1;                                                   \
+    info->abi_version = DS_PLUGIN_ABI_VERSION;                                       \
+    info->kind = KIND;                                                               \
+    info->name = NAME;                                                               \
+    info->description = DESCRIPTION;                                                 \
+    info->create = &ds_plugin_create;                                                \
+    info->destroy = &ds_plugin_destroy;                                              \
+    return 0;                                                                        \
   }
 
 #define DS_TASK_PLUGIN(CLASS, NAME, DESCRIPTION) \

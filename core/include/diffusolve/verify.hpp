@@ -24,9 +24,9 @@ struct VerifyOptions {
 struct Verification {
   bool finite = false;
   bool in_bounds = false;
-  bool feasible = false;           ///< finite && in_bounds && max_violation <= constraint_tol
-  double max_violation = 0.0;      ///< max(max g+, max |h|)
-  double violation = 0.0;          ///< V = sum max(g, 0) + sum |h| (the paper's raw violation)
+  bool feasible = false;       ///< finite && in_bounds && max_violation <= constraint_tol
+  double max_violation = 0.0;  ///< max(max g+, max |h|)
+  double violation = 0.0;      ///< V = sum max(g, 0) + sum |h| (the paper's raw violation)
   double max_bound_violation = 0.0;
   double objective = 0.0;
 };

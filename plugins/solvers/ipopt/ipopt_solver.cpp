@@ -391,8 +391,9 @@ std::vector<ds::OptionSpec> ipopt_specs() {
        {"sherman-morrison", "extended"}},
       {"mu_strategy",
        T::kString,
-       "monotone",
-       "barrier parameter update: monotone (Fiacco-McCormick) or adaptive",
+       "adaptive",
+       "barrier parameter update: monotone (Fiacco-McCormick) or adaptive (default: on two_car "
+       "from uniform starts, 85% vs 23% verified optima with the L-BFGS Hessian)",
        {"monotone", "adaptive"}},
       {"mu_init", T::kDouble, "0.1", "initial barrier parameter (profile warm: 1e-6)", {}, 0, big},
       {"bound_push",

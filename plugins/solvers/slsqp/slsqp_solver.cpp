@@ -363,6 +363,13 @@ class SlsqpSolver final : public ds::Solver {
         case nlopt::ROUNDOFF_LIMITED:
           r.status = ds::SolveStatus::kNumericalError;
           break;
+        case nlopt::FAILURE:
+          // NLopt 2.7.1's SLSQP reports its own iteration cap (set to maxeval) as a generic
+          // failure with this text: it is the iteration limit.
+          r.status = message.find("more than iter SQP iterations") != std::string::npos
+                         ? ds::SolveStatus::kIterationLimit
+                         : ds::SolveStatus::kError;
+          break;
         default:
           r.status = ds::SolveStatus::kError;
           break;

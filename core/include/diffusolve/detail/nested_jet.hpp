@@ -8,14 +8,14 @@
 
 namespace ceres {
 
-#define DS_NESTED_JET_OPS(OP)                                                         \
-  template <int N>                                                                    \
+#define DS_NESTED_JET_OPS(OP)                                                            \
+  template <int N>                                                                       \
   inline Jet<Jet<double, N>, N> operator OP(const Jet<Jet<double, N>, N>& f, double s) { \
-    return f OP Jet<double, N>(s);                                                    \
-  }                                                                                   \
-  template <int N>                                                                    \
+    return f OP Jet<double, N>(s);                                                       \
+  }                                                                                      \
+  template <int N>                                                                       \
   inline Jet<Jet<double, N>, N> operator OP(double s, const Jet<Jet<double, N>, N>& f) { \
-    return Jet<double, N>(s) OP f;                                                    \
+    return Jet<double, N>(s) OP f;                                                       \
   }
 DS_NESTED_JET_OPS(+)
 DS_NESTED_JET_OPS(-)
@@ -30,8 +30,8 @@ template <class T>
 struct ScalarOps;
 template <int N>
 struct ScalarOps<ceres::Jet<ceres::Jet<double, N>, N>> {
-  static ceres::Jet<ceres::Jet<double, N>, N> constant(double value,
-                                                       const ceres::Jet<ceres::Jet<double, N>, N>&) {
+  static ceres::Jet<ceres::Jet<double, N>, N> constant(
+      double value, const ceres::Jet<ceres::Jet<double, N>, N>&) {
     return ceres::Jet<ceres::Jet<double, N>, N>(ceres::Jet<double, N>(value));
   }
 };
