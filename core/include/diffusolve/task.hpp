@@ -97,8 +97,10 @@ class Task : public Configurable {
   /// Structurally non-zero lower-triangle (row >= col) entries of the Hessian. Default: all.
   virtual std::vector<std::pair<int, int>> hessian_sparsity() const;
 
-  /// State trajectory for plotting. Default: none (empty trajectory).
+  /// State trajectory for plotting (with `paths` naming the position columns). Default: none.
   virtual Trajectory rollout(const Vec& x, const Vec& y) const;
+  /// The static picture for condition y: obstacles, goals, bodies, orbits. Default: empty.
+  virtual Scene scene(const Vec& y) const;
   /// Extra per-solution figures recorded next to each solve (e.g. inter-step clearance).
   virtual std::map<std::string, double> diagnostics(const Vec& x, const Vec& y) const;
 };

@@ -74,11 +74,38 @@ struct SolveContext {
   StartHint hint = StartHint::kUnknown;
 };
 
+/// A drawn path: which state columns hold its position (2 or 3 columns).
+struct TrajectoryPath {
+  std::string label;         ///< e.g. "car 1"
+  std::vector<int> columns;  ///< indices into Trajectory::state_names (x, y[, z])
+};
+
 /// A state trajectory for plotting: `states` has one row per time point.
 struct Trajectory {
   Vec times;                             ///< time of each row (task's time unit)
   Mat states;                            ///< rows = time points, cols = state_names
   std::vector<std::string> state_names;  ///< e.g. {"car1.px", "car1.py", ...}
+  std::vector<TrajectoryPath> paths;     ///< what to draw as curves
+  Vec emphasis;  ///< optional, per row: 1 = drawn emphasised (e.g. thrust on), 0 = plain
+};
+
+/// A static element of a task's picture for a condition y (obstacles, goals, bodies, orbits).
+struct SceneItem {
+  enum class Kind { kDisc, kSphere, kPoint, kPolyline };
+  Kind kind = Kind::kPoint;
+  std::string label;  ///< legend / annotation text, e.g. "obstacle 1", "Moon", "L1 halo"
+  std::string role;   ///< drawing role: obstacle, goal, start, body, lagrange, orbit, manifold
+  Vec centre;         ///< kDisc, kSphere, kPoint: 2 or 3 coordinates
+  double radius = 0.0;
+  Mat points;  ///< kPolyline: one row per point, 2 or 3 columns
+};
+
+/// Everything static in a task's figure, in the same coordinates as the trajectory paths.
+struct Scene {
+  int dims = 2;           ///< 2 or 3
+  std::string title;      ///< e.g. "two_car, y = (...)"
+  std::string axis_unit;  ///< e.g. "m", "LU (389703 km)"
+  std::vector<SceneItem> items;
 };
 
 }  // namespace ds
