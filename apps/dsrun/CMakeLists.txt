@@ -1,6 +1,6 @@
 find_package(CLI11 CONFIG QUIET)
 find_package(nlohmann_json 3 REQUIRED)
-add_executable(dsrun main.cpp)
+add_executable(dsrun main.cpp svg_plot.cpp)
 target_link_libraries(dsrun PRIVATE ds_core ds_warnings nlohmann_json::nlohmann_json)
 if(TARGET CLI11::CLI11)
   target_link_libraries(dsrun PRIVATE CLI11::CLI11)

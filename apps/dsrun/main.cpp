@@ -21,6 +21,7 @@
 #include "diffusolve/loader.hpp"
 #include "diffusolve/provenance.hpp"
 #include "progress.hpp"
+#include "svg_plot.hpp"
 
 using nlohmann::json;
 
@@ -41,6 +42,11 @@ struct Args {
   double feas_tol = 1e-5;
   bool no_progress = false;
   bool quiet = false;
+  bool save_trajectories = false;
+  // dsrun plot
+  std::string trajectories, svg;
+  int plot_condition = 0, max_paths = 8;
+  bool no_raw = false;
 };
 
 json stats_json(const ds::Stats& s) {
@@ -67,6 +73,136 @@ ds::Vec parse_condition(const std::string& text, int k, const std::string& task)
   }
   ds::Vec y = Eigen::Map<ds::Vec>(vals.data(), static_cast<Eigen::Index>(vals.size()));
   return y;
+}
+
+json matrix_json(const ds::Mat& m) {
+  json rows = json::array();
+  for (Eigen::Index r = 0; r < m.rows(); ++r) {
+    json row = json::array();
+    for (Eigen::Index c = 0; c < m.cols(); ++c) row.push_back(m(r, c));
+    rows.push_back(std::move(row));
+  }
+  return rows;
+}
+
+json trajectory_json(const ds::Trajectory& t) {
+  json j = {{"times", vec_json(t.times)}, {"states", matrix_json(t.states)}};
+  if (t.emphasis.size() > 0) j["emphasis"] = vec_json(t.emphasis);
+  return j;
+}
+
+json scene_json(const ds::Scene& s) {
+  json items = json::array();
+  for (const auto& it : s.items) {
+    std::string kind = "point";
+    switch (it.kind) {
+      case ds::SceneItem::Kind::kDisc:
+        kind = "disc";
+        break;
+      case ds::SceneItem::Kind::kSphere:
+        kind = "sphere";
+        break;
+      case ds::SceneItem::Kind::kPolyline:
+        kind = "polyline";
+        break;
+      case ds::SceneItem::Kind::kPoint:
+        break;
+    }
+    json j = {{"kind", kind}, {"label", it.label}, {"role", it.role}};
+    if (it.kind == ds::SceneItem::Kind::kPolyline)
+      j["points"] = matrix_json(it.points);
+    else
+      j["centre"] = vec_json(it.centre), j["radius"] = it.radius;
+    items.push_back(std::move(j));
+  }
+  return {{"dims", s.dims}, {"title", s.title}, {"axis_unit", s.axis_unit}, {"items", items}};
+}
+
+// DIR/trajectories.jsonl: a header line (task, state names, paths, one scene per condition),
+// then one line per solve with the rollouts of its raw sample and of the solver's point.
+void write_trajectories(const std::string& path, const ds::Task& task,
+                        const std::vector<ds::Vec>& conditions,
+                        const std::vector<ds::ExperimentRecord>& records) {
+  std::ofstream out(path + ".tmp", std::ios::trunc);
+  if (!out) throw ds::InvalidInput("cannot write " + path);
+  json scenes = json::array();
+  for (const auto& y : conditions) scenes.push_back(scene_json(task.scene(y)));
+  ds::Trajectory probe;
+  json paths = json::array();
+  std::vector<std::string> names;
+  if (!records.empty()) {
+    probe = task.rollout(records.front().x0, conditions.at(records.front().condition));
+    for (const auto& p : probe.paths) paths.push_back({{"label", p.label}, {"columns", p.columns}});
+    names = probe.state_names;
+  }
+  out << json{{"type", "header"}, {"task", task.name()}, {"state_names", names},
+              {"paths", paths},   {"scenes", scenes},    {"conditions", conditions.size()}}
+             .dump()
+      << "\n";
+  for (const auto& r : records) {
+    json line = {{"type", "solve"},
+                 {"index", r.index},
+                 {"condition", r.condition},
+                 {"success", r.success},
+                 {"objective", r.job.final.objective}};
+    try {
+      const ds::Vec& y = conditions.at(r.condition);
+      line["raw"] = trajectory_json(task.rollout(r.x0, y));
+      if (r.job.result.x.allFinite())
+        line["solution"] = trajectory_json(task.rollout(r.job.result.x, y));
+    } catch (const std::exception& e) {
+      line["error"] = e.what();
+    }
+    out << line.dump() << "\n";
+  }
+  out.close();
+  if (!out || std::rename((path + ".tmp").c_str(), path.c_str()) != 0)
+    throw ds::InvalidInput("cannot write " + path);
+}
+
+int cmd_plot(const Args& a) {
+  if (a.trajectories.empty()) throw ds::InvalidInput("dsrun plot needs --trajectories FILE");
+  if (a.svg.empty()) throw ds::InvalidInput("dsrun plot needs --svg OUT.svg");
+  std::ifstream in(a.trajectories);
+  if (!in) throw ds::InvalidInput("--trajectories " + a.trajectories + ": cannot read the file");
+  json header;
+  std::vector<json> solves;
+  std::string line;
+  int lineno = 0;
+  while (std::getline(in, line)) {
+    ++lineno;
+    if (line.empty()) continue;
+    json j;
+    try {
+      j = json::parse(line);
+    } catch (const std::exception& e) {
+      throw ds::InvalidInput("--trajectories " + a.trajectories + ": line " +
+                             std::to_string(lineno) + " is not valid JSON (" + e.what() + ")");
+    }
+    if (j.value("type", "") == "header")
+      header = std::move(j);
+    else
+      solves.push_back(std::move(j));
+  }
+  if (header.is_null())
+    throw ds::InvalidInput("--trajectories " + a.trajectories +
+                           ": no header line (was it written by dsrun --save-trajectories?)");
+  dsrun::PlotOptions po;
+  po.condition = a.plot_condition;
+  po.max_paths = a.max_paths;
+  po.raw = !a.no_raw;
+  po.title = "from " + a.trajectories + ", diffusolve " + ds::git_revision();
+  std::string svg;
+  try {
+    svg = dsrun::render_svg(header, solves, po);
+  } catch (const std::exception& e) {
+    throw ds::InvalidInput("--trajectories " + a.trajectories + ": " + e.what());
+  }
+  std::ofstream out(a.svg, std::ios::trunc);
+  if (!out) throw ds::InvalidInput("--svg " + a.svg + ": cannot write");
+  out << svg;
+  if (!a.quiet) std::printf("wrote %s\n", a.svg.c_str());
+  return 0;
 }
 
 json record_json(const ds::ExperimentRecord& r) {
@@ -292,6 +428,9 @@ int cmd_run(const Args& a, const std::string& command_line) {
   if (!(a.time_limit >= 0) || !std::isfinite(a.time_limit))
     throw ds::InvalidInput("--time-limit: expected a non-negative number of seconds");
   if (!(a.feas_tol > 0)) throw ds::InvalidInput("--feas-tol: expected a positive number");
+  if (a.save_trajectories && a.out.empty())
+    throw ds::InvalidInput(
+        "--save-trajectories needs --out DIR (it writes DIR/trajectories.jsonl)");
   if (a.records_format != "jsonl" && a.records_format != "csv")
     throw ds::InvalidInput("--records-format " + a.records_format + ": expected jsonl or csv");
 
@@ -421,10 +560,15 @@ int cmd_run(const Args& a, const std::string& command_line) {
       throw ds::InvalidInput("cannot write " + path);
   };
   if (!a.out.empty()) write_json(a.out + "/summary.json");
+  if (a.save_trajectories)
+    write_trajectories(a.out + "/trajectories.jsonl", *task, req.conditions, res.records);
   if (!a.json_file.empty()) write_json(a.json_file);
   if (!a.quiet) {
     if (!writer.path().empty()) std::printf("  records: %s\n", writer.path().c_str());
     if (!a.out.empty()) std::printf("  summary: %s/summary.json\n", a.out.c_str());
+    if (a.save_trajectories)
+      std::printf("  trajectories: %s/trajectories.jsonl (dsrun plot --trajectories ... --svg F)\n",
+                  a.out.c_str());
     if (!a.json_file.empty()) std::printf("  json: %s\n", a.json_file.c_str());
   }
   return 0;
@@ -475,12 +619,23 @@ int main(int argc, char** argv) {
   app.add_option("--feas-tol", a.feas_tol, "Verification: max constraint violation allowed")
       ->capture_default_str();
   app.add_flag("--no-progress", a.no_progress, "No progress bar");
+  app.add_flag(
+      "--save-trajectories", a.save_trajectories,
+      "Also write DIR/trajectories.jsonl (rollouts of raw samples and solutions; needs --out)");
   app.add_flag("--quiet,-q", a.quiet, "Print nothing but errors");
   app.fallthrough();
   auto* run = app.add_subcommand("run", "Generate, solve and verify (the default command)");
   auto* list = app.add_subcommand("list", "List the plugins found on the search path");
   auto* info = app.add_subcommand(
       "info", "Describe a task, solver or generator (--task/--solver/--generator)");
+  auto* plot = app.add_subcommand("plot", "Draw saved trajectories with the task's scene as SVG");
+  plot->add_option("--trajectories", a.trajectories, "trajectories.jsonl from --save-trajectories");
+  plot->add_option("--svg", a.svg, "Output SVG file");
+  plot->add_option("--plot-condition", a.plot_condition, "Which condition to draw")
+      ->capture_default_str();
+  plot->add_option("--max-paths", a.max_paths, "At most this many distinct solutions")
+      ->capture_default_str();
+  plot->add_flag("--no-raw", a.no_raw, "Do not draw the raw samples");
   app.require_subcommand(0, 1);
   try {
     app.parse(argc, argv);
@@ -489,6 +644,7 @@ int main(int argc, char** argv) {
   }
   try {
     if (*list) return cmd_list();
+    if (*plot) return cmd_plot(a);
     if (*info)
       return cmd_info(a, task_opt->count() > 0, solver_opt->count() > 0, gen_opt->count() > 0);
     (void)run;

@@ -70,6 +70,10 @@ Trajectory Task::rollout(const Vec&, const Vec&) const {
   return {};
 }
 
+Scene Task::scene(const Vec&) const {
+  return {};
+}
+
 std::map<std::string, double> Task::diagnostics(const Vec&, const Vec&) const {
   return {};
 }

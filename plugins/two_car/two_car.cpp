@@ -275,7 +275,40 @@ class TwoCar final : public ds::AutoDiffTask<TwoCar> {
                t.times[k] = x[0] * k / points;
                t.states.row(k) << c1.px, c1.py, c1.v, c1.th, c2.px, c2.py, c2.v, c2.th;
              });
+    t.paths = {{"car 1", {0, 1}}, {"car 2", {4, 5}}};
     return t;
+  }
+
+  ds::Scene scene(const ds::Vec& y) const override {
+    ds::Scene s;
+    s.dims = 2;
+    s.axis_unit = "m";
+    s.title = "two_car";
+    using Kind = ds::SceneItem::Kind;
+    for (int o = 0; o < 2; ++o) {
+      ds::SceneItem disc;
+      disc.kind = Kind::kDisc;
+      disc.role = "obstacle";
+      disc.label = "obstacle " + std::to_string(o + 1);
+      disc.centre = (ds::Vec(2) << y[2 * o], y[2 * o + 1]).finished();
+      disc.radius = y[4 + o];
+      s.items.push_back(disc);
+    }
+    for (int c = 0; c < 2; ++c) {
+      ds::SceneItem start, goal;
+      start.kind = Kind::kPoint;
+      start.role = "start";
+      start.label = "start " + std::to_string(c + 1);
+      start.centre = (ds::Vec(2) << kStart[c].x, kStart[c].y).finished();
+      goal.kind = Kind::kDisc;
+      goal.role = "goal";
+      goal.label = "goal " + std::to_string(c + 1);
+      goal.centre = (ds::Vec(2) << kGoal[c].x, kGoal[c].y).finished();
+      goal.radius = kGoalRadius;
+      s.items.push_back(start);
+      s.items.push_back(goal);
+    }
+    return s;
   }
 
   std::map<std::string, double> diagnostics(const ds::Vec& x, const ds::Vec& y) const override {

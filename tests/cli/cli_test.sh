@@ -66,6 +66,15 @@ PY
 "$dsrun" --task "$tp/libtoy.so" --solver "$tp/libsolver_toy.so" --samples 3 -q --records-format csv --out "$work/csv" \
   && [ "$(wc -l < "$work/csv/records.csv")" -eq 4 ] && ok "csv records" || bad "csv records"
 
+# Trajectories and the SVG figure.
+if "$dsrun" --task two_car --solver slsqp --samples 6 --conditions 1 -q --out "$work/traj" --save-trajectories \
+   && "$dsrun" plot --trajectories "$work/traj/trajectories.jsonl" --svg "$work/fig.svg" -q \
+   && grep -q "<svg" "$work/fig.svg" && grep -q "obstacle 1" "$work/fig.svg"; then
+  ok "save-trajectories + plot"
+else
+  bad "save-trajectories + plot"
+fi
+
 T="$tp/libtoy.so"; S="$tp/libsolver_toy.so"
 expect 2 "samples -5: expected at least 1" -- "$dsrun" --task "$T" --solver "$S" --samples -5
 expect 2 "condition entry 0 of task 'toy' is not finite" -- "$dsrun" --task "$T" --solver "$S" --condition nan
@@ -86,5 +95,10 @@ expect 2 "jsonl or csv" -- "$dsrun" --task "$T" --solver "$S" --records-format x
 expect 2 "task is required" -- "$dsrun"
 expect 2 "needs --task, --solver or --generator" -- "$dsrun" info
 expect 2 "Could not convert: --samples = abc" -- "$dsrun" --task "$T" --samples abc
+
+expect 2 "save-trajectories needs --out" -- "$dsrun" --task "$T" --solver "$S" --save-trajectories
+expect 2 "cannot read the file" -- "$dsrun" plot --trajectories "$work/none.jsonl" --svg "$work/x.svg"
+echo "not json" > "$work/bad.jsonl"
+expect 2 "line 1 is not valid JSON" -- "$dsrun" plot --trajectories "$work/bad.jsonl" --svg "$work/x.svg"
 
 exit $fail

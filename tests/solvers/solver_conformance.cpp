@@ -364,6 +364,8 @@ TEST_P(SolverConformance, WarmProfileFromNearOptimalStart) {
 TEST_P(SolverConformance, ExplicitOptionsOverrideProfile) {
   Hs71 task;
   const Vec x0 = kHs71Star + Vec::Constant(4, 1e-2);
+  // Monotone barrier: there the warm profile's mu_init visibly changes the iteration count.
+  if (is_ipopt()) solver_->set_option("mu_strategy", "monotone");
   const ds::SolveResult cold = run(task, x0);
   solver_->set_option("profile", "warm");
   const ds::SolveResult warm = run(task, x0);

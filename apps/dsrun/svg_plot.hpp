@@ -1,0 +1,21 @@
+// SVG figures of trajectories and task scenes (dsrun plot). No dependencies beyond the STL.
+#pragma once
+
+#include <nlohmann/json.hpp>
+#include <string>
+
+namespace dsrun {
+
+struct PlotOptions {
+  int condition = 0;  ///< which condition's solves to draw
+  int max_paths = 8;  ///< at most this many solutions (distinct, best first)
+  bool raw = true;    ///< also draw the raw samples (dashed)
+  std::string title;  ///< extra title text (provenance)
+};
+
+/// Renders the header (scene, state names, paths) and solve lines of a trajectories file into
+/// an SVG document. Throws std::runtime_error naming what is missing.
+std::string render_svg(const nlohmann::json& header, const std::vector<nlohmann::json>& solves,
+                       const PlotOptions& options);
+
+}  // namespace dsrun
