@@ -22,6 +22,7 @@ namespace {
 
 const std::vector<std::string> kTaskPlugins = {
     "libtwo_car.so",
+    "libquadrotor.so",
 };
 
 std::string plugin_dir() {
