@@ -44,7 +44,7 @@ class Toy final : public ds::AutoDiffTask<Toy> {
   void constraints(const T* x, const P* y, T* g, T* h) const {
     (void)y;
     (void)h;
-    fault(value(x[0]));
+    fault(ds::value_of(x[0]));
     g[0] = x[0] + x[1] - 3.0;
   }
   ds::Vec sample_condition(ds::Rng& rng) const override {
@@ -52,11 +52,6 @@ class Toy final : public ds::AutoDiffTask<Toy> {
   }
 
  private:
-  static double value(double v) { return v; }
-  template <typename J>
-  static double value(const J& j) {
-    return value(j.a);  // first- and second-order Jets
-  }
   void fault(double x0) const {
     if (x0 < 1.0) return;
     const std::string f = options_.get_string("fault");

@@ -38,26 +38,10 @@ ds::TaskSpec make_spec(const std::string& name, int n, int mi, int me, const Vec
 /// k(v, like): the constant v as the scalar type of `like` (double, Jet, Jet of Jets). Local to
 /// the tests so that the problems compile for every scalar type core instantiates them with.
 template <class T>
-struct ConstantOf {
-  static T make(double v) { return T(v); }
-};
-template <class T, int N>
-struct ConstantOf<ceres::Jet<T, N>> {
-  static ceres::Jet<T, N> make(double v) { return ceres::Jet<T, N>(ConstantOf<T>::make(v)); }
-};
-template <class T>
-T k(double v, const T&) {
-  return ConstantOf<T>::make(v);
+T k(double v, const T& like) {
+  return ds::constant(v, like);
 }
-
-/// Plain value of a scalar (for the deliberately throwing test task only).
-double value_of(double v) {
-  return v;
-}
-template <class T, int N>
-double value_of(const ceres::Jet<T, N>& v) {
-  return value_of(v.a);
-}
+using ds::value_of;
 
 /// Base for the condition-free test problems.
 template <class D>

@@ -66,9 +66,23 @@ T constant(double value, const T& like) {
 
 }  // namespace ds
 
-#include "diffusolve/detail/nested_jet.hpp"
+#include "diffusolve/detail/reverse_ad.hpp"
 
 namespace ds {
+
+/// The double value of any scalar a task template sees (double, ceres::Jet, ds::ad::Var), e.g.
+/// for an adaptive integrator's step-size control, which must only look at values.
+inline double value_of(double v) {
+  return v;
+}
+template <class T, int N>
+double value_of(const ceres::Jet<T, N>& j) {
+  return value_of(j.a);
+}
+template <int C>
+double value_of(const ad::Var<C>& v) {
+  return v.val.a;
+}
 
 /// CRTP base that implements the ds::Task derivative interface from the templates of Derived.
 /// kChunk is the number of variables seeded per forward pass (Jet width).
@@ -134,38 +148,38 @@ class AutoDiffTask : public Task {
   /// Exact second derivatives are always available from the templates (forward over forward).
   bool has_lagrangian_hessian() const override { return true; }
 
-  /// H = sigma d2J + sum lambda_g[i] d2g_i + sum lambda_h[j] d2h_j, exact, by nested Jets:
-  /// the inner Jet seeds a chunk of rows, the outer Jet a chunk of columns, and the Lagrangian
-  /// is formed as one scalar, so one pass gives a kChunk x kChunk block of H. Only blocks on or
-  /// below the diagonal are evaluated; H is returned full and symmetric.
+  /// H = sigma d2J + sum lambda_g[i] d2g_i + sum lambda_h[j] d2h_j, exact, by forward over
+  /// reverse: the templates run once per chunk of kChunk variables on ds::ad::Var (a taped
+  /// reverse-mode scalar over first-order Jets seeded on that chunk); the Lagrangian is formed
+  /// as one scalar and one reverse sweep gives kChunk columns of H. H is returned symmetric.
   void lagrangian_hessian(const Vec& x, const Vec& y, double sigma, const Vec& lambda_g,
                           const Vec& lambda_h, Mat& hess) const override {
-    using Inner = ceres::Jet<double, kChunk>;
-    using J2 = ceres::Jet<Inner, kChunk>;
+    using V = ad::Var<kChunk>;
     const int n = spec_.num_variables, mi = spec_.num_inequalities, me = spec_.num_equalities;
     hess.setZero(n, n);
-    std::vector<J2> xj(n), gj(mi), hj(me);
-    for (int a0 = 0; a0 < n; a0 += kChunk) {
-      for (int b0 = 0; b0 <= a0; b0 += kChunk) {
-        for (int i = 0; i < n; ++i) {
-          Inner v(x[i]);
-          if (i >= a0 && i < a0 + kChunk) v.v[i - a0] = 1.0;
-          xj[i] = J2(v);
-          if (i >= b0 && i < b0 + kChunk) xj[i].v[i - b0] = Inner(1.0);
-        }
-        J2 lag = derived().template objective<J2, double>(xj.data(), y.data()) * Inner(sigma);
-        derived().template constraints<J2, double>(xj.data(), y.data(), gj.data(), hj.data());
-        for (int r = 0; r < mi; ++r)
-          if (lambda_g[r] != 0.0) lag += gj[r] * Inner(lambda_g[r]);
-        for (int r = 0; r < me; ++r)
-          if (lambda_h[r] != 0.0) lag += hj[r] * Inner(lambda_h[r]);
-        const int wa = std::min(kChunk, n - a0), wb = std::min(kChunk, n - b0);
-        for (int a = 0; a < wa; ++a)
-          for (int b = 0; b < wb; ++b) hess(a0 + a, b0 + b) = lag.v[b].v[a];
+    auto& tape = ad::Tape<kChunk>::get();
+    std::vector<V> xv(n), gv(mi), hv(me);
+    for (int start = 0; start < n; start += kChunk) {
+      tape.clear();
+      for (int i = 0; i < n; ++i) {
+        Jet v(x[i]);
+        if (i >= start && i < start + kChunk) v.v[i - start] = 1.0;
+        xv[i] = V::input(v);  // tape nodes 0..n-1
       }
+      V lag = derived().template objective<V, double>(xv.data(), y.data()) * sigma;
+      derived().template constraints<V, double>(xv.data(), y.data(), gv.data(), hv.data());
+      for (int r = 0; r < mi; ++r)
+        if (lambda_g[r] != 0.0) lag += gv[r] * lambda_g[r];
+      for (int r = 0; r < me; ++r)
+        if (lambda_h[r] != 0.0) lag += hv[r] * lambda_h[r];
+      if (lag.idx < 0) continue;  // the Lagrangian does not depend on x
+      const std::vector<Jet> adj = ad::adjoints<kChunk>(lag.idx);
+      const int width = std::min(kChunk, n - start);
+      for (int i = 0; i < n; ++i)
+        for (int k = 0; k < width; ++k) hess(i, start + k) = adj[i].v[k];
     }
-    for (int r = 0; r < n; ++r)
-      for (int c = r + 1; c < n; ++c) hess(r, c) = hess(c, r);
+    tape.clear();
+    hess = 0.5 * (hess + hess.transpose()).eval();
   }
 
   /// Structural lower-triangle sparsity of the Hessian, probed like jacobian_sparsity() with
