@@ -1,4 +1,4 @@
-foreach(dir two_car quadrotor cr3bp solvers/ipopt solvers/slsqp generators/uniform)
+foreach(dir two_car quadrotor cr3bp solvers/ipopt solvers/slsqp generators/uniform generators/perturbed)
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${dir}/CMakeLists.txt)
     add_subdirectory(${dir})
   endif()

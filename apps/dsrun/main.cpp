@@ -212,6 +212,7 @@ json record_json(const ds::ExperimentRecord& r) {
   return {{"index", r.index},
           {"condition", r.condition},
           {"sample", r.sample},
+          {"y", vec_json(r.y)},
           {"status", std::string(ds::to_string(j.result.status))},
           {"success", r.success},
           {"feasible", j.final.feasible},
@@ -577,6 +578,9 @@ int cmd_run(const Args& a, const std::string& command_line) {
 }  // namespace
 
 int main(int argc, char** argv) {
+  // Parallelism is across worker processes: keep a threaded BLAS (OpenBLAS, used by MUMPS) to
+  // one thread per process unless the user says otherwise.
+  ::setenv("OPENBLAS_NUM_THREADS", "1", 0);
   std::string command_line;
   for (int i = 0; i < argc; ++i) command_line += (i ? " " : "") + std::string(argv[i]);
   Args a;

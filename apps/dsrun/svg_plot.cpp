@@ -221,9 +221,10 @@ void panel(std::ostringstream& os, const View& view, const json& header,
   double ly = y0 + 30;
   int pi = 0;
   for (const auto& path : paths) {
-    os << "<line x1='" << x0 + w - 130 << "' y1='" << ly << "' x2='" << x0 + w - 105 << "' y2='" << ly
-       << "' stroke='" << kPathColours[pi++ % 8] << "' stroke-width='2'/><text x='" << x0 + w - 100
-       << "' y='" << ly + 4 << "' font-size='11'>" << esc(path.value("label", "")) << "</text>\n";
+    os << "<line x1='" << x0 + w - 130 << "' y1='" << ly << "' x2='" << x0 + w - 105 << "' y2='"
+       << ly << "' stroke='" << kPathColours[pi++ % 8] << "' stroke-width='2'/><text x='"
+       << x0 + w - 100 << "' y='" << ly + 4 << "' font-size='11'>" << esc(path.value("label", ""))
+       << "</text>\n";
     ly += 15;
   }
 }

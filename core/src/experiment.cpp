@@ -42,6 +42,7 @@ ExperimentResult run_experiment(const Task& task, Generator& generator, const So
       rec.condition = c;
       rec.sample = s;
       rec.sample_time_s = per_sample;
+      rec.y = j.y;
       rec.x0 = j.x0;
       out.records.push_back(std::move(rec));
       jobs.push_back(std::move(j));

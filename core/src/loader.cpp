@@ -104,7 +104,10 @@ OpenPlugin open_plugin(const std::string& name_or_path, std::uint32_t kind) {
       resolve_plugin(name_or_path, static_cast<ds_plugin_kind>(kind == 0 ? DS_PLUGIN_TASK : kind)));
   check_file_safety(p.path);
   ::dlerror();
-  void* h = ::dlopen(p.path.c_str(), RTLD_NOW | RTLD_LOCAL);
+  // RTLD_NODELETE: a plugin's code stays mapped for the life of the process. Unmapping it (and
+  // the libraries it pulled in: Ipopt, MUMPS, a threaded BLAS) while their threads or static
+  // destructors are still live crashes at exit; keeping it is what CasADi and others do too.
+  void* h = ::dlopen(p.path.c_str(), RTLD_NOW | RTLD_LOCAL | RTLD_NODELETE);
   if (h == nullptr) {
     const char* err = ::dlerror();
     throw PluginError(PluginErrorCode::kNotLoadable, "cannot load plugin " + p.path +

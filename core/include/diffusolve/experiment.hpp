@@ -46,6 +46,7 @@ struct ExperimentRecord {
   int sample = 0;              ///< index within its condition
   double sample_time_s = 0.0;  ///< generator time per guess of its condition
   bool success = false;        ///< converged AND verified feasible
+  Vec y;                       ///< the condition
   Vec x0;
   JobResult job;
 };
