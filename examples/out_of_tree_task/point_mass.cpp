@@ -67,7 +67,8 @@ class PointMass final : public ds::AutoDiffTask<PointMass> {
 
   ds::Vec sample_condition(ds::Rng& rng) const override {
     ds::Vec y(3);
-    for (int i = 0; i < 3; ++i) y[i] = rng.uniform(spec_.condition_lower[i], spec_.condition_upper[i]);
+    for (int i = 0; i < 3; ++i)
+      y[i] = rng.uniform(spec_.condition_lower[i], spec_.condition_upper[i]);
     return y;
   }
 };
