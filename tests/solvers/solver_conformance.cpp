@@ -356,6 +356,7 @@ TEST_P(SolverConformance, ExplicitOptionsOverrideProfile) {
   // Setting every option the warm profile touches back to its cold value undoes the profile.
   if (is_ipopt()) {
     solver_->set_option("mu_init", "0.1");
+    solver_->set_option("warm_multipliers", "none");
     for (const char* k : {"bound_push", "bound_frac", "slack_bound_push", "slack_bound_frac"})
       solver_->set_option(k, "1e-2");
   } else {

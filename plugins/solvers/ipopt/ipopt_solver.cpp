@@ -123,12 +123,13 @@ ds::SolveStatus map_status(Ipopt::ApplicationReturnStatus s) {
 class TaskNlp final : public Ipopt::TNLP {
  public:
   TaskNlp(const ds::Task& task, const ds::Vec& y, const ds::Vec& x0, bool exact_hessian,
-          double mu_init)
+          double mu_init, double estimate_active_tol)
       : task_(task),
         y_(y),
         x0_(x0),
         exact_hessian_(exact_hessian),
         mu_init_(mu_init),
+        estimate_active_tol_(estimate_active_tol),
         n_(task.num_variables()),
         mi_(task.num_inequalities()),
         me_(task.num_equalities()),
@@ -188,6 +189,11 @@ class TaskNlp final : public Ipopt::TNLP {
     const ds::Vec& hi = task_.upper_bounds();
     if (init_x)
       for (Index i = 0; i < n; ++i) x[i] = std::clamp(x0_[i], lo[i], hi[i]);
+    if (estimate_active_tol_ >= 0.0 && (init_z || init_lambda))
+      return guard("multiplier estimate", [&] {
+        estimate_multipliers(z_L, z_U, lambda);
+        return true;
+      });
     if (init_z) {
       // No multipliers are known: start on the central path of the initial barrier parameter.
       for (Index i = 0; i < n; ++i) {
@@ -317,11 +323,80 @@ class TaskNlp final : public Ipopt::TNLP {
     return false;
   }
 
+  // Least-squares multiplier estimate at the (clipped) start: nonnegative multipliers of the
+  // nearly active inequalities (g_i >= -estimate_active_tol_) and of the bounds the start sits
+  // on, free multipliers of the equalities, minimising the stationarity residual
+  // || grad J + Jac^T lambda - z_L + z_U || by projected coordinate descent. Inactive bound
+  // multipliers start on the central path of mu_init.
+  void estimate_multipliers(Number* z_l, Number* z_u, Number* lambda) const {
+    const ds::Vec& lo = task_.lower_bounds();
+    const ds::Vec& hi = task_.upper_bounds();
+    const ds::Vec xc = x0_.cwiseMax(lo).cwiseMin(hi);
+    ds::Vec grad, g, h;
+    ds::RowMat jac;
+    task_.objective_gradient(xc, y_, grad);
+    task_.constraint_jacobian(xc, y_, g, h, jac);
+    struct Column {
+      int kind, index;  // 0 inequality, 1 equality, 2 lower bound, 3 upper bound
+    };
+    std::vector<Column> cols;
+    for (int i = 0; i < mi_; ++i)
+      if (g[i] >= -estimate_active_tol_) cols.push_back({0, i});
+    for (int j = 0; j < me_; ++j) cols.push_back({1, j});
+    for (int v = 0; v < n_; ++v) {
+      const double tol = 1e-6 * std::max(1.0, hi[v] - lo[v]);
+      if (xc[v] - lo[v] <= tol) cols.push_back({2, v});
+      if (hi[v] - xc[v] <= tol) cols.push_back({3, v});
+    }
+    const auto column = [&](const Column& c) -> ds::Vec {
+      if (c.kind == 0) return jac.row(c.index).transpose();
+      if (c.kind == 1) return jac.row(mi_ + c.index).transpose();
+      ds::Vec e = ds::Vec::Zero(n_);
+      e[c.index] = c.kind == 2 ? -1.0 : 1.0;
+      return e;
+    };
+    std::vector<ds::Vec> a;
+    std::vector<double> norm2, w(cols.size(), 0.0);
+    for (const auto& c : cols) {
+      a.push_back(column(c));
+      norm2.push_back(a.back().squaredNorm());
+    }
+    ds::Vec res = grad;
+    for (int sweep = 0; sweep < 300; ++sweep) {
+      double change = 0.0;
+      for (std::size_t k = 0; k < cols.size(); ++k) {
+        if (norm2[k] <= 0.0) continue;
+        double wn = w[k] - a[k].dot(res) / norm2[k];
+        if (cols[k].kind != 1) wn = std::max(0.0, wn);
+        const double d = wn - w[k];
+        if (d != 0.0) {
+          res += d * a[k];
+          w[k] = wn;
+          change = std::max(change, std::abs(d));
+        }
+      }
+      if (change < 1e-12) break;
+    }
+    for (int j = 0; j < mi_ + me_; ++j) lambda[j] = 0.0;
+    for (int v = 0; v < n_; ++v) {
+      z_l[v] = mu_init_ / std::max(xc[v] - lo[v], 1e-8);
+      z_u[v] = mu_init_ / std::max(hi[v] - xc[v], 1e-8);
+    }
+    for (std::size_t k = 0; k < cols.size(); ++k) {
+      const Column& c = cols[k];
+      if (c.kind == 0) lambda[c.index] = w[k];
+      if (c.kind == 1) lambda[mi_ + c.index] = w[k];
+      if (c.kind == 2) z_l[c.index] = std::max(w[k], z_l[c.index]);
+      if (c.kind == 3) z_u[c.index] = std::max(w[k], z_u[c.index]);
+    }
+  }
+
   const ds::Task& task_;
   const ds::Vec& y_;
   const ds::Vec& x0_;
   const bool exact_hessian_;
   const double mu_init_;
+  const double estimate_active_tol_;  // < 0: no multiplier estimate
   const int n_, mi_, me_;
 
   std::vector<std::pair<int, int>> jac_nz_, hess_nz_;
@@ -444,6 +519,21 @@ std::vector<ds::OptionSpec> ipopt_specs() {
        {},
        0,
        12},
+      {"warm_multipliers",
+       T::kString,
+       "none",
+       "estimate: start Ipopt from least-squares multiplier estimates at x0 (nonnegative on the "
+       "nearly active inequalities and bounds) with warm_start_init_point=yes and warm-start "
+       "pushes 1e-9; none: multipliers start at 0 / on the central path",
+       {"none", "estimate"}},
+      {"warm_active_tol",
+       T::kDouble,
+       "0.05",
+       "warm_multipliers=estimate: inequalities with g_i >= -warm_active_tol count as nearly "
+       "active",
+       {},
+       0,
+       big},
       {"profile",
        T::kString,
        "auto",
@@ -482,8 +572,9 @@ class IpoptSolver final : public ds::Solver {
         profile == "warm" || (profile == "auto" && ctx.hint == ds::StartHint::kNearOptimal);
     if (warm) {
       const std::map<std::string, std::string> warm_profile = {
-          {"mu_init", "1e-6"},          {"bound_push", "1e-6"},       {"bound_frac", "1e-6"},
-          {"slack_bound_push", "1e-6"}, {"slack_bound_frac", "1e-6"},
+          {"mu_init", "1e-6"},          {"bound_push", "1e-6"},
+          {"bound_frac", "1e-6"},       {"slack_bound_push", "1e-6"},
+          {"slack_bound_frac", "1e-6"}, {"warm_multipliers", "estimate"},
       };
       for (const auto& [k, v] : warm_profile)
         if (!options_.is_set(k)) values[k] = v;
@@ -520,9 +611,23 @@ class IpoptSolver final : public ds::Solver {
       if (text.size() > 600) text = text.substr(0, 600) + "...";
       return text.empty() ? text : " (Ipopt: " + text + ")";
     };
+    const bool estimate = values.at("warm_multipliers") == "estimate";
+    const double active_tol = std::stod(values.at("warm_active_tol"));
+    values.erase("warm_multipliers");
+    values.erase("warm_active_tol");
+    if (estimate) {
+      // Ipopt's warm-start initialisation with the estimated multipliers, barely pushed.
+      values["warm_start_init_point"] = "yes";
+      for (const char* k :
+           {"warm_start_bound_push", "warm_start_bound_frac", "warm_start_slack_bound_push",
+            "warm_start_slack_bound_frac", "warm_start_mult_bound_push"})
+        if (!values.count(k)) values[k] = "1e-9";  // numeric, see set() below
+    }
     std::vector<std::string> rejected;
     const auto set = [&](const std::string& key, const std::string& value) {
-      const ds::OptionType type = spec_type(key);
+      const ds::OptionType type = key.rfind("warm_start_", 0) == 0 && key != "warm_start_init_point"
+                                      ? ds::OptionType::kDouble
+                                      : spec_type(key);
       bool ok = false;
       if (type == ds::OptionType::kInt)
         ok = app->Options()->SetIntegerValue(key, static_cast<Index>(std::stoll(value)));
@@ -557,7 +662,8 @@ class IpoptSolver final : public ds::Solver {
       return finish(r);
     }
 
-    Ipopt::SmartPtr<TaskNlp> nlp = new TaskNlp(task, y, x0, exact, std::stod(values.at("mu_init")));
+    Ipopt::SmartPtr<TaskNlp> nlp = new TaskNlp(task, y, x0, exact, std::stod(values.at("mu_init")),
+                                               estimate ? active_tol : -1.0);
     try {
       status = app->OptimizeTNLP(Ipopt::SmartPtr<Ipopt::TNLP>(Ipopt::GetRawPtr(nlp)));
     } catch (const std::exception& e) {
