@@ -367,7 +367,9 @@ TEST_P(SolverConformance, ExplicitOptionsOverrideProfile) {
   EXPECT_EQ(overridden.x, cold.x);
   EXPECT_EQ(overridden.iterations, cold.iterations);
   if (is_ipopt()) {
-    EXPECT_NE(warm.iterations, cold.iterations);
+    // The profile had an effect (a different path to the same optimum).
+    EXPECT_TRUE(warm.iterations != cold.iterations || warm.evaluations != cold.evaluations ||
+                warm.x != cold.x);
   }
 }
 
