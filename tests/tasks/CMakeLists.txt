@@ -1,10 +1,14 @@
 # Task plugin tests. The conformance suite runs over every task plugin listed in
 # task_conformance.cpp (kTaskPlugins); add the new plugin's target to its add_dependencies().
 ds_add_test(task_conformance SOURCES task_conformance.cpp)
-add_dependencies(task_conformance two_car quadrotor generator_uniform)
+add_dependencies(task_conformance two_car quadrotor cr3bp_task generator_uniform)
 
 ds_add_test(two_car_test SOURCES two_car_test.cpp)
 add_dependencies(two_car_test two_car generator_uniform)
 
 ds_add_test(quadrotor_test SOURCES quadrotor_test.cpp)
 add_dependencies(quadrotor_test quadrotor)
+
+ds_add_test(cr3bp_task_test SOURCES cr3bp_task_test.cpp LIBS ds_cr3bp)
+target_include_directories(cr3bp_task_test PRIVATE ${PROJECT_SOURCE_DIR}/plugins/cr3bp)
+add_dependencies(cr3bp_task_test cr3bp_task)

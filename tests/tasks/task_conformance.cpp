@@ -23,6 +23,7 @@ namespace {
 const std::vector<std::string> kTaskPlugins = {
     "libtwo_car.so",
     "libquadrotor.so",
+    "libcr3bp.so",
 };
 
 std::string plugin_dir() {

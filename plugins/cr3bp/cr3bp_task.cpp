@@ -1,0 +1,255 @@
+// cr3bp — minimum-fuel low-thrust transfer in the Earth-Moon CR3BP from the end of a GTO spiral
+// to the stable manifold of an L1 halo orbit (forward-backward shooting, 20 constant-thrust
+// segments). The math is in cr3bp_transfer.hpp; README.md documents the definition with
+// figures. x layout and constraint order: see cr3bp_transfer.hpp.
+#include <algorithm>
+#include <cmath>
+#include <map>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include "cr3bp_transfer.hpp"
+#include "diffusolve/autodiff_task.hpp"
+#include "diffusolve/plugin.hpp"
+
+namespace {
+
+using namespace cr3bp_task;
+
+ds::TaskSpec make_spec(const Setup& su, double burn_max, double coast_max) {
+  ds::TaskSpec s;
+  s.name = "cr3bp";
+  s.description =
+      "Minimum-fuel low-thrust transfer in the Earth-Moon CR3BP from the end of a 1 N GTO spiral "
+      "to the stable manifold of an L1 halo (C = C_L1 - 0.02); forward-backward shooting with 20 "
+      "constant-thrust segments, adaptive RK45; x = (t_burn, t_coast_initial, t_coast_final, m_f "
+      "[t], u_1..u_20), J = -m_f [t]; y = maximum thrust [N] in [0.1, 1]";
+  s.num_variables = kNumVariables;
+  s.num_conditions = 1;
+  s.num_inequalities = kNumInequalities;
+  s.num_equalities = kNumEqualities;
+  s.lower = ds::Vec::Constant(kNumVariables, -1.0);
+  s.upper = ds::Vec::Constant(kNumVariables, 1.0);
+  s.lower.head<4>() << 0.0, 0.0, 0.0, kDryMassKg / kInitialMassKg;
+  s.upper.head<4>() << burn_max, coast_max, coast_max, su.anchors.start_mass;
+  s.condition_lower = ds::Vec::Constant(1, kThrustMinN);
+  s.condition_upper = ds::Vec::Constant(1, kThrustMaxN);
+  s.variable_names = {"t_burn", "t_coast_initial", "t_coast_final", "m_f"};
+  for (int i = 1; i <= kSegments; ++i)
+    for (const char* c : {"ux_", "uy_", "uz_"}) s.variable_names.push_back(c + std::to_string(i));
+  s.condition_names = {"thrust_max_N"};
+  s.protocol_conditions = 1;
+  s.objective_threshold = kObjectiveThreshold;
+  return s;
+}
+
+class Cr3bpTask final : public ds::AutoDiffTask<Cr3bpTask> {
+ public:
+  using AutoDiffTask::constraints;
+  using AutoDiffTask::objective;
+
+  Cr3bpTask() : Cr3bpTask(build_setup()) {}
+
+  explicit Cr3bpTask(Setup su)
+      : AutoDiffTask(make_spec(su, kBurnMaxTU, kCoastMaxTU)), su_(std::move(su)) {
+    options_ = ds::OptionSet({
+        {"rtol",
+         ds::OptionType::kDouble,
+         "1e-11",
+         "relative tolerance of the adaptive RK45 (atol = rtol / 100)",
+         {},
+         1e-14,
+         1e-4},
+        {"t_burn_max",
+         ds::OptionType::kDouble,
+         std::to_string(kBurnMaxTU),
+         "upper bound of t_burn [TU]",
+         {},
+         1e-3,
+         100.0},
+        {"t_coast_max",
+         ds::OptionType::kDouble,
+         std::to_string(kCoastMaxTU),
+         "upper bound of both coast times [TU]",
+         {},
+         1e-3,
+         100.0},
+    });
+  }
+
+  void options_changed() override {
+    st_.rtol = options_.get_double("rtol");
+    st_.atol = st_.rtol * 1e-2;
+    spec_.upper[0] = options_.get_double("t_burn_max");
+    spec_.upper[1] = spec_.upper[2] = options_.get_double("t_coast_max");
+  }
+
+  template <typename T, typename P>
+  T objective(const T* x, const P* /*y*/) const {
+    return -x[3];
+  }
+
+  template <typename T, typename P>
+  void constraints(const T* x, const P* y, T* g, T* h) const {
+    constraints_impl(x, y, g, h, true, 0);
+  }
+
+  /// Fixed-step RK4 rollout of the same dynamics (steps_per_segment RK4 steps on every piece:
+  /// both coasts and the 20 thrust segments). No branching on values: the CDM-loss path.
+  template <typename T, typename P>
+  void constraints_fixed_step(const T* x, const P* y, T* g, T* h, int steps_per_segment) const {
+    constraints_impl(x, y, g, h, false, steps_per_segment);
+  }
+
+  ds::Vec sample_condition(ds::Rng& rng) const override {
+    return ds::Vec::Constant(1, rng.uniform(kThrustMinN, kThrustMaxN));
+  }
+
+  /// {0.15 N} (the paper's unseen test condition); with count > 1 the 0.15 N condition first,
+  /// then count - 1 values evenly spaced over [0.1, 1] N (both ends included).
+  std::vector<ds::Vec> test_conditions(int count = 0) const override {
+    if (count <= 0) count = spec_.protocol_conditions;
+    std::vector<ds::Vec> out{ds::Vec::Constant(1, kTestThrustN)};
+    for (int i = 0; i + 1 < count; ++i) {
+      const double f = count == 2 ? 0.5 : static_cast<double>(i) / (count - 2);
+      out.push_back(ds::Vec::Constant(1, kThrustMinN + f * (kThrustMaxN - kThrustMinN)));
+    }
+    return out;
+  }
+
+  ds::Trajectory rollout(const ds::Vec& x, const ds::Vec& y) const override {
+    ds::check_point(*this, x, "x given to rollout");
+    check_condition(y);
+    std::vector<Piece> pieces;
+    State7<double> fw, bw;
+    shoot(su_.anchors, su_.dyn, x.data(), y.data(), true, st_, 0, fw, bw, &pieces);
+    // pieces: 0 initial coast, 1..10 forward segments, 11 final coast (anchor -> arrival,
+    // backward), 12..21 segments 20..11 (backward). Output in physical time order.
+    struct Row {
+      double t;
+      State7<double> s;
+      double emph;
+    };
+    std::vector<Row> rows;
+    double t0 = 0.0;
+    auto add_forward = [&](const Piece& p, double emph) {
+      for (std::size_t i = 0; i < p.x.size(); ++i)
+        rows.push_back({t0 + p.s[i] * p.duration, p.x[i], emph});
+      t0 += p.duration;
+    };
+    add_forward(pieces[0], 0.0);
+    for (int i = 1; i <= kHalf; ++i) add_forward(pieces[static_cast<std::size_t>(i)], 1.0);
+    auto add_backward = [&](const Piece& p, double emph) {
+      const double d = -p.duration;  // positive
+      for (std::size_t i = p.x.size(); i-- > 0;)
+        rows.push_back({t0 + d - p.s[i] * d, p.x[i], emph});
+      t0 += d;
+    };
+    for (std::size_t i = pieces.size() - 1; i >= 12; --i) add_backward(pieces[i], 1.0);
+    add_backward(pieces[11], 0.0);
+    ds::Trajectory tr;
+    tr.state_names = {"x", "y", "z", "vx", "vy", "vz", "m"};
+    tr.times.resize(static_cast<Eigen::Index>(rows.size()));
+    tr.states.resize(static_cast<Eigen::Index>(rows.size()), 7);
+    tr.emphasis.resize(static_cast<Eigen::Index>(rows.size()));
+    for (std::size_t r = 0; r < rows.size(); ++r) {
+      const auto i = static_cast<Eigen::Index>(r);
+      tr.times[i] = r > 0 ? std::max(rows[r].t, tr.times[i - 1]) : rows[r].t;
+      for (int c = 0; c < 7; ++c) tr.states(i, c) = rows[r].s[static_cast<std::size_t>(c)];
+      tr.emphasis[i] = rows[r].emph;
+    }
+    tr.paths = {{"spacecraft", {0, 1, 2}}};
+    return tr;
+  }
+
+  ds::Scene scene(const ds::Vec& y) const override {
+    check_condition(y);
+    const cr3bp::System sys = cr3bp::System::EarthMoon();
+    ds::Scene sc;
+    sc.dims = 3;
+    sc.title = "cr3bp, max thrust " + std::to_string(y[0]) + " N";
+    sc.axis_unit = "LU";
+    auto sphere = [&](const std::string& label, double x, double r) {
+      ds::SceneItem it;
+      it.kind = ds::SceneItem::Kind::kSphere;
+      it.label = label;
+      it.role = "body";
+      it.centre = ds::Vec::Zero(3);
+      it.centre[0] = x;
+      it.radius = r / sys.lu_km;
+      sc.items.push_back(std::move(it));
+    };
+    sphere("Earth", -sys.mu, 6378.137);
+    sphere("Moon", 1.0 - sys.mu, 1737.4);
+    ds::SceneItem l1;
+    l1.kind = ds::SceneItem::Kind::kPoint;
+    l1.label = "L1";
+    l1.role = "lagrange";
+    l1.centre = cr3bp::lagrange_point(1, sys.mu);
+    sc.items.push_back(std::move(l1));
+    auto poly = [&](const std::string& label, const std::string& role, const auto& states) {
+      ds::SceneItem it;
+      it.kind = ds::SceneItem::Kind::kPolyline;
+      it.label = label;
+      it.role = role;
+      it.points.resize(static_cast<Eigen::Index>(states.size()), 3);
+      for (std::size_t i = 0; i < states.size(); ++i)
+        for (int c = 0; c < 3; ++c) it.points(static_cast<Eigen::Index>(i), c) = states[i](c);
+      sc.items.push_back(std::move(it));
+    };
+    poly("L1 halo (C = C_L1 - 0.02)", "orbit", su_.halo_states);
+    poly("stable manifold arc", "manifold", su_.arc.x);
+    poly("GTO spiral (1 N)", "start", su_.spiral);
+    poly("start orbit (ballistic)", "start", su_.start_orbit);
+    return sc;
+  }
+
+  std::map<std::string, double> diagnostics(const ds::Vec& x, const ds::Vec& y) const override {
+    ds::check_point(*this, x, "x given to diagnostics");
+    check_condition(y);
+    const cr3bp::System sys = cr3bp::System::EarthMoon();
+    State7<double> fw, bw;
+    shoot(su_.anchors, su_.dyn, x.data(), y.data(), true, st_, 0, fw, bw);
+    const double dr = std::sqrt(sq(fw[0] - bw[0]) + sq(fw[1] - bw[1]) + sq(fw[2] - bw[2]));
+    const double dv = std::sqrt(sq(fw[3] - bw[3]) + sq(fw[4] - bw[4]) + sq(fw[5] - bw[5]));
+    double max_throttle = 0.0;
+    for (int i = 0; i < kSegments; ++i)
+      max_throttle =
+          std::max(max_throttle, std::sqrt(sq(x[4 + 3 * i]) + sq(x[5 + 3 * i]) + sq(x[6 + 3 * i])));
+    return {{"midpoint_position_km", dr * sys.lu_km},
+            {"midpoint_velocity_mps", dv * sys.vu_kms() * 1e3},
+            {"midpoint_mass_kg", std::abs(fw[6] - bw[6]) * kInitialMassKg},
+            {"fuel_used_kg", (su_.anchors.start_mass - x[3]) * kInitialMassKg},
+            {"final_mass_kg", x[3] * kInitialMassKg},
+            {"transfer_time_days", sys.time_to_days(x[0] + x[1] + x[2])},
+            {"burn_time_days", sys.time_to_days(x[0])},
+            {"max_throttle", max_throttle}};
+  }
+
+  const Setup& setup() const { return su_; }
+
+ private:
+  static double sq(double v) { return v * v; }
+
+  template <typename T, typename P>
+  void constraints_impl(const T* x, const P* y, T* g, T* h, bool adaptive, int steps) const {
+    for (int i = 0; i < kSegments; ++i) {
+      const T* u = x + 4 + 3 * i;
+      g[i] = u[0] * u[0] + u[1] * u[1] + u[2] * u[2] - 1.0;
+    }
+    State7<T> fw, bw;
+    shoot(su_.anchors, su_.dyn, x, y, adaptive, st_, steps, fw, bw);
+    for (int i = 0; i < 7; ++i)
+      h[i] = fw[static_cast<std::size_t>(i)] - bw[static_cast<std::size_t>(i)];
+  }
+
+  Setup su_;
+  AdaptiveSettings st_;
+};
+
+}  // namespace
+
+DS_TASK_PLUGIN(Cr3bpTask, "cr3bp",
+               "Minimum-fuel low-thrust Earth-Moon CR3BP transfer from a GTO spiral to an L1 halo "
+               "stable manifold (64 variables, y = max thrust [N])")
