@@ -158,7 +158,8 @@ struct Var {
   }
   friend Var abs(const Var& x) {
     // Derivative sign(x) (0 at 0); a value branch is fine inside the AD type itself.
-    return unary(x, x.val.a < 0 ? -x.val : x.val, J(x.val.a < 0 ? -1.0 : (x.val.a > 0 ? 1.0 : 0.0)));
+    return unary(x, x.val.a < 0 ? -x.val : x.val,
+                 J(x.val.a < 0 ? -1.0 : (x.val.a > 0 ? 1.0 : 0.0)));
   }
   friend Var pow(const Var& x, double p) {
     using std::pow;
