@@ -177,16 +177,18 @@ void panel(std::ostringstream& os, const View& view, const json& header,
     int pi = 0;
     for (const auto& path : paths) {
       const std::string colour = kPathColours[(colour_base + pi++) % 8];
-      std::string pts, thick;
-      for (std::size_t r = 0; r < states.size(); ++r) {
+      // "u,v " of row r of this path in panel coordinates.
+      const auto screen = [&](std::size_t r) {
         P3 p{0, 0, 0};
         for (std::size_t k = 0; k < path["columns"].size() && k < 3; ++k)
           p[k] = states[r][path["columns"][k].get<int>()].get<double>();
         auto [u, v] = proj(p);
         std::ostringstream pt;
         pt << X(u) << "," << Y(v) << " ";
-        pts += pt.str();
-      }
+        return pt.str();
+      };
+      std::string pts;
+      for (std::size_t r = 0; r < states.size(); ++r) pts += screen(r);
       os << "<polyline fill='none' stroke='" << colour << "' stroke-width='" << (dashed ? 1 : 1.6)
          << "' stroke-opacity='" << opacity << "'" << (dashed ? " stroke-dasharray='4,3'" : "")
          << " points='" << pts << "'/>\n";
@@ -195,15 +197,7 @@ void panel(std::ostringstream& os, const View& view, const json& header,
         std::string seg;
         for (std::size_t r = 0; r < states.size(); ++r) {
           const bool on = emph[r].get<double>() > 0.5;
-          if (on) {
-            P3 p{0, 0, 0};
-            for (std::size_t k = 0; k < path["columns"].size() && k < 3; ++k)
-              p[k] = states[r][path["columns"][k].get<int>()].get<double>();
-            auto [u, v] = proj(p);
-            std::ostringstream pt;
-            pt << X(u) << "," << Y(v) << " ";
-            seg += pt.str();
-          }
+          if (on) seg += screen(r);
           if ((!on || r + 1 == states.size()) && !seg.empty()) {
             os << "<polyline fill='none' stroke='#e65100' stroke-width='3' stroke-opacity='0.8' "
                   "points='"

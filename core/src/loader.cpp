@@ -16,6 +16,19 @@
 #endif
 
 namespace ds {
+
+std::string_view to_string(ds_plugin_kind kind) {
+  switch (kind) {
+    case DS_PLUGIN_TASK:
+      return "task";
+    case DS_PLUGIN_SOLVER:
+      return "solver";
+    case DS_PLUGIN_GENERATOR:
+      return "generator";
+  }
+  return "unknown";
+}
+
 namespace {
 
 bool is_path(const std::string& s) {
@@ -61,16 +74,8 @@ std::string_view kind_prefix(std::uint32_t kind) {
 }
 
 std::string kind_name(std::uint32_t kind) {
-  switch (kind) {
-    case DS_PLUGIN_TASK:
-      return "task";
-    case DS_PLUGIN_SOLVER:
-      return "solver";
-    case DS_PLUGIN_GENERATOR:
-      return "generator";
-    default:
-      return "unknown kind " + std::to_string(kind);
-  }
+  const std::string_view known = to_string(static_cast<ds_plugin_kind>(kind));
+  return known == "unknown" ? "unknown kind " + std::to_string(kind) : std::string(known);
 }
 
 // Refuses files that someone other than us (or root) could have replaced.
@@ -174,18 +179,6 @@ std::shared_ptr<T> load(const std::string& name_or_path, std::uint32_t kind,
 }
 
 }  // namespace
-
-std::string_view to_string(ds_plugin_kind kind) {
-  switch (kind) {
-    case DS_PLUGIN_TASK:
-      return "task";
-    case DS_PLUGIN_SOLVER:
-      return "solver";
-    case DS_PLUGIN_GENERATOR:
-      return "generator";
-  }
-  return "unknown";
-}
 
 std::vector<std::string> plugin_search_path() {
   std::vector<std::string> dirs;
