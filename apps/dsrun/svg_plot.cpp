@@ -69,7 +69,7 @@ std::string fill_for(const std::string& role) {
 std::string stroke_for(const std::string& role) {
   if (role == "orbit") return "#2e7d32";
   if (role == "manifold") return "#66bb6a";
-  if (role == "start") return "#1565c0";
+  if (role == "start") return "#b0b0b0";
   return "#333333";
 }
 
@@ -148,7 +148,8 @@ void panel(std::ostringstream& os, const View& view, const json& header,
   for (const auto& it : scene["items"]) {
     const std::string kind = it["kind"], role = it.value("role", "");
     if (kind == "polyline") {
-      os << "<polyline fill='none' stroke='" << stroke_for(role) << "' stroke-width='1.5' points='";
+      os << "<polyline fill='none' stroke='" << stroke_for(role) << "' stroke-width='"
+         << (role == "start" ? 0.7 : 1.5) << "' points='";
       for (const auto& p : it["points"]) {
         auto [u, v] = proj(point3(p));
         os << X(u) << "," << Y(v) << " ";
