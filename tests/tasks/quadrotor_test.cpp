@@ -440,32 +440,4 @@ TEST_F(QuadrotorTest, DiagnosticsSeeTheInterstepPath) {
   EXPECT_EQ(d.at("interstep_clear"), 0.0);
 }
 
-double time_us(const std::function<void()>& f, int reps) {
-  f();
-  const auto t0 = std::chrono::steady_clock::now();
-  for (int i = 0; i < reps; ++i) f();
-  return std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - t0).count() /
-         reps;
-}
-
-TEST_F(QuadrotorTest, Timing) {
-  ds::Rng rng(1);
-  const ds::Vec y = task_->sample_condition(rng);
-  const ds::Vec x = random_point(*task_, rng);
-  ds::Vec g, h;
-  ds::RowMat jac;
-  ds::Mat hess;
-  const double tc = time_us([&] { task_->constraints(x, y, g, h); }, 200);
-  const double tj = time_us([&] { task_->constraint_jacobian(x, y, g, h, jac); }, 50);
-  task_->set_option("jacobian", "autodiff");
-  const double ta = time_us([&] { task_->constraint_jacobian(x, y, g, h, jac); }, 20);
-  task_->set_option("jacobian", "sensitivity");
-  const ds::Vec lg = ds::Vec::Constant(kM, 0.5);
-  const double th = time_us([&] { task_->lagrangian_hessian(x, y, 1.0, lg, ds::Vec(), hess); }, 1);
-  std::printf(
-      "quadrotor: constraints %.1f us, jacobian (sensitivity) %.1f us, jacobian (Jets) %.1f us, "
-      "lagrangian_hessian %.1f ms\n",
-      tc, tj, ta, th / 1000);
-}
-
 }  // namespace
