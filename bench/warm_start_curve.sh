@@ -55,7 +55,7 @@ ref = {}
 for line in open(os.path.join(out, "ref", "records.jsonl")):
     r = json.loads(line)
     if r["success"]:
-        ref.setdefault(r["condition"], []).append(r["x"])
+        ref.setdefault(r["condition"], []).append((r["x"], r["objective"]))
 def median(v):
     v = sorted(v)
     return v[len(v) // 2] if v else float("nan")
@@ -67,14 +67,16 @@ for p in profiles:
         cell = os.path.join(out, p.replace(":", "_") + "_" + s)
         recs = [json.loads(l) for l in open(os.path.join(cell, "records.jsonl"))]
         ok = [r for r in recs if r["success"]]
+        # Same optimum: the objective of the reference optimum nearest to the start, to 1e-4
+        # relative (two_car's optima are not isolated in x: many control sequences give one t_f).
         same = 0
         if s != "uniform":
             for r in ok:
                 cands = ref.get(r["condition"], [])
                 if not cands:
                     continue
-                start = min(cands, key=lambda x: sum((a - b) ** 2 for a, b in zip(x, r["x0"])))
-                if max(abs(a - b) for a, b in zip(start, r["x"])) <= 1e-3:
+                start = min(cands, key=lambda c: sum((a - b) ** 2 for a, b in zip(c[0], r["x0"])))
+                if abs(start[1] - r["objective"]) <= 1e-4 * max(1.0, abs(start[1])):
                     same += 1
         row = {"profile": p, "sigma": s, "starts": len(recs), "success": len(ok) / max(1, len(recs)),
                "iterations_median": median([r["iterations"] for r in ok]),

@@ -20,9 +20,9 @@
 // object, which lives inside solve().
 //
 // Options (see plugins/solvers/README.md): ftol_rel, xtol_rel, maxeval, constraint_tol,
-// feasibility_tol, restarts, profile (auto|cold|warm: warm tightens ftol_rel and xtol_rel to
-// 1e-12 so that a start that is already nearly optimal is not stopped at its first small step;
-// auto = warm when ctx.hint == kNearOptimal). Explicitly set options override the profile.
+// feasibility_tol, restarts, profile (auto|cold|warm: warm sets ftol_rel and xtol_rel to 1e-8,
+// measured on two_car's warm-start curve: fewer evaluations to the same optima; auto = warm when
+// ctx.hint == kNearOptimal). Explicitly set options override the profile.
 //
 // Example:
 //   auto slsqp = ds::load_solver("slsqp");
@@ -182,14 +182,14 @@ std::vector<ds::OptionSpec> slsqp_specs() {
       {"ftol_rel",
        T::kDouble,
        "1e-10",
-       "stop when the objective changes by less than this, relative (profile warm: 1e-12)",
+       "stop when the objective changes by less than this, relative (profile warm: 1e-8)",
        {},
        0,
        big},
       {"xtol_rel",
        T::kDouble,
        "1e-10",
-       "stop when x changes by less than this, relative (profile warm: 1e-12)",
+       "stop when x changes by less than this, relative (profile warm: 1e-8)",
        {},
        0,
        big},
@@ -225,7 +225,7 @@ std::vector<ds::OptionSpec> slsqp_specs() {
       {"profile",
        T::kString,
        "auto",
-       "cold: the values above; warm: ftol_rel = xtol_rel = 1e-12; auto: warm when the start "
+       "cold: the values above; warm: ftol_rel = xtol_rel = 1e-8; auto: warm when the start "
        "hint is near-optimal, else cold. Explicitly set options override the profile",
        {"auto", "cold", "warm"}},
   };
@@ -252,8 +252,8 @@ class SlsqpSolver final : public ds::Solver {
     const auto value = [&](const char* name, double warm_value) {
       return warm && !options_.is_set(name) ? warm_value : options_.get_double(name);
     };
-    const double ftol_rel = value("ftol_rel", 1e-12);
-    const double xtol_rel = value("xtol_rel", 1e-12);
+    const double ftol_rel = value("ftol_rel", 1e-8);
+    const double xtol_rel = value("xtol_rel", 1e-8);
     const long long maxeval = options_.get_int("maxeval");
     const double constraint_tol = options_.get_double("constraint_tol");
     const double feasibility_tol = options_.get_double("feasibility_tol");
