@@ -30,7 +30,7 @@ import json, sys
 s = json.load(open(sys.argv[1]))
 pc = s["per_condition"]
 print("%-10s %-6s %8d %10.3f %12s %12.3f %10.4g" % (s["task"], s["solver"], s["samples"],
-      s["feasible_optimal_ratio"], "%d/%d" % (sum(c["successes"] > 0 for c in pc), len(pc)),
+      s["feasible_optimal_ratio"], "%d/%d" % (sum(c["successes"] > 0 for c in pc if c["samples"] > 0), sum(c["samples"] > 0 for c in pc)),
       s["solve_time_s"]["median"], s["best_objective"] if s["best_objective"] is not None else float("nan")))
 PY
   done
