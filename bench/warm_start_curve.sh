@@ -6,6 +6,8 @@
 #   TASK (two_car)  SAMPLES per cell (100)  CONDITIONS (20)  REF_SAMPLES (200)  JOBS (cores)
 #   PROFILES ("ipopt:lbfgs-cold ipopt:lbfgs-warm ipopt:exact-cold ipopt:exact-warm slsqp:cold slsqp:warm")
 #   SIGMAS ("0 0.001 0.01 0.05 0.2 uniform")  OUT (a temporary directory)  BUILD_DIR (build)
+#   EXTRA ("": more dsrun flags for every cell, e.g. "--solver-opt tol=1e-5" for cr3bp)
+#   A reference run can be reused: put its records.jsonl at $OUT/ref/records.jsonl.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 build=$(cd "${BUILD_DIR:-build}" && pwd)
@@ -45,7 +47,7 @@ for p in $profiles; do
       gen="--generator perturbed --generator-opt reference=$out/ref/records.jsonl --generator-opt sigma=$s"; fi
     # shellcheck disable=SC2046
     "$dsrun" --task "$task" $gen $(solver_opts "$p") --samples "$samples" --conditions "$conds" \
-      --seed 7 --jobs "$jobs" --time-limit 60 -q --out "$cell"
+      --seed 7 --jobs "$jobs" --time-limit 60 ${EXTRA:-} -q --out "$cell"
   done
 done
 python3 - "$out" "$task" "$profiles" "$sigmas" <<'PY'
