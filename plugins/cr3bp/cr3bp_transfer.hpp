@@ -18,6 +18,7 @@
 
 #include <array>
 #include <cmath>
+#include <tuple>
 #include <type_traits>
 #include <vector>
 
@@ -255,18 +256,18 @@ void shoot(const Anchors& an, const Dynamics& dyn, const T* x, const P* y, bool 
   using std::sqrt;
   const T& like = x[0];
   const T seg = x[0] * (1.0 / kSegments);
-  auto integrate7 = [&](const State7<T>& s0, const std::array<T, 3>& c, const T& cn, const T& dur) {
-    auto f = [&](const State7<T>& s) { return thrust_rhs(s, c, cn, dur, dyn); };
-    std::vector<State7<T>> states;
-    std::vector<State7<T>>* sp = pieces != nullptr ? &states : nullptr;
-    State7<T> out;
+  // Integrates the scalar-T right-hand side f over normalised time s in [0, 1] from s0: adaptive
+  // (steps recorded on fd, the double twin of f, from s0d, then replayed with T) or fixed-step
+  // RK4. Records the piece when asked (6-states get `mass` appended).
+  auto integrate = [&](auto&& f, auto&& fd, const auto& s0, const auto& s0d, const T& dur,
+                       const T& mass) {
+    using S = std::decay_t<decltype(s0)>;
+    constexpr int kDim = static_cast<int>(std::tuple_size_v<S>);
+    std::vector<S> states;
+    std::vector<S>* sp = pieces != nullptr ? &states : nullptr;
+    S out;
     std::vector<double> t;
     if (adaptive) {
-      State7<double> s0d;
-      for (int i = 0; i < 7; ++i) s0d[i] = value_of(s0[i]);
-      const std::array<double, 3> cd = {value_of(c[0]), value_of(c[1]), value_of(c[2])};
-      const double cnd = value_of(cn), dd = value_of(dur);
-      auto fd = [&](const State7<double>& s) { return thrust_rhs(s, cd, cnd, dd, dyn); };
       t = record_steps(fd, s0d, st);
       out = replay_dp45(f, s0, t, sp);
     } else {
@@ -277,44 +278,32 @@ void shoot(const Anchors& an, const Dynamics& dyn, const T* x, const P* y, bool 
       Piece pc;
       pc.s = t;
       pc.duration = value_of(dur);
-      for (const auto& s : states) {
+      for (const auto& st_i : states) {
         State7<double> d;
-        for (int i = 0; i < 7; ++i) d[i] = value_of(s[i]);
+        for (int i = 0; i < kDim; ++i) d[i] = value_of(st_i[i]);
+        if constexpr (kDim == 6) d[6] = value_of(mass);
         pc.x.push_back(d);
       }
       pieces->push_back(std::move(pc));
     }
     return out;
   };
+  auto integrate7 = [&](const State7<T>& s0, const std::array<T, 3>& c, const T& cn, const T& dur) {
+    State7<double> s0d;
+    for (int i = 0; i < 7; ++i) s0d[i] = value_of(s0[i]);
+    const std::array<double, 3> cd = {value_of(c[0]), value_of(c[1]), value_of(c[2])};
+    const double cnd = value_of(cn), dd = value_of(dur);
+    auto f = [&](const State7<T>& s) { return thrust_rhs(s, c, cn, dur, dyn); };
+    auto fd = [&](const State7<double>& s) { return thrust_rhs(s, cd, cnd, dd, dyn); };
+    return integrate(f, fd, s0, s0d, dur, s0[6]);
+  };
   auto integrate6 = [&](const State6<double>& s0c, const T& dur, const T& mass) {
     State6<T> s0;
     for (int i = 0; i < 6; ++i) s0[i] = ds::constant(s0c[i], like);
+    const double dd = value_of(dur);
     auto f = [&](const State6<T>& s) { return coast_rhs(s, dur, dyn.mu); };
-    std::vector<State6<T>> states;
-    std::vector<State6<T>>* sp = pieces != nullptr ? &states : nullptr;
-    State6<T> out;
-    std::vector<double> t;
-    if (adaptive) {
-      const double dd = value_of(dur);
-      auto fd = [&](const State6<double>& s) { return coast_rhs(s, dd, dyn.mu); };
-      t = record_steps(fd, s0c, st);
-      out = replay_dp45(f, s0, t, sp);
-    } else {
-      out = rk4_unit(f, s0, steps, sp);
-      for (int i = 0; i <= steps; ++i) t.push_back(static_cast<double>(i) / steps);
-    }
-    if (pieces != nullptr) {
-      Piece pc;
-      pc.s = t;
-      pc.duration = value_of(dur);
-      for (const auto& s : states) {
-        State7<double> d;
-        for (int i = 0; i < 6; ++i) d[i] = value_of(s[i]);
-        d[6] = value_of(mass);
-        pc.x.push_back(d);
-      }
-      pieces->push_back(std::move(pc));
-    }
+    auto fd = [&](const State6<double>& s) { return coast_rhs(s, dd, dyn.mu); };
+    const State6<T> out = integrate(f, fd, s0, s0c, dur, mass);
     State7<T> r;
     for (int i = 0; i < 6; ++i) r[i] = out[i];
     r[6] = mass;

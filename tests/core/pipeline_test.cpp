@@ -6,11 +6,12 @@
 
 #include "diffusolve/experiment.hpp"
 #include "diffusolve/loader.hpp"
+#include "test_support.hpp"
 
 namespace {
 
 std::string tp(const std::string& file) {
-  return std::string(std::getenv("DS_TEST_PLUGIN_DIR")) + "/" + file;
+  return ds::test::test_plugin_path(file);
 }
 
 class UniformForTest : public ds::Generator {

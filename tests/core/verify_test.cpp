@@ -4,11 +4,12 @@
 
 #include "diffusolve/loader.hpp"
 #include "diffusolve/verify.hpp"
+#include "test_support.hpp"
 
 namespace {
 
 std::shared_ptr<ds::Task> toy() {
-  return ds::load_task(std::string(std::getenv("DS_TEST_PLUGIN_DIR")) + "/libtoy.so");
+  return ds::load_task(ds::test::test_plugin_path("libtoy.so"));
 }
 
 TEST(Verify, FeasibleInfeasibleAndBounds) {

@@ -13,6 +13,7 @@
 #include "diffusolve/loader.hpp"
 #include "diffusolve/solver.hpp"
 #include "diffusolve/verify.hpp"
+#include "test_support.hpp"
 
 namespace {
 
@@ -175,10 +176,7 @@ class ThrowingTask final : public TestTask<ThrowingTask> {
   std::vector<std::pair<int, int>> jacobian_sparsity() const override { return {{0, 0}, {0, 1}}; }
 };
 
-std::string plugin_path(const std::string& file) {
-  const char* dir = std::getenv("DS_PLUGIN_DIR");
-  return std::string(dir ? dir : "plugins") + "/" + file;
-}
+using ds::test::plugin_path;
 
 class SolverConformance : public ::testing::TestWithParam<std::string> {
  protected:

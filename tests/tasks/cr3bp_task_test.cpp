@@ -11,6 +11,7 @@
 
 #include "cr3bp_transfer.hpp"
 #include "diffusolve/loader.hpp"
+#include "test_support.hpp"
 
 namespace {
 
@@ -22,9 +23,7 @@ const cr3bp_task::Setup& setup() {
 }
 
 std::shared_ptr<ds::Task> load_cr3bp() {
-  const char* dir = std::getenv("DS_PLUGIN_DIR");
-  if (dir == nullptr) throw std::runtime_error("DS_PLUGIN_DIR is not set");
-  return ds::load_task(std::string(dir) + "/libcr3bp.so");
+  return ds::load_task(ds::test::plugin_path("libcr3bp.so"));
 }
 
 /// A moderate point: 4 TU of burn, short coasts, mid-size controls.

@@ -17,6 +17,7 @@
 #include <vector>
 
 #include "diffusolve/loader.hpp"
+#include "test_support.hpp"
 
 namespace {
 
@@ -26,15 +27,11 @@ constexpr int kM = 321;
 constexpr double kG = 9.81, kKT = 0.91;
 constexpr double kPi = 3.14159265358979323846;
 
-std::string plugin_dir() {
-  const char* dir = std::getenv("DS_PLUGIN_DIR");
-  return dir != nullptr ? dir : "";
-}
+using ds::test::plugin_path;
+using ds::test::random_point;
 
 std::shared_ptr<ds::Task> load_quadrotor() {
-  const std::string dir = plugin_dir();
-  if (dir.empty()) throw std::runtime_error("DS_PLUGIN_DIR is not set");
-  return ds::load_task(dir + "/libquadrotor.so");
+  return ds::load_task(plugin_path("libquadrotor.so"));
 }
 
 /// x with final time tf and per-interval controls (ax, ay, az) = u(i).
@@ -60,12 +57,6 @@ ds::Vec hand_y() {
       0.0, 0.0, 0.0,       // obstacle 4 (on the line, s = 0.5)
       1.5, 2.0, 2.5, 3.0;  // radii
   return y;
-}
-
-ds::Vec random_point(const ds::Task& t, ds::Rng& rng) {
-  ds::Vec x(t.num_variables());
-  for (int i = 0; i < x.size(); ++i) x[i] = rng.uniform(t.lower_bounds()[i], t.upper_bounds()[i]);
-  return x;
 }
 
 /// Reference: the classical RK4 tableau on the full 10-dimensional state, written plainly, and

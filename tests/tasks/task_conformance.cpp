@@ -17,6 +17,7 @@
 
 #include "diffusolve/loader.hpp"
 #include "diffusolve/task.hpp"
+#include "test_support.hpp"
 
 namespace {
 
@@ -26,17 +27,7 @@ const std::vector<std::string> kTaskPlugins = {
     "libcr3bp.so",
 };
 
-std::string plugin_dir() {
-  const char* dir = std::getenv("DS_PLUGIN_DIR");
-  return dir != nullptr ? dir : "";
-}
-
-ds::Vec random_point(const ds::Task& task, ds::Rng& rng) {
-  ds::Vec x(task.num_variables());
-  for (int i = 0; i < x.size(); ++i)
-    x[i] = rng.uniform(task.lower_bounds()[i], task.upper_bounds()[i]);
-  return x;
-}
+using ds::test::random_point;
 
 bool all_finite(const ds::Vec& v) {
   return v.allFinite();
@@ -61,9 +52,9 @@ void expect_invalid(const std::function<void()>& f, const std::vector<std::strin
 class TaskConformance : public ::testing::TestWithParam<std::string> {
  protected:
   void SetUp() override {
-    const std::string dir = plugin_dir();
-    ASSERT_FALSE(dir.empty()) << "DS_PLUGIN_DIR is not set (run through ctest, or export it)";
-    task_ = ds::load_task(dir + "/" + GetParam());
+    ASSERT_NE(std::getenv("DS_PLUGIN_DIR"), nullptr)
+        << "DS_PLUGIN_DIR is not set (run through ctest, or export it)";
+    task_ = ds::load_task(ds::test::plugin_path(GetParam()));
     ASSERT_NE(task_, nullptr);
   }
 

@@ -16,21 +16,18 @@
 
 #include "diffusolve/autodiff_task.hpp"
 #include "diffusolve/loader.hpp"
+#include "test_support.hpp"
 
 namespace {
 
 constexpr int kSteps = 20;
 constexpr int kN = 81;
 
-std::string plugin_dir() {
-  const char* dir = std::getenv("DS_PLUGIN_DIR");
-  return dir != nullptr ? dir : "";
-}
+using ds::test::plugin_path;
+using ds::test::random_point;
 
 std::shared_ptr<ds::Task> load_two_car() {
-  const std::string dir = plugin_dir();
-  if (dir.empty()) throw std::runtime_error("DS_PLUGIN_DIR is not set");
-  return ds::load_task(dir + "/libtwo_car.so");
+  return ds::load_task(plugin_path("libtwo_car.so"));
 }
 
 /// x with final time tf and per-interval controls (a1, omega1, a2, omega2) = u(i).
@@ -48,12 +45,6 @@ ds::Vec make_y(double ox1, double oy1, double ox2, double oy2, double r1, double
   ds::Vec y(6);
   y << ox1, oy1, ox2, oy2, r1, r2;
   return y;
-}
-
-ds::Vec random_point(const ds::Task& t, ds::Rng& rng) {
-  ds::Vec x(t.num_variables());
-  for (int i = 0; i < x.size(); ++i) x[i] = rng.uniform(t.lower_bounds()[i], t.upper_bounds()[i]);
-  return x;
 }
 
 /// Reference: the classical RK4 tableau on the full 8-dimensional state, written plainly, and
@@ -375,7 +366,7 @@ class UniformTest : public ::testing::Test {
  protected:
   void SetUp() override {
     task_ = load_two_car();
-    gen_ = ds::load_generator(plugin_dir() + "/libgenerator_uniform.so");
+    gen_ = ds::load_generator(plugin_path("libgenerator_uniform.so"));
   }
   std::shared_ptr<ds::Task> task_;
   std::shared_ptr<ds::Generator> gen_;

@@ -43,6 +43,9 @@
 
 #include <algorithm>
 #include <cmath>
+#include <map>
+#include <mutex>
+#include <string>
 #include <utility>
 #include <vector>
 
@@ -183,8 +186,44 @@ class AutoDiffTask : public Task {
   }
 
   /// Structural lower-triangle sparsity of the Hessian, probed like jacobian_sparsity() with
-  /// random multipliers.
+  /// random multipliers. Computed once per option setting (solvers ask for it every solve).
   std::vector<std::pair<int, int>> hessian_sparsity() const override {
+    return cached(hessian_nz_, [this] { return probe_hessian_sparsity(); });
+  }
+
+  /// Structural sparsity found by probing: the union of non-zeros of exact Jacobians at three
+  /// pseudo-random points of the box (Jets give exact zeros for independent variables).
+  /// Computed once per option setting.
+  std::vector<std::pair<int, int>> jacobian_sparsity() const override {
+    return cached(jacobian_nz_, [this] { return probe_jacobian_sparsity(); });
+  }
+
+ protected:
+  const Derived& derived() const { return static_cast<const Derived&>(*this); }
+  /// Tasks whose dimensions depend on options update spec_ in options_changed().
+  TaskSpec spec_;
+
+ private:
+  struct SparsityCache {
+    std::mutex mutex;
+    bool valid = false;
+    std::map<std::string, std::string> options;  // the option values it was computed for
+    std::vector<std::pair<int, int>> entries;
+  };
+
+  template <class F>
+  std::vector<std::pair<int, int>> cached(SparsityCache& cache, F&& compute) const {
+    std::lock_guard<std::mutex> lock(cache.mutex);
+    std::map<std::string, std::string> key = options_.values();
+    if (!cache.valid || cache.options != key) {
+      cache.entries = compute();
+      cache.options = std::move(key);
+      cache.valid = true;
+    }
+    return cache.entries;
+  }
+
+  std::vector<std::pair<int, int>> probe_hessian_sparsity() const {
     const int n = spec_.num_variables, mi = spec_.num_inequalities, me = spec_.num_equalities;
     Mat any = Mat::Zero(n, n), hess;
     Rng rng(0x4e55e5ULL);
@@ -203,9 +242,7 @@ class AutoDiffTask : public Task {
     return nz;
   }
 
-  /// Structural sparsity found by probing: the union of non-zeros of exact Jacobians at three
-  /// pseudo-random points of the box (Jets give exact zeros for independent variables).
-  std::vector<std::pair<int, int>> jacobian_sparsity() const override {
+  std::vector<std::pair<int, int>> probe_jacobian_sparsity() const {
     const int n = spec_.num_variables, m = spec_.num_inequalities + spec_.num_equalities;
     RowMat any = RowMat::Zero(m, n);
     Rng rng(0x5eed5eedULL);
@@ -224,12 +261,8 @@ class AutoDiffTask : public Task {
     return nz;
   }
 
- protected:
-  const Derived& derived() const { return static_cast<const Derived&>(*this); }
-  /// Tasks whose dimensions depend on options update spec_ in options_changed().
-  TaskSpec spec_;
+  mutable SparsityCache jacobian_nz_, hessian_nz_;
 
- private:
   static void seed(const Vec& x, int start, std::vector<Jet>& xj) {
     const int n = static_cast<int>(x.size());
     for (int i = 0; i < n; ++i) {

@@ -155,24 +155,28 @@ double objective_cb(unsigned n, const double* x, double* grad, void* data) {
   return f;
 }
 
+// NLopt mconstraint callback for the rows [first, first + m) of c = [g; h]: values from
+// `values`, gradients (m x n, row-major) from the cached Jacobian.
+void constraint_rows(Problem& p, const ds::Vec& values, int first, unsigned m, double* result,
+                     unsigned n, double* grad) {
+  for (unsigned i = 0; i < m; ++i) result[i] = values[i];
+  if (grad)
+    for (unsigned i = 0; i < m; ++i)
+      for (unsigned j = 0; j < n; ++j) grad[i * n + j] = p.jac(first + i, j);
+}
+
 void inequality_cb(unsigned m, double* result, unsigned n, const double* x, double* grad,
                    void* data) {
   auto& p = *static_cast<Problem*>(data);
   p.update_constraints(x, grad != nullptr);
-  for (unsigned i = 0; i < m; ++i) result[i] = p.g[i];
-  if (grad)
-    for (unsigned i = 0; i < m; ++i)
-      for (unsigned j = 0; j < n; ++j) grad[i * n + j] = p.jac(i, j);
+  constraint_rows(p, p.g, 0, m, result, n, grad);
 }
 
 void equality_cb(unsigned m, double* result, unsigned n, const double* x, double* grad,
                  void* data) {
   auto& p = *static_cast<Problem*>(data);
   p.update_constraints(x, grad != nullptr);
-  for (unsigned i = 0; i < m; ++i) result[i] = p.h[i];
-  if (grad)
-    for (unsigned i = 0; i < m; ++i)
-      for (unsigned j = 0; j < n; ++j) grad[i * n + j] = p.jac(p.mi + i, j);
+  constraint_rows(p, p.h, p.mi, m, result, n, grad);
 }
 
 std::vector<ds::OptionSpec> slsqp_specs() {
