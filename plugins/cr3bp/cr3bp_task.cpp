@@ -170,33 +170,16 @@ class Cr3bpTask final : public ds::AutoDiffTask<Cr3bpTask> {
     sc.dims = 3;
     sc.title = "cr3bp, max thrust " + std::to_string(y[0]) + " N";
     sc.axis_unit = "LU";
-    auto sphere = [&](const std::string& label, double x, double r) {
-      ds::SceneItem it;
-      it.kind = ds::SceneItem::Kind::kSphere;
-      it.label = label;
-      it.role = "body";
-      it.centre = ds::Vec::Zero(3);
-      it.centre[0] = x;
-      it.radius = r / sys.lu_km;
-      sc.items.push_back(std::move(it));
-    };
-    sphere("Earth", -sys.mu, 6378.137);
-    sphere("Moon", 1.0 - sys.mu, 1737.4);
-    ds::SceneItem l1;
-    l1.kind = ds::SceneItem::Kind::kPoint;
-    l1.label = "L1";
-    l1.role = "lagrange";
-    l1.centre = cr3bp::lagrange_point(1, sys.mu);
-    sc.items.push_back(std::move(l1));
+    sc.items.push_back(ds::SceneItem::sphere("Earth", "body", Eigen::Vector3d(-sys.mu, 0, 0),
+                                             6378.137 / sys.lu_km));
+    sc.items.push_back(ds::SceneItem::sphere("Moon", "body", Eigen::Vector3d(1.0 - sys.mu, 0, 0),
+                                             1737.4 / sys.lu_km));
+    sc.items.push_back(ds::SceneItem::point("L1", "lagrange", cr3bp::lagrange_point(1, sys.mu)));
     auto poly = [&](const std::string& label, const std::string& role, const auto& states) {
-      ds::SceneItem it;
-      it.kind = ds::SceneItem::Kind::kPolyline;
-      it.label = label;
-      it.role = role;
-      it.points.resize(static_cast<Eigen::Index>(states.size()), 3);
+      ds::Mat points(static_cast<Eigen::Index>(states.size()), 3);
       for (std::size_t i = 0; i < states.size(); ++i)
-        for (int c = 0; c < 3; ++c) it.points(static_cast<Eigen::Index>(i), c) = states[i](c);
-      sc.items.push_back(std::move(it));
+        for (int c = 0; c < 3; ++c) points(static_cast<Eigen::Index>(i), c) = states[i](c);
+      sc.items.push_back(ds::SceneItem::polyline(label, role, std::move(points)));
     };
     poly("L1 halo (C = C_L1 - 0.02)", "orbit", su_.halo_states);
     poly("stable manifold arc", "manifold", su_.arc.x);

@@ -361,33 +361,15 @@ class Quadrotor final : public ds::AutoDiffTask<Quadrotor> {
     sc.dims = 3;
     sc.title = "quadrotor, d = " + fmt(y[0]);
     sc.axis_unit = "m";
-    for (int o = 0; o < kObstacles; ++o) {
-      ds::SceneItem it;
-      it.kind = ds::SceneItem::Kind::kSphere;
-      it.label = "obstacle " + std::to_string(o + 1);
-      it.role = "obstacle";
-      it.centre = y.segment(1 + 3 * o, 3);
-      it.radius = y[kRadiusIndex + o];
-      sc.items.push_back(std::move(it));
-    }
+    for (int o = 0; o < kObstacles; ++o)
+      sc.items.push_back(ds::SceneItem::sphere("obstacle " + std::to_string(o + 1), "obstacle",
+                                               y.segment(1 + 3 * o, 3), y[kRadiusIndex + o]));
     const std::array<double, 3> goal = goal_of(y.data());
-    ds::SceneItem start;
-    start.kind = ds::SceneItem::Kind::kPoint;
-    start.label = "start";
-    start.role = "start";
-    start.centre = Eigen::Vector3d(kStart[0], kStart[1], kStart[2]);
-    sc.items.push_back(start);
-    ds::SceneItem gp;
-    gp.kind = ds::SceneItem::Kind::kPoint;
-    gp.label = "goal";
-    gp.role = "goal";
-    gp.centre = Eigen::Vector3d(goal[0], goal[1], goal[2]);
-    sc.items.push_back(gp);
-    ds::SceneItem region = gp;
-    region.kind = ds::SceneItem::Kind::kSphere;
-    region.label = "goal region";
-    region.radius = kGoalRadius;
-    sc.items.push_back(region);
+    const ds::Vec goal_point = Eigen::Vector3d(goal[0], goal[1], goal[2]);
+    sc.items.push_back(
+        ds::SceneItem::point("start", "start", Eigen::Vector3d(kStart[0], kStart[1], kStart[2])));
+    sc.items.push_back(ds::SceneItem::point("goal", "goal", goal_point));
+    sc.items.push_back(ds::SceneItem::sphere("goal region", "goal", goal_point, kGoalRadius));
     return sc;
   }
 

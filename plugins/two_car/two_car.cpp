@@ -284,29 +284,15 @@ class TwoCar final : public ds::AutoDiffTask<TwoCar> {
     s.dims = 2;
     s.axis_unit = "m";
     s.title = "two_car";
-    using Kind = ds::SceneItem::Kind;
-    for (int o = 0; o < 2; ++o) {
-      ds::SceneItem disc;
-      disc.kind = Kind::kDisc;
-      disc.role = "obstacle";
-      disc.label = "obstacle " + std::to_string(o + 1);
-      disc.centre = (ds::Vec(2) << y[2 * o], y[2 * o + 1]).finished();
-      disc.radius = y[4 + o];
-      s.items.push_back(disc);
-    }
+    for (int o = 0; o < 2; ++o)
+      s.items.push_back(ds::SceneItem::disc("obstacle " + std::to_string(o + 1), "obstacle",
+                                            Eigen::Vector2d(y[2 * o], y[2 * o + 1]), y[4 + o]));
     for (int c = 0; c < 2; ++c) {
-      ds::SceneItem start, goal;
-      start.kind = Kind::kPoint;
-      start.role = "start";
-      start.label = "start " + std::to_string(c + 1);
-      start.centre = (ds::Vec(2) << kStart[c].x, kStart[c].y).finished();
-      goal.kind = Kind::kDisc;
-      goal.role = "goal";
-      goal.label = "goal " + std::to_string(c + 1);
-      goal.centre = (ds::Vec(2) << kGoal[c].x, kGoal[c].y).finished();
-      goal.radius = kGoalRadius;
-      s.items.push_back(start);
-      s.items.push_back(goal);
+      const std::string car = std::to_string(c + 1);
+      s.items.push_back(
+          ds::SceneItem::point("start " + car, "start", Eigen::Vector2d(kStart[c].x, kStart[c].y)));
+      s.items.push_back(ds::SceneItem::disc("goal " + car, "goal",
+                                            Eigen::Vector2d(kGoal[c].x, kGoal[c].y), kGoalRadius));
     }
     return s;
   }

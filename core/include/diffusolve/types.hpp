@@ -98,6 +98,20 @@ struct SceneItem {
   Vec centre;         ///< kDisc, kSphere, kPoint: 2 or 3 coordinates
   double radius = 0.0;
   Mat points;  ///< kPolyline: one row per point, 2 or 3 columns
+
+  /// Factories: `scene.items.push_back(ds::SceneItem::sphere("obstacle 1", "obstacle", c, r));`
+  static SceneItem disc(std::string label, std::string role, Vec centre, double radius) {
+    return {Kind::kDisc, std::move(label), std::move(role), std::move(centre), radius, {}};
+  }
+  static SceneItem sphere(std::string label, std::string role, Vec centre, double radius) {
+    return {Kind::kSphere, std::move(label), std::move(role), std::move(centre), radius, {}};
+  }
+  static SceneItem point(std::string label, std::string role, Vec centre) {
+    return {Kind::kPoint, std::move(label), std::move(role), std::move(centre), 0.0, {}};
+  }
+  static SceneItem polyline(std::string label, std::string role, Mat points) {
+    return {Kind::kPolyline, std::move(label), std::move(role), {}, 0.0, std::move(points)};
+  }
 };
 
 /// Everything static in a task's figure, in the same coordinates as the trajectory paths.
