@@ -1,5 +1,5 @@
 cmake_minimum_required(VERSION 3.25)
-project(diffusolve VERSION 0.1.0 LANGUAGES CXX
+project(diffusolve VERSION 0.1.0 LANGUAGES C CXX
         DESCRIPTION "Diverse locally optimal solutions of non-convex trajectory problems, fast")
 
 set(CMAKE_CXX_STANDARD 20)
@@ -39,6 +39,7 @@ add_custom_target(ds_git_revision BYPRODUCTS ${CMAKE_BINARY_DIR}/generated/ds_gi
 include(DiffusolvePlugin)
 
 add_subdirectory(core)
+add_subdirectory(dataset)
 add_subdirectory(cr3bp)
 add_subdirectory(plugins)
 add_subdirectory(apps/dsrun)

@@ -11,7 +11,9 @@ target_include_directories(ds_core PUBLIC
 target_link_libraries(ds_core PUBLIC Eigen3::Eigen PRIVATE ds_warnings ${CMAKE_DL_LIBS})
 target_compile_definitions(ds_core PRIVATE
   DS_VERSION="${PROJECT_VERSION}"
-  DS_INSTALL_PLUGIN_DIR="${CMAKE_INSTALL_PREFIX}/${DS_INSTALL_PLUGINDIR}")
+  DS_INSTALL_PLUGIN_DIR="${CMAKE_INSTALL_PREFIX}/${DS_INSTALL_PLUGINDIR}"
+  DS_INSTALL_DATA_DIR="${CMAKE_INSTALL_FULL_DATADIR}/diffusolve/data"
+  DS_SOURCE_DATA_DIR="${PROJECT_SOURCE_DIR}/data")
 install(TARGETS ds_core EXPORT diffusolveTargets
         LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR})
 install(DIRECTORY include/diffusolve DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})

@@ -1,4 +1,5 @@
-foreach(dir two_car quadrotor cr3bp solvers/ipopt solvers/slsqp generators/uniform generators/perturbed)
+foreach(dir two_car quadrotor cr3bp solvers/ipopt solvers/slsqp generators/uniform generators/perturbed
+    generators/optimal_uniform)
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${dir}/CMakeLists.txt)
     add_subdirectory(${dir})
   endif()

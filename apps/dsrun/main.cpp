@@ -17,63 +17,22 @@
 #include <nlohmann/json.hpp>
 #include <sstream>
 
+#include "commands.hpp"
+#include "common.hpp"
 #include "diffusolve/experiment.hpp"
 #include "diffusolve/loader.hpp"
 #include "diffusolve/provenance.hpp"
 #include "progress.hpp"
 #include "svg_plot.hpp"
 
+using dsrun::apply_options;
+using dsrun::Args;
+using dsrun::options_json;
+using dsrun::stats_json;
+using dsrun::vec_json;
 using nlohmann::json;
 
 namespace {
-
-struct Args {
-  std::string task, solver = "ipopt", generator = "uniform";
-  int samples = 600;
-  std::uint64_t seed = 1;
-  int conditions = 0;
-  std::vector<std::string> condition;
-  int jobs = 0;
-  bool in_process = false;
-  std::string out, json_file, records_format = "jsonl";
-  std::vector<std::string> solver_opts, task_opts, generator_opts;
-  double time_limit = 0.0;
-  double hard_timeout = -1.0;
-  double feas_tol = 1e-5;
-  bool no_progress = false;
-  bool quiet = false;
-  bool save_trajectories = false;
-  // dsrun plot
-  std::string trajectories, svg;
-  int plot_condition = 0, max_paths = 8;
-  bool no_raw = false;
-};
-
-json stats_json(const ds::Stats& s) {
-  return {{"count", s.count},   {"mean", s.mean}, {"std", s.std}, {"q25", s.q25},
-          {"median", s.median}, {"q75", s.q75},   {"min", s.min}, {"max", s.max}};
-}
-
-json vec_json(const ds::Vec& v) {
-  return std::vector<double>(v.data(), v.data() + v.size());
-}
-
-ds::Vec parse_condition(const std::string& text, int k, const std::string& task) {
-  std::vector<double> vals;
-  std::stringstream ss(text);
-  std::string item;
-  while (std::getline(ss, item, ',')) {
-    char* end = nullptr;
-    const double v = std::strtod(item.c_str(), &end);
-    if (item.empty() || end != item.c_str() + item.size())
-      throw ds::InvalidInput("--condition '" + text + "': '" + item +
-                             "' is not a number (expected " + std::to_string(k) +
-                             " comma-separated numbers for task '" + task + "')");
-    vals.push_back(v);
-  }
-  ds::Vec y = Eigen::Map<ds::Vec>(vals.data(), static_cast<Eigen::Index>(vals.size()));
-  return y;
-}
 
 json matrix_json(const ds::Mat& m) {
   json rows = json::array();
@@ -268,26 +227,6 @@ class RecordWriter {
   std::ofstream out_;
 };
 
-void apply_options(ds::Configurable& c, const std::vector<std::string>& assignments,
-                   const std::string& flag) {
-  for (const auto& a : assignments) {
-    try {
-      const auto eq = a.find('=');
-      if (eq == std::string::npos || eq == 0)
-        throw ds::InvalidInput("expected NAME=VALUE, got '" + a + "'");
-      c.set_option(a.substr(0, eq), a.substr(eq + 1));
-    } catch (const ds::InvalidInput& e) {
-      throw ds::InvalidInput(flag + " " + a + ": " + e.what());
-    }
-  }
-}
-
-json options_json(const ds::OptionSet& o) {
-  json j = json::object();
-  for (const auto& [k, v] : o.values()) j[k] = v;
-  return j;
-}
-
 void print_options(const ds::OptionSet& o) {
   if (o.specs().empty()) {
     std::cout << "  (no options)\n";
@@ -425,10 +364,7 @@ int cmd_run(const Args& a, const std::string& command_line) {
     throw ds::InvalidInput("--task is required (a path or a name; see dsrun list)");
   if (a.samples < 1)
     throw ds::InvalidInput("--samples " + std::to_string(a.samples) + ": expected at least 1");
-  if (a.jobs < 0) throw ds::InvalidInput("--jobs " + std::to_string(a.jobs) + ": expected >= 1");
-  if (!(a.time_limit >= 0) || !std::isfinite(a.time_limit))
-    throw ds::InvalidInput("--time-limit: expected a non-negative number of seconds");
-  if (!(a.feas_tol > 0)) throw ds::InvalidInput("--feas-tol: expected a positive number");
+  dsrun::check_run_flags(a);
   if (a.save_trajectories && a.out.empty())
     throw ds::InvalidInput(
         "--save-trajectories needs --out DIR (it writes DIR/trajectories.jsonl)");
@@ -443,18 +379,12 @@ int cmd_run(const Args& a, const std::string& command_line) {
   apply_options(*solver, a.solver_opts, "--solver-opt");
   apply_options(*generator, a.generator_opts, "--generator-opt");
 
+  dsrun::set_generator_data(*generator, a.data);
+
   ds::ExperimentRequest req;
   if (!a.condition.empty()) {
     if (a.conditions > 0) throw ds::InvalidInput("--conditions and --condition exclude each other");
-    for (const auto& c : a.condition) {
-      ds::Vec y = parse_condition(c, task->num_conditions(), task->name());
-      try {
-        task->check_condition(y);
-      } catch (const ds::InvalidInput& e) {
-        throw ds::InvalidInput("--condition " + c + ": " + e.what());
-      }
-      req.conditions.push_back(y);
-    }
+    req.conditions = dsrun::explicit_conditions(a.condition, *task);
   } else {
     if (a.conditions < 0)
       throw ds::InvalidInput("--conditions " + std::to_string(a.conditions) + ": expected >= 1");
@@ -466,8 +396,7 @@ int cmd_run(const Args& a, const std::string& command_line) {
   req.verify.constraint_tol = a.feas_tol;
   req.pool.workers = a.jobs;
   req.pool.in_process = a.in_process;
-  req.pool.hard_timeout_s =
-      a.hard_timeout >= 0 ? a.hard_timeout : (a.time_limit > 0 ? a.time_limit * 1.5 + 1.0 : 0.0);
+  req.pool.hard_timeout_s = dsrun::hard_timeout(a);
 
   if (!a.out.empty()) {
     ::mkdir(a.out.c_str(), 0755);
@@ -489,19 +418,13 @@ int cmd_run(const Args& a, const std::string& command_line) {
       [&](const ds::ExperimentRecord& r) { writer.write(r); });
   const ds::ExperimentSummary& s = res.summary;
 
-  const ds::MachineInfo m = ds::machine_info();
   json prov = {
       {"seed", a.seed},
       {"git_revision", ds::git_revision()},
       {"diffusolve_version", ds::version()},
       {"command", command_line},
       {"timestamp_utc", ds::utc_timestamp()},
-      {"machine",
-       {{"hostname", m.hostname},
-        {"cpu", m.cpu_model},
-        {"cores", m.cores},
-        {"memory_gib", m.memory_gib},
-        {"os", m.os}}},
+      {"machine", dsrun::machine_json()},
       {"workers", workers},
       {"plugins",
        {{"task", {{"path", td.path}, {"sha256", ds::sha256_file(td.path)}}},
@@ -552,13 +475,7 @@ int cmd_run(const Args& a, const std::string& command_line) {
   };
   if (!a.quiet) print_summary(s, header);
   const auto write_json = [&](const std::string& path) {
-    const std::string tmp = path + ".tmp";
-    std::ofstream f(tmp, std::ios::trunc);
-    if (!f) throw ds::InvalidInput("cannot write " + path);
-    f << summary.dump(2) << "\n";
-    f.close();
-    if (!f || std::rename(tmp.c_str(), path.c_str()) != 0)
-      throw ds::InvalidInput("cannot write " + path);
+    dsrun::write_file_atomic(path, summary.dump(2) + "\n");
   };
   if (!a.out.empty()) write_json(a.out + "/summary.json");
   if (a.save_trajectories)
@@ -607,7 +524,9 @@ int main(int argc, char** argv) {
   app.add_option("--jobs,-j", a.jobs, "Worker processes (default: number of cores)");
   app.add_flag("--in-process", a.in_process,
                "Solve in the dsrun process (debugging; no crash isolation)");
-  app.add_option("--out", a.out, "Directory for records (one per solve) and summary.json");
+  app.add_option(
+      "--out", a.out,
+      "run: directory for records and summary.json; collect, data: the output dataset file");
   app.add_option("--records-format", a.records_format, "Records format: jsonl or csv")
       ->capture_default_str();
   app.add_option("--json", a.json_file, "Write the summary as one JSON object to this file");
@@ -640,17 +559,63 @@ int main(int argc, char** argv) {
   plot->add_option("--max-paths", a.max_paths, "At most this many distinct solutions")
       ->capture_default_str();
   plot->add_flag("--no-raw", a.no_raw, "Do not draw the raw samples");
+  app.add_option("--data", a.data,
+                 "Dataset for generators that read one (optimal-uniform; default: the shipped "
+                 "solution bank of the task)");
+
+  auto* collect = app.add_subcommand(
+      "collect", "Multi-start data collection into an HDF5 dataset (resumable; --shard; MPI)");
+  collect->add_option("--guesses", a.guesses, "Initial guesses per condition")
+      ->capture_default_str();
+  collect->add_flag("--grid", a.grid,
+                    "Collect over the task's fixed collection grid (e.g. cr3bp's 12 thrusts)");
+  collect->add_option("--shard", a.shard, "Only share i of N of the jobs (i/N, for job arrays)");
+  collect
+      ->add_option("--checkpoint", a.checkpoint_s,
+                   "Fold the journal into the HDF5 file every this many seconds")
+      ->capture_default_str();
+
+  auto* data = app.add_subcommand("data", "Inspect and transform datasets: info, merge, filter");
+  auto* data_info = data->add_subcommand("info", "Summarise a dataset");
+  data_info->add_option("file", a.inputs, "Dataset (HDF5)")->required();
+  data_info->add_option("--bins", a.bins, "Histogram bins")->capture_default_str();
+  auto* data_merge =
+      data->add_subcommand("merge", "Merge shards (same collection) or --concat collections");
+  data_merge->add_option("inputs", a.inputs, "Input datasets")->required();
+  data_merge->add_flag("--concat", a.concat,
+                       "Concatenate different collections (conditions appended)");
+  data_merge->add_flag("--float32", a.float32, "Store x as float32");
+  auto* data_filter = data->add_subcommand(
+      "filter", "Training set: verified, J <= threshold (task default), de-duplicated");
+  data_filter->add_option("input", a.inputs, "Input dataset")->required();
+  auto* max_obj = data_filter->add_option(
+      "--max-objective", a.max_objective,
+      "Keep J <= this (default: the task's threshold, dsrun info --task T)");
+  data_filter->add_flag("--all-attempts", a.all_attempts, "Keep unverified attempts too");
+  data_filter->add_flag("--no-dedupe", a.no_dedupe, "Keep identical optima");
+  data_filter
+      ->add_option("--dedupe-tol", a.dedupe_tol,
+                   "Identical when max |x - x'| / range <= this (per condition)")
+      ->capture_default_str();
+  data_filter->add_flag("--float32", a.float32, "Store x as float32 (shipped training sets)");
+  data->require_subcommand(1);
+
   app.require_subcommand(0, 1);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
     return app.exit(e) == 0 ? 0 : 2;
   }
+  a.has_max_objective = max_obj->count() > 0;
   try {
     if (*list) return cmd_list();
     if (*plot) return cmd_plot(a);
     if (*info)
       return cmd_info(a, task_opt->count() > 0, solver_opt->count() > 0, gen_opt->count() > 0);
+    if (*collect) return dsrun::cmd_collect(a, command_line);
+    if (*data_info) return dsrun::cmd_data_info(a);
+    if (*data_merge) return dsrun::cmd_data_merge(a, command_line);
+    if (*data_filter) return dsrun::cmd_data_filter(a, command_line);
     (void)run;
     return cmd_run(a, command_line);
   } catch (const ds::PluginError& e) {

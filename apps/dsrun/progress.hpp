@@ -17,11 +17,15 @@ class ProgressBar {
         tty_(::isatty(2) != 0),
         start_(std::chrono::steady_clock::now()) {}
 
+  /// Work already done before this run (resumed collections): excluded from the rate.
+  void set_base(std::size_t base) { base_ = base; }
+
   void update(std::size_t done, std::size_t total, int successes) {
     if (!enabled_ || total == 0) return;
     const double elapsed =
         std::chrono::duration<double>(std::chrono::steady_clock::now() - start_).count();
-    const double rate = elapsed > 0 ? static_cast<double>(done) / elapsed : 0.0;
+    const double rate =
+        elapsed > 0 && done > base_ ? static_cast<double>(done - base_) / elapsed : 0.0;
     const double eta = rate > 0 ? static_cast<double>(total - done) / rate : 0.0;
     const int pct =
         static_cast<int>(100.0 * static_cast<double>(done) / static_cast<double>(total));
@@ -46,6 +50,7 @@ class ProgressBar {
   bool enabled_;
   bool tty_;
   int last_decile_ = -1;
+  std::size_t base_ = 0;
   std::chrono::steady_clock::time_point start_;
 };
 

@@ -180,9 +180,9 @@ std::shared_ptr<T> load(const std::string& name_or_path, std::uint32_t kind,
 
 }  // namespace
 
-std::vector<std::string> plugin_search_path() {
-  std::vector<std::string> dirs;
-  if (const char* env = std::getenv("DIFFUSOLVE_PLUGIN_PATH")) {
+namespace {
+void split_path_env(const char* var, std::vector<std::string>& dirs) {
+  if (const char* env = std::getenv(var)) {
     std::string s(env);
     std::size_t start = 0;
     while (start <= s.size()) {
@@ -194,13 +194,9 @@ std::vector<std::string> plugin_search_path() {
       start = colon + 1;
     }
   }
-  const std::string exe = exe_dir();
-  if (!exe.empty()) {
-    dirs.push_back(exe + "/plugins");
-    dirs.push_back(exe + "/../plugins");
-  }
-  const std::string install = DS_INSTALL_PLUGIN_DIR;
-  if (!install.empty()) dirs.push_back(install);
+}
+
+std::vector<std::string> existing_unique(const std::vector<std::string>& dirs) {
   std::vector<std::string> out;
   std::set<std::string> seen;
   for (const auto& d : dirs) {
@@ -209,6 +205,42 @@ std::vector<std::string> plugin_search_path() {
     if (seen.insert(r).second) out.push_back(r);
   }
   return out;
+}
+}  // namespace
+
+std::vector<std::string> plugin_search_path() {
+  std::vector<std::string> dirs;
+  split_path_env("DIFFUSOLVE_PLUGIN_PATH", dirs);
+  const std::string exe = exe_dir();
+  if (!exe.empty()) {
+    dirs.push_back(exe + "/plugins");
+    dirs.push_back(exe + "/../plugins");
+  }
+  const std::string install = DS_INSTALL_PLUGIN_DIR;
+  if (!install.empty()) dirs.push_back(install);
+  return existing_unique(dirs);
+}
+
+std::vector<std::string> data_search_path() {
+  std::vector<std::string> dirs;
+  split_path_env("DIFFUSOLVE_DATA_PATH", dirs);
+  const std::string exe = exe_dir();
+  if (!exe.empty()) {
+    dirs.push_back(exe + "/data");
+    dirs.push_back(exe + "/../data");
+    dirs.push_back(exe + "/../share/diffusolve/data");
+  }
+  dirs.push_back(DS_INSTALL_DATA_DIR);
+  dirs.push_back(DS_SOURCE_DATA_DIR);
+  return existing_unique(dirs);
+}
+
+std::string find_data_file(const std::string& relative) {
+  for (const auto& d : data_search_path()) {
+    const std::string p = d + "/" + relative;
+    if (::access(p.c_str(), R_OK) == 0) return p;
+  }
+  return {};
 }
 
 std::string resolve_plugin(const std::string& name_or_path, ds_plugin_kind kind) {

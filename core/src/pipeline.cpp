@@ -1,6 +1,7 @@
 #include "diffusolve/pipeline.hpp"
 
 #include <poll.h>
+#include <sys/prctl.h>
 #include <sys/types.h>
 #include <sys/wait.h>
 #include <unistd.h>
@@ -197,7 +198,11 @@ WorkerPool::WorkerPool(SolveFn fn, PoolOptions options)
 
 std::vector<JobResult> WorkerPool::run(const std::vector<Job>& jobs, const ResultFn& on_result) {
   std::vector<JobResult> results(jobs.size());
+  for (JobResult& r : results) r.index = -1;
   std::size_t done = 0;
+  const auto cancelled = [this] {
+    return options_.cancel != nullptr && options_.cancel->load(std::memory_order_relaxed);
+  };
   const auto safe_call = [this](const Job& j) {
     try {
       return fn_(j);
@@ -208,7 +213,7 @@ std::vector<JobResult> WorkerPool::run(const std::vector<Job>& jobs, const Resul
     }
   };
   if (options_.in_process || jobs.empty()) {
-    for (std::size_t i = 0; i < jobs.size(); ++i) {
+    for (std::size_t i = 0; i < jobs.size() && !cancelled(); ++i) {
       results[i] = safe_call(jobs[i]);
       results[i].index = jobs[i].index;
       if (on_result) on_result(results[i], ++done);
@@ -237,6 +242,7 @@ std::vector<JobResult> WorkerPool::run(const std::vector<Job>& jobs, const Resul
     if (::pipe(down) != 0 || ::pipe(up) != 0)
       throw std::runtime_error(std::string("cannot create worker pipe: ") + std::strerror(errno));
     std::fflush(nullptr);
+    const pid_t parent = ::getpid();
     const pid_t pid = ::fork();
     if (pid < 0)
       throw std::runtime_error(std::string("cannot fork a worker: ") + std::strerror(errno));
@@ -246,6 +252,11 @@ std::vector<JobResult> WorkerPool::run(const std::vector<Job>& jobs, const Resul
       ::close(down[1]);
       ::close(up[0]);
       ::signal(SIGPIPE, SIG_DFL);
+      // Interrupts are the parent's business (it cancels and kills us); die with the parent.
+      ::signal(SIGINT, SIG_IGN);
+      ::signal(SIGTERM, SIG_IGN);
+      ::prctl(PR_SET_PDEATHSIG, SIGKILL);
+      if (::getppid() != parent) ::_exit(0);  // the parent died before prctl
       std::string frame;
       while (read_frame(down[0], frame)) {
         Job job;
@@ -307,7 +318,7 @@ std::vector<JobResult> WorkerPool::run(const std::vector<Job>& jobs, const Resul
   for (Worker& w : workers) spawn(w);
   for (Worker& w : workers) dispatch(w);
 
-  while (done < jobs.size()) {
+  while (done < jobs.size() && !cancelled()) {
     std::vector<pollfd> fds;
     std::vector<int> which;
     int timeout_ms = -1;
@@ -325,6 +336,7 @@ std::vector<JobResult> WorkerPool::run(const std::vector<Job>& jobs, const Resul
       }
     }
     if (fds.empty()) break;  // nothing in flight (should not happen)
+    if (options_.cancel != nullptr) timeout_ms = timeout_ms < 0 ? 100 : std::min(timeout_ms, 100);
     const int rc = ::poll(fds.data(), fds.size(), timeout_ms);
     if (rc < 0 && errno != EINTR) throw std::runtime_error("poll on workers failed");
     for (std::size_t f = 0; f < fds.size(); ++f) {
@@ -367,6 +379,7 @@ std::vector<JobResult> WorkerPool::run(const std::vector<Job>& jobs, const Resul
     }
   }
   for (Worker& w : workers) {
+    if (w.job >= 0 && w.pid > 0) ::kill(w.pid, SIGKILL);  // cancelled mid-solve
     close_worker_fds(w);
     reap(w);
   }

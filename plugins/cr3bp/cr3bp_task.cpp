@@ -118,6 +118,13 @@ class Cr3bpTask final : public ds::AutoDiffTask<Cr3bpTask> {
     return out;
   }
 
+  /// The paper's collection grid: 12 thrust values evenly spaced over [0.1, 1] N.
+  std::vector<ds::Vec> collection_conditions() const override {
+    std::vector<ds::Vec> out;
+    for (double t : training_grid()) out.push_back(ds::Vec::Constant(1, t));
+    return out;
+  }
+
   ds::Trajectory rollout(const ds::Vec& x, const ds::Vec& y) const override {
     ds::check_point(*this, x, "x given to rollout");
     check_condition(y);

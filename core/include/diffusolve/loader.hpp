@@ -66,6 +66,13 @@ struct PluginDescription {
 /// The directories searched for plugins by name, in order (existing ones only).
 std::vector<std::string> plugin_search_path();
 
+/// The directories searched for shipped data (solution banks, default models), in order
+/// (existing ones only): $DIFFUSOLVE_DATA_PATH (colon-separated), data/ and ../data/ beside the
+/// executable, the install's share/diffusolve/data, and the source tree's data/ (build trees).
+std::vector<std::string> data_search_path();
+/// Finds `relative` (e.g. "two_car/train.h5") on the data search path; empty when absent.
+std::string find_data_file(const std::string& relative);
+
 /// Resolves a name or path to an existing file; throws PluginError(kNotFound) listing every path
 /// tried.
 std::string resolve_plugin(const std::string& name_or_path, ds_plugin_kind kind);

@@ -12,6 +12,7 @@
 //   std::vector<ds::JobResult> out = pool.run(jobs, [](const ds::JobResult&, std::size_t) {});
 #pragma once
 
+#include <atomic>
 #include <cstddef>
 #include <functional>
 #include <map>
@@ -50,6 +51,10 @@ struct PoolOptions {
   int workers = 0;              ///< number of worker processes; <= 0: number of cores
   double hard_timeout_s = 0.0;  ///< kill a worker whose solve runs longer; 0 = no cut-off
   bool in_process = false;      ///< run in the calling process (debugging; no crash isolation)
+  /// When set and it becomes true (e.g. from a SIGINT handler), run() kills the workers and
+  /// returns early: jobs in flight are dropped (on_result is not called for them) and the
+  /// results of jobs not done have index -1.
+  const std::atomic<bool>* cancel = nullptr;
 };
 
 class WorkerPool {
@@ -59,7 +64,8 @@ class WorkerPool {
 
   WorkerPool(SolveFn fn, PoolOptions options);
   /// Runs every job and returns the results in job order. on_result is called in the calling
-  /// process as each result arrives (completion order), with the number done so far.
+  /// process as each result arrives (completion order), with the number done so far. Workers
+  /// ignore SIGINT/SIGTERM (the caller decides, via PoolOptions::cancel) and die with the caller.
   std::vector<JobResult> run(const std::vector<Job>& jobs, const ResultFn& on_result);
 
   int workers() const { return workers_; }

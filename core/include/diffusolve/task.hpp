@@ -72,6 +72,9 @@ class Task : public Configurable {
   /// The protocol's unseen test conditions: `count` conditions sampled with protocol_seed
   /// (count <= 0: protocol_conditions). Tasks with a fixed test grid override this.
   virtual std::vector<Vec> test_conditions(int count = 0) const;
+  /// The task's fixed data-collection grid (`dsrun collect --grid`), e.g. cr3bp's 12 thrust
+  /// values. Default: empty (collections sample their conditions with sample_condition).
+  virtual std::vector<Vec> collection_conditions() const { return {}; }
   /// Throws InvalidInput naming the offending entry when y has the wrong size, is not finite,
   /// or lies outside the condition box. Tasks may add their own checks (call the base first).
   virtual void check_condition(const Vec& y) const;

@@ -1,0 +1,108 @@
+#include "common.hpp"
+
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <fstream>
+#include <sstream>
+
+#include "diffusolve/provenance.hpp"
+
+using nlohmann::json;
+
+namespace dsrun {
+
+json stats_json(const ds::Stats& s) {
+  return {{"count", s.count},   {"mean", s.mean}, {"std", s.std}, {"q25", s.q25},
+          {"median", s.median}, {"q75", s.q75},   {"min", s.min}, {"max", s.max}};
+}
+
+json vec_json(const ds::Vec& v) {
+  return std::vector<double>(v.data(), v.data() + v.size());
+}
+
+json options_json(const ds::OptionSet& o) {
+  json j = json::object();
+  for (const auto& [k, v] : o.values()) j[k] = v;
+  return j;
+}
+
+json machine_json() {
+  const ds::MachineInfo m = ds::machine_info();
+  return {{"hostname", m.hostname},
+          {"cpu", m.cpu_model},
+          {"cores", m.cores},
+          {"memory_gib", m.memory_gib},
+          {"os", m.os}};
+}
+
+void apply_options(ds::Configurable& c, const std::vector<std::string>& assignments,
+                   const std::string& flag) {
+  for (const auto& a : assignments) {
+    try {
+      const auto eq = a.find('=');
+      if (eq == std::string::npos || eq == 0)
+        throw ds::InvalidInput("expected NAME=VALUE, got '" + a + "'");
+      c.set_option(a.substr(0, eq), a.substr(eq + 1));
+    } catch (const ds::InvalidInput& e) {
+      throw ds::InvalidInput(flag + " " + a + ": " + e.what());
+    }
+  }
+}
+
+namespace {
+ds::Vec parse_condition(const std::string& text, int k, const std::string& task) {
+  std::vector<double> vals;
+  std::stringstream ss(text);
+  std::string item;
+  while (std::getline(ss, item, ',')) {
+    char* end = nullptr;
+    const double v = std::strtod(item.c_str(), &end);
+    if (item.empty() || end != item.c_str() + item.size())
+      throw ds::InvalidInput("--condition '" + text + "': '" + item +
+                             "' is not a number (expected " + std::to_string(k) +
+                             " comma-separated numbers for task '" + task + "')");
+    vals.push_back(v);
+  }
+  ds::Vec y = Eigen::Map<ds::Vec>(vals.data(), static_cast<Eigen::Index>(vals.size()));
+  return y;
+}
+}  // namespace
+
+std::vector<ds::Vec> explicit_conditions(const std::vector<std::string>& texts,
+                                         const ds::Task& task) {
+  std::vector<ds::Vec> out;
+  for (const auto& c : texts) {
+    ds::Vec y = parse_condition(c, task.num_conditions(), task.name());
+    try {
+      task.check_condition(y);
+    } catch (const ds::InvalidInput& e) {
+      throw ds::InvalidInput("--condition " + c + ": " + e.what());
+    }
+    out.push_back(y);
+  }
+  return out;
+}
+
+void check_run_flags(const Args& a) {
+  if (a.jobs < 0) throw ds::InvalidInput("--jobs " + std::to_string(a.jobs) + ": expected >= 1");
+  if (!(a.time_limit >= 0) || !std::isfinite(a.time_limit))
+    throw ds::InvalidInput("--time-limit: expected a non-negative number of seconds");
+  if (!(a.feas_tol > 0)) throw ds::InvalidInput("--feas-tol: expected a positive number");
+}
+
+double hard_timeout(const Args& a) {
+  return a.hard_timeout >= 0 ? a.hard_timeout : (a.time_limit > 0 ? a.time_limit * 1.5 + 1.0 : 0.0);
+}
+
+void write_file_atomic(const std::string& path, const std::string& text) {
+  const std::string tmp = path + ".tmp";
+  std::ofstream f(tmp, std::ios::trunc);
+  if (!f) throw ds::InvalidInput("cannot write " + path);
+  f << text;
+  f.close();
+  if (!f || std::rename(tmp.c_str(), path.c_str()) != 0)
+    throw ds::InvalidInput("cannot write " + path);
+}
+
+}  // namespace dsrun

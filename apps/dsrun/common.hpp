@@ -1,0 +1,68 @@
+// Shared pieces of the dsrun subcommands: the parsed arguments and small helpers.
+#pragma once
+
+#include <cstdint>
+#include <nlohmann/json.hpp>
+#include <string>
+#include <vector>
+
+#include "diffusolve/metrics.hpp"
+#include "diffusolve/options.hpp"
+#include "diffusolve/task.hpp"
+
+namespace dsrun {
+
+struct Args {
+  std::string task, solver = "ipopt", generator = "uniform";
+  int samples = 600;
+  std::uint64_t seed = 1;
+  int conditions = 0;
+  std::vector<std::string> condition;
+  int jobs = 0;
+  bool in_process = false;
+  std::string out, json_file, records_format = "jsonl";
+  std::vector<std::string> solver_opts, task_opts, generator_opts;
+  double time_limit = 0.0;
+  double hard_timeout = -1.0;
+  double feas_tol = 1e-5;
+  bool no_progress = false;
+  bool quiet = false;
+  bool save_trajectories = false;
+  std::string data;  // --data FILE: dataset for generators that read one (optimal-uniform)
+  // dsrun plot
+  std::string trajectories, svg;
+  int plot_condition = 0, max_paths = 8;
+  bool no_raw = false;
+  // dsrun collect
+  int guesses = 100;
+  bool grid = false;
+  std::string shard;
+  double checkpoint_s = 60.0;
+  // dsrun data
+  std::vector<std::string> inputs;
+  bool concat = false;
+  double max_objective = 0.0;
+  bool has_max_objective = false, all_attempts = false, no_dedupe = false, float32 = false;
+  double dedupe_tol = 1e-4;
+  int bins = 20;
+};
+
+nlohmann::json stats_json(const ds::Stats& s);
+nlohmann::json vec_json(const ds::Vec& v);
+nlohmann::json options_json(const ds::OptionSet& o);
+nlohmann::json machine_json();
+
+/// Applies NAME=VALUE assignments; errors name the flag and the assignment.
+void apply_options(ds::Configurable& c, const std::vector<std::string>& assignments,
+                   const std::string& flag);
+/// Parses and checks --condition values (comma-separated numbers) against the task.
+std::vector<ds::Vec> explicit_conditions(const std::vector<std::string>& texts,
+                                         const ds::Task& task);
+/// Common checks of --jobs, --time-limit, --feas-tol.
+void check_run_flags(const Args& a);
+/// Hard cut-off: --hard-timeout, else 1.5 x --time-limit + 1 s, else none.
+double hard_timeout(const Args& a);
+/// Writes text to path atomically (temporary file, then rename); throws InvalidInput.
+void write_file_atomic(const std::string& path, const std::string& text);
+
+}  // namespace dsrun

@@ -1,0 +1,297 @@
+// dsrun data info | merge | filter — inspect and transform HDF5 solution datasets.
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <map>
+#include <set>
+#include <unordered_set>
+
+#include "commands.hpp"
+#include "diffusolve/dataset.hpp"
+#include "diffusolve/loader.hpp"
+#include "diffusolve/metrics.hpp"
+#include "diffusolve/provenance.hpp"
+
+using nlohmann::json;
+
+namespace dsrun {
+namespace {
+
+// The task's training-data threshold (J <= threshold), from --task or the file's task name.
+double task_threshold(const Args& a, const std::string& file_task, bool required) {
+  const std::string name = a.task.empty() ? file_task : a.task;
+  try {
+    auto task = ds::load_task(name);
+    apply_options(*task, a.task_opts, "--task-opt");
+    return task->spec().objective_threshold;
+  } catch (const ds::PluginError& e) {
+    if (required)
+      throw ds::InvalidInput("the objective threshold comes from task '" + name +
+                             "', which cannot be loaded (" + e.what() +
+                             "); pass --max-objective J or --task PATH");
+    return std::numeric_limits<double>::quiet_NaN();
+  }
+}
+
+std::string status_name(int s) {
+  return std::string(ds::to_string(static_cast<ds::SolveStatus>(s)));
+}
+
+}  // namespace
+
+int cmd_data_info(const Args& a) {
+  if (a.inputs.size() != 1)
+    throw ds::InvalidInput("dsrun data info needs exactly one dataset file");
+  const std::string& path = a.inputs[0];
+  const ds::Dataset d = ds::read_dataset(path);
+  const ds::DatasetInfo& i = d.info;
+  const std::size_t na = d.attempts.size();
+  const std::size_t nv = d.verified_count();
+  std::map<int, int> status;
+  std::vector<double> obj;
+  std::vector<int> per_cond_ok(d.conditions.size(), 0), per_cond_n(d.conditions.size(), 0);
+  std::unordered_set<std::uint64_t> jobs;
+  for (const auto& at : d.attempts) {
+    ++status[at.status];
+    jobs.insert(at.job);
+    ++per_cond_n[static_cast<std::size_t>(at.condition)];
+    if (at.verified) {
+      obj.push_back(at.objective);
+      ++per_cond_ok[static_cast<std::size_t>(at.condition)];
+    }
+  }
+  const double threshold = task_threshold(a, i.task, false);
+  const auto under =
+      std::count_if(obj.begin(), obj.end(), [&](double v) { return v <= threshold; });
+  std::vector<double> ratios;
+  int empty_conditions = 0;
+  for (std::size_t c = 0; c < d.conditions.size(); ++c) {
+    if (per_cond_n[c] == 0) continue;
+    ratios.push_back(static_cast<double>(per_cond_ok[c]) / per_cond_n[c]);
+    empty_conditions += per_cond_ok[c] == 0 ? 1 : 0;
+  }
+  const ds::Stats os = ds::describe(obj), rs = ds::describe(ratios);
+
+  json st = json::object();
+  for (const auto& [k, v] : status) st[status_name(k)] = v;
+  json j = {{"file", path},
+            {"task", i.task},
+            {"kind", i.kind},
+            {"num_variables", i.num_variables},
+            {"num_conditions", i.num_conditions},
+            {"conditions", d.conditions.size()},
+            {"attempts", na},
+            {"distinct_jobs", jobs.size()},
+            {"verified", nv},
+            {"success_ratio", na ? static_cast<double>(nv) / static_cast<double>(na) : 0.0},
+            {"status_counts", st},
+            {"objective_verified", stats_json(os)},
+            {"objective_threshold", std::isfinite(threshold) ? json(threshold) : json(nullptr)},
+            {"verified_under_threshold", std::isfinite(threshold) ? json(under) : json(nullptr)},
+            {"success_ratio_per_condition", stats_json(rs)},
+            {"conditions_without_success", empty_conditions},
+            {"seed", i.seed},
+            {"guesses_per_condition", i.guesses_per_condition},
+            {"solver", i.solver},
+            {"solver_options", json::parse(i.solver_options, nullptr, false)},
+            {"generator", i.generator},
+            {"shard", std::to_string(i.shard_index) + "/" + std::to_string(i.shard_count)},
+            {"git_revision", i.git_revision},
+            {"created_utc", i.created_utc},
+            {"command", i.command},
+            {"filter", i.filter},
+            {"collection_key", i.collection_key}};
+  if (!a.json_file.empty()) write_file_atomic(a.json_file, j.dump(2) + "\n");
+  if (a.quiet) return 0;
+
+  std::printf("dataset %s\n", path.c_str());
+  std::printf("  task %s (n = %d, k = %d), kind %s%s%s\n", i.task.c_str(), i.num_variables,
+              i.num_conditions, i.kind.c_str(),
+              i.filter.empty() ? "" : ", filter: ", i.filter.c_str());
+  std::printf("  %zu attempts over %zu conditions (%d guesses each), %zu verified (%.1f%%)\n", na,
+              d.conditions.size(), i.guesses_per_condition, nv,
+              na ? 100.0 * static_cast<double>(nv) / static_cast<double>(na) : 0.0);
+  std::string sts;
+  for (const auto& [k, v] : status)
+    sts += (sts.empty() ? "" : ", ") + status_name(k) + " " + std::to_string(v);
+  std::printf("  status: %s\n", sts.c_str());
+  std::printf("  solver %s %s, generator %s, seed %llu, shard %d/%d, cut-off %g s\n",
+              i.solver.c_str(), i.solver_options.c_str(), i.generator.c_str(),
+              static_cast<unsigned long long>(i.seed), i.shard_index, i.shard_count,
+              i.time_limit_s);
+  std::printf("  git %s, created %s\n  command: %s\n", i.git_revision.c_str(),
+              i.created_utc.c_str(), i.command.c_str());
+  if (!obj.empty()) {
+    std::printf("  objective J of verified attempts: min %.6g  q25 %.6g  median %.6g  max %.6g\n",
+                os.min, os.q25, os.median, os.max);
+    if (std::isfinite(threshold))
+      std::printf("  J <= %g (task's training threshold): %ld of %zu\n", threshold,
+                  static_cast<long>(under), obj.size());
+    const int bins = std::max(1, a.bins);
+    const double lo = os.min, hi = os.max > os.min ? os.max : os.min + 1.0;
+    std::vector<int> h(static_cast<std::size_t>(bins), 0);
+    for (double v : obj) {
+      const int b = std::min(bins - 1, static_cast<int>((v - lo) / (hi - lo) * bins));
+      ++h[static_cast<std::size_t>(std::max(0, b))];
+    }
+    const int peak = *std::max_element(h.begin(), h.end());
+    std::printf("  histogram of J (verified):\n");
+    for (int b = 0; b < bins; ++b) {
+      const double b0 = lo + (hi - lo) * b / bins, b1 = lo + (hi - lo) * (b + 1) / bins;
+      const int w = peak ? static_cast<int>(std::lround(40.0 * h[b] / peak)) : 0;
+      std::printf("    [%10.4g, %10.4g) %-40s %d\n", b0, b1, std::string(w, '#').c_str(), h[b]);
+    }
+  }
+  if (!ratios.empty()) {
+    std::printf(
+        "  success ratio per condition: min %.2f  q25 %.2f  median %.2f  max %.2f; %d of %zu "
+        "conditions without a verified optimum\n",
+        rs.min, rs.q25, rs.median, rs.max, empty_conditions, ratios.size());
+    if (d.conditions.size() <= 24) {
+      std::printf("    %4s %9s %9s  y\n", "cond", "attempts", "verified");
+      for (std::size_t c = 0; c < d.conditions.size(); ++c) {
+        std::string y;
+        for (int q = 0; q < d.conditions[c].size() && q < 4; ++q)
+          y += (q ? ", " : "") + std::to_string(d.conditions[c][q]);
+        if (d.conditions[c].size() > 4) y += ", ...";
+        std::printf("    %4zu %9d %9d  %s\n", c, per_cond_n[c], per_cond_ok[c], y.c_str());
+      }
+    }
+  }
+  return 0;
+}
+
+int cmd_data_merge(const Args& a, const std::string& command_line) {
+  if (a.out.empty()) throw ds::InvalidInput("dsrun data merge needs --out FILE");
+  if (a.inputs.empty()) throw ds::InvalidInput("dsrun data merge needs input dataset files");
+  ds::Dataset out;
+  std::set<std::uint64_t> seen;
+  std::string sources;
+  bool same = true;
+  for (std::size_t f = 0; f < a.inputs.size(); ++f) {
+    ds::Dataset d = ds::read_dataset(a.inputs[f]);
+    if (f == 0) {
+      out.info = d.info;
+      out.conditions = d.conditions;
+    } else {
+      ds::check_dataset_dims(d.info, out.info.task, out.info.num_variables, out.info.num_conditions,
+                             a.inputs[f]);
+      same = same && d.info.collection_key == out.info.collection_key &&
+             !out.info.collection_key.empty();
+      if (!same && !a.concat)
+        throw ds::InvalidInput(a.inputs[f] + " holds a different collection than " + a.inputs[0] +
+                               " (other seed, conditions, solver or options); pass --concat to "
+                               "concatenate different collections");
+    }
+    sources += (sources.empty() ? "" : " ") + a.inputs[f];
+    if (a.concat) {
+      const auto offset = static_cast<std::int32_t>(f == 0 ? 0 : out.conditions.size());
+      if (f > 0)
+        out.conditions.insert(out.conditions.end(), d.conditions.begin(), d.conditions.end());
+      for (auto& at : d.attempts) {
+        at.condition += offset;
+        at.job = out.attempts.size();
+        out.attempts.push_back(std::move(at));
+      }
+    } else {
+      for (auto& at : d.attempts)
+        if (seen.insert(at.job).second) out.attempts.push_back(std::move(at));
+    }
+  }
+  if (a.concat) {
+    out.info.guesses_per_condition = 0;  // job numbers are positions, not c * M + g
+    out.info.collection_key.clear();
+    out.info.filter = "concatenated: " + sources;
+  } else {
+    std::sort(out.attempts.begin(), out.attempts.end(),
+              [](const ds::Attempt& x, const ds::Attempt& y) { return x.job < y.job; });
+  }
+  out.info.shard_index = 0;
+  out.info.shard_count = 1;
+  out.info.created_utc = ds::utc_timestamp();
+  out.info.command = command_line;
+  out.info.git_revision = ds::git_revision();
+  ds::write_dataset(a.out, out, {.float32 = a.float32});
+  if (!a.quiet)
+    std::printf("merged %zu files into %s: %zu attempts, %zu verified\n", a.inputs.size(),
+                a.out.c_str(), out.attempts.size(), out.verified_count());
+  return 0;
+}
+
+int cmd_data_filter(const Args& a, const std::string& command_line) {
+  if (a.inputs.size() != 1) throw ds::InvalidInput("dsrun data filter needs one input dataset");
+  if (a.out.empty()) throw ds::InvalidInput("dsrun data filter needs --out FILE");
+  if (!(a.dedupe_tol >= 0)) throw ds::InvalidInput("--dedupe-tol: expected a number >= 0");
+  const std::string& in = a.inputs[0];
+  ds::Dataset d = ds::read_dataset(in);
+  const double threshold =
+      a.has_max_objective ? a.max_objective : task_threshold(a, d.info.task, true);
+  if (std::isnan(threshold)) throw ds::InvalidInput("--max-objective: expected a number");
+  const std::size_t n_in = d.attempts.size();
+  std::vector<ds::Attempt> kept;
+  std::size_t n_verified = 0, n_threshold = 0;
+  for (auto& at : d.attempts) {
+    if (!a.all_attempts && !at.verified) continue;
+    ++n_verified;
+    if (!(at.objective <= threshold)) continue;
+    ++n_threshold;
+    kept.push_back(std::move(at));
+  }
+  // De-duplicate identical optima within a condition: max_i |x_i - x'_i| / range_i <= tol.
+  std::size_t n_dupes = 0;
+  if (!a.no_dedupe) {
+    const ds::Vec range = (d.info.upper - d.info.lower).cwiseMax(1e-300);
+    std::stable_sort(kept.begin(), kept.end(), [](const ds::Attempt& x, const ds::Attempt& y) {
+      return x.condition != y.condition ? x.condition < y.condition : x.objective < y.objective;
+    });
+    std::vector<ds::Attempt> unique;
+    std::size_t cond_start = 0;
+    for (auto& at : kept) {
+      if (unique.empty() || unique.back().condition != at.condition) cond_start = unique.size();
+      bool dup = false;
+      // Identical optima have (nearly) identical J: scan back while J is within reach.
+      for (std::size_t q = unique.size(); q-- > cond_start;) {
+        const ds::Attempt& u = unique[q];
+        if (std::abs(at.objective - u.objective) > 1e-6 * (1.0 + std::abs(at.objective))) break;
+        if (((at.x - u.x).cwiseAbs().cwiseQuotient(range)).maxCoeff() <= a.dedupe_tol) {
+          dup = true;
+          break;
+        }
+      }
+      if (dup)
+        ++n_dupes;
+      else
+        unique.push_back(std::move(at));
+    }
+    kept = std::move(unique);
+    std::sort(kept.begin(), kept.end(),
+              [](const ds::Attempt& x, const ds::Attempt& y) { return x.job < y.job; });
+  }
+  char desc[256];
+  std::snprintf(
+      desc, sizeof desc, "%s, J <= %.17g, %s", a.all_attempts ? "all attempts" : "verified only",
+      threshold,
+      a.no_dedupe
+          ? "no de-duplication"
+          : ("de-duplicated (normalised tol " + std::to_string(a.dedupe_tol) + ")").c_str());
+  ds::Dataset out;
+  out.info = d.info;
+  out.info.kind = "training";
+  out.info.filter = desc;
+  out.info.source_sha256 = ds::sha256_file(in);
+  out.info.created_utc = ds::utc_timestamp();
+  out.info.command = command_line;
+  out.info.git_revision = ds::git_revision();
+  out.conditions = std::move(d.conditions);
+  out.attempts = std::move(kept);
+  ds::write_dataset(a.out, out, {.float32 = a.float32});
+  if (!a.quiet)
+    std::printf(
+        "%s: %zu attempts -> %zu %s -> %zu with J <= %g -> %zu after removing %zu duplicates; "
+        "wrote %s%s\n",
+        in.c_str(), n_in, n_verified, a.all_attempts ? "kept" : "verified", n_threshold, threshold,
+        out.attempts.size(), n_dupes, a.out.c_str(), a.float32 ? " (float32)" : "");
+  return 0;
+}
+
+}  // namespace dsrun

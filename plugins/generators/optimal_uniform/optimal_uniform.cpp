@@ -1,0 +1,84 @@
+// Generator plugin "optimal-uniform": initial guesses drawn uniformly from a dataset's verified
+// solutions, of any condition (the paper's "optimal uniform" baseline).
+//
+// Options: data (an HDF5 dataset from `dsrun collect` / `dsrun data filter`; default: the task's
+// shipped solution bank <task>/train.h5 on the data search path, see data/README.md).
+// `dsrun --data FILE` sets the option. The dataset must belong to the task (name and dimensions);
+// a dataset without a verified solution is an error.
+//
+//   dsrun --task two_car --generator optimal-uniform --samples 600
+//   dsrun --task two_car --generator optimal-uniform --data my_collection.h5
+#include <string>
+#include <vector>
+
+#include "diffusolve/dataset.hpp"
+#include "diffusolve/generator.hpp"
+#include "diffusolve/loader.hpp"
+#include "diffusolve/plugin.hpp"
+#include "diffusolve/provenance.hpp"
+
+namespace {
+
+class OptimalUniform final : public ds::Generator {
+ public:
+  OptimalUniform() {
+    options_ = ds::OptionSet({
+        {"data", ds::OptionType::kString, "",
+         "dataset (HDF5) whose verified solutions are sampled; empty: the task's shipped bank "
+         "<task>/train.h5"},
+    });
+  }
+  std::string name() const override { return "optimal-uniform"; }
+
+  void prepare(const ds::Task& task) override {
+    std::string path = options_.get_string("data");
+    if (path.empty()) {
+      const std::string rel = task.name() + "/train.h5";
+      path = ds::find_data_file(rel);
+      if (path.empty()) {
+        std::string dirs;
+        for (const auto& d : ds::data_search_path()) dirs += "\n  " + d;
+        throw ds::InvalidInput(
+            "generator 'optimal-uniform': no shipped solution bank " + rel + " for task '" +
+            task.name() + "' on the data search path" +
+            (dirs.empty() ? std::string(" (no data directory found)") : dirs) +
+            "\ncollect one with: dsrun collect --task " + task.name() +
+            " --conditions 100 --guesses 100 --out c.h5 && dsrun data filter c.h5 --out " + rel +
+            " (see data/README.md), or pass --data FILE");
+      }
+    }
+    const ds::Dataset d = ds::read_dataset(path);
+    ds::check_dataset_dims(d.info, task.name(), task.num_variables(), task.num_conditions(),
+                           "generator 'optimal-uniform': --data " + path);
+    solutions_.clear();
+    for (const auto& a : d.attempts)
+      if (a.verified && a.x.allFinite()) solutions_.push_back(a.x);
+    if (solutions_.empty())
+      throw ds::InvalidInput("generator 'optimal-uniform': dataset " + path +
+                             " holds no verified solution");
+    provenance_ = "dataset " + path + " sha256 " + ds::sha256_file(path) + " (" +
+                  std::to_string(solutions_.size()) + " verified solutions)";
+  }
+
+  ds::Mat generate(const ds::Task& task, const ds::Vec& y, int count, std::uint64_t seed) override {
+    (void)y;  // any condition: the paper's baseline ignores y
+    if (count < 0) throw ds::InvalidInput("generator 'optimal-uniform': count must be >= 0");
+    if (solutions_.empty())
+      throw ds::InvalidInput("generator 'optimal-uniform': prepare() was not called");
+    ds::Rng rng(seed);
+    ds::Mat m(count, task.num_variables());
+    for (int r = 0; r < count; ++r) m.row(r) = solutions_[rng.below(solutions_.size())].transpose();
+    return m;
+  }
+
+  std::string provenance() const override { return provenance_; }
+
+ private:
+  std::vector<ds::Vec> solutions_;
+  std::string provenance_;
+};
+
+}  // namespace
+
+DS_GENERATOR_PLUGIN(OptimalUniform, "optimal-uniform",
+                    "verified solutions of a dataset (any condition), drawn uniformly")
