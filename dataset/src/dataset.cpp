@@ -108,6 +108,9 @@ struct Reader {
       fail(std::string("dataset '") + name + "' has rank " + std::to_string(rank));
     hsize_t dims[2] = {0, 1};
     H5Sget_simple_extent_dims(sp, dims, nullptr);
+    if (dims[1] != 0 && dims[0] > (hsize_t{1} << 34) / dims[1])
+      fail(std::string("dataset '") + name + "' claims " + std::to_string(dims[0]) + " x " +
+           std::to_string(dims[1]) + " entries (corrupt?)");
     out.resize(static_cast<std::size_t>(dims[0] * dims[1]));
     if (!out.empty() && H5Dread(d, mem, H5S_ALL, H5S_ALL, H5P_DEFAULT, out.data()) < 0)
       fail(std::string("dataset '") + name +
@@ -252,11 +255,30 @@ void check_dataset_dims(const DatasetInfo& d, const std::string& task, int n, in
 }
 
 DatasetInfo read_dataset_info(const std::string& path) {
-  Id f = open_file(path);
-  return read_info(Reader{path, f});
+  try {
+    Id f = open_file(path);
+    return read_info(Reader{path, f});
+  } catch (const InvalidInput&) {
+    throw;
+  } catch (const std::exception& e) {
+    throw InvalidInput("dataset " + path + ": cannot be read (" + e.what() + "; corrupt?)");
+  }
 }
 
+Dataset read_dataset_unchecked(const std::string& path, const std::string& expected_task);
+
 Dataset read_dataset(const std::string& path, const std::string& expected_task) {
+  // Whatever a corrupt file makes go wrong (absurd sizes included) is bad input naming the file.
+  try {
+    return read_dataset_unchecked(path, expected_task);
+  } catch (const InvalidInput&) {
+    throw;
+  } catch (const std::exception& e) {
+    throw InvalidInput("dataset " + path + ": cannot be read (" + e.what() + "; corrupt?)");
+  }
+}
+
+Dataset read_dataset_unchecked(const std::string& path, const std::string& expected_task) {
   Id f = open_file(path);
   Reader r{path, f};
   Dataset d;

@@ -8,3 +8,14 @@ add_test(NAME Cli.InstalledPackageOutOfTreePlugin
           ${PROJECT_SOURCE_DIR} ${Python3_EXECUTABLE})
 set_tests_properties(Cli.InstalledPackageOutOfTreePlugin PROPERTIES TIMEOUT 600 RUN_SERIAL TRUE)
 add_test(NAME Style.ClangFormat COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/format_test.sh ${PROJECT_SOURCE_DIR})
+# Dataset tests read HDF5 with Debian's python3-h5py (the interpreter apt installs it for).
+find_program(DS_DEBIAN_PYTHON python3 PATHS /usr/bin NO_DEFAULT_PATH)
+if(NOT DS_DEBIAN_PYTHON)
+  set(DS_DEBIAN_PYTHON ${Python3_EXECUTABLE})
+endif()
+add_test(NAME Cli.CollectResumeShardsDataAndErrors
+  COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/collect_test.sh ${CMAKE_BINARY_DIR} ${DS_DEBIAN_PYTHON})
+set_tests_properties(Cli.CollectResumeShardsDataAndErrors PROPERTIES TIMEOUT 600)
+add_test(NAME Cli.CollectMpiTwoRanksEqualsOneProcess
+  COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/collect_mpi_test.sh ${CMAKE_BINARY_DIR} ${DS_DEBIAN_PYTHON})
+set_tests_properties(Cli.CollectMpiTwoRanksEqualsOneProcess PROPERTIES TIMEOUT 300 SKIP_RETURN_CODE 77)

@@ -1,0 +1,128 @@
+#!/usr/bin/env bash
+# dsrun collect / dsrun data end to end: a reference collection; kill -9 at random moments and
+# resume until complete, then the result equals the reference (no attempt lost or duplicated,
+# the file readable after every kill); SIGINT saves and exits 130; shards merged equal the
+# reference; data info/filter/merge; the optimal-uniform generator; bad input refused.
+# Arguments: BUILD_DIR PYTHON (with h5py: Debian's python3-h5py).
+set -uo pipefail
+build=$1 py=$2
+dsrun=$build/dsrun
+here=$(cd "$(dirname "$0")" && pwd)
+work=$(mktemp -d /tmp/ds_collect_XXXXXX)
+trap 'rm -rf "$work"' EXIT
+fail=0
+ok() { echo "ok: $*"; }
+bad() { echo "FAIL: $*"; fail=1; }
+expect() {
+  local code=$1 pattern=$2
+  shift 3
+  "$@" > "$work/out" 2> "$work/err"
+  local rc=$?
+  if [ "$rc" -ne "$code" ]; then bad "exit $rc (wanted $code): $*"; cat "$work/err"; return; fi
+  if ! grep -qE -- "$pattern" "$work/err"; then bad "message /$pattern/ missing: $*"; cat "$work/err"; return; fi
+  if grep -qiE "terminate called|Segmentation|core dumped" "$work/err"; then bad "crash: $*"; return; fi
+  ok "$* -> $code"
+}
+same() { "$py" "$here/compare_datasets.py" "$1" "$2" && ok "$3" || bad "$3"; }
+
+args=(collect --task "$build/plugins/libtwo_car.so" --solver slsqp --conditions 3 --guesses 8
+      --seed 5 --jobs 2 --no-progress --checkpoint 0.5)
+"$dsrun" "${args[@]}" --out "$work/ref.h5" 2> "$work/ref.log" || { bad "reference collection"; cat "$work/ref.log"; }
+[ -f "$work/ref.h5" ] && [ ! -f "$work/ref.h5.journal" ] && ok "reference written, journal removed" \
+  || bad "reference file / journal state"
+
+# kill -9 at random moments, resume each time.
+kills=0
+for i in $(seq 1 12); do
+  "$dsrun" "${args[@]}" --out "$work/k.h5" > /dev/null 2>&1 &
+  pid=$!
+  sleep "0.$((RANDOM % 9 + 1))"
+  if kill -9 "$pid" 2> /dev/null; then kills=$((kills + 1)); fi
+  wait "$pid" 2> /dev/null
+  if [ -f "$work/k.h5" ] && ! "$dsrun" data info "$work/k.h5" -q; then bad "unreadable after kill $i"; fi
+done
+"$dsrun" "${args[@]}" --out "$work/k.h5" 2> "$work/k.log" || { bad "final resume"; cat "$work/k.log"; }
+echo "killed $kills times; final run: $(grep -E 'complete' "$work/k.log")"
+same "$work/ref.h5" "$work/k.h5" "after $kills kill -9 and resumes the dataset equals the uninterrupted one"
+[ ! -f "$work/k.h5.journal" ] && ok "journal removed when complete" || bad "journal left behind"
+
+# Running a complete collection again does nothing.
+"$dsrun" "${args[@]}" --out "$work/k.h5" 2> "$work/again.log"
+grep -q "complete: 0 new attempts" "$work/again.log" && ok "complete collection: nothing redone" \
+  || { bad "rerun redid work"; cat "$work/again.log"; }
+
+# SIGINT: saves, says how to continue, exits 130; the resume completes it.
+"$dsrun" "${args[@]}" --out "$work/i.h5" > /dev/null 2> "$work/int.log" &
+pid=$!
+sleep 0.8
+kill -INT "$pid"
+wait "$pid"
+rc=$?
+if [ "$rc" -eq 130 ] && grep -q "run the same command again" "$work/int.log"; then
+  ok "SIGINT -> 130 with a resume hint"
+elif [ "$rc" -eq 0 ]; then
+  ok "SIGINT arrived after completion (rc 0)"
+else
+  bad "SIGINT exit $rc"; cat "$work/int.log"
+fi
+"$dsrun" data info "$work/i.h5" -q && ok "readable after SIGINT" || bad "unreadable after SIGINT"
+"$dsrun" "${args[@]}" --out "$work/i.h5" 2> /dev/null
+same "$work/ref.h5" "$work/i.h5" "interrupted + resumed equals the reference"
+
+# Another collection on the same file is refused, the file untouched.
+other=(collect --task "$build/plugins/libtwo_car.so" --solver slsqp --conditions 1 --guesses 2
+       --seed 6 --jobs 2 --no-progress)
+expect 2 "holds a different collection" -- "$dsrun" "${other[@]}" --out "$work/k.h5"
+same "$work/ref.h5" "$work/k.h5" "refused collection left the file untouched"
+
+# Shards and merge.
+"$dsrun" "${args[@]}" --shard 0/2 --out "$work/s0.h5" -q && "$dsrun" "${args[@]}" --shard 1/2 --out "$work/s1.h5" -q \
+  && "$dsrun" data merge "$work/s1.h5" "$work/s0.h5" --out "$work/merged.h5" -q || bad "shards"
+same "$work/ref.h5" "$work/merged.h5" "two shards merged equal the one-process collection"
+
+# data info --json, filter, merge --concat.
+"$dsrun" data info "$work/ref.h5" --json "$work/info.json" > "$work/info.txt" || bad "data info"
+grep -q "histogram of J" "$work/info.txt" && ok "data info prints a histogram" || bad "no histogram"
+"$dsrun" data filter "$work/ref.h5" --out "$work/train.h5" --float32 -q || bad "data filter"
+"$py" - "$work/info.json" "$work/train.h5" <<'PY' && ok "info JSON and filtered training set" || bad "info / filter"
+import json, sys
+import h5py, numpy as np
+i = json.load(open(sys.argv[1]))
+assert i["task"] == "two_car" and i["attempts"] == 24 and i["conditions"] == 3, i
+assert 0 <= i["verified"] <= 24 and i["objective_threshold"] == 12
+t = h5py.File(sys.argv[2], "r")
+assert t.attrs["kind"] in (b"training", "training")
+assert t["attempts/x"].dtype == np.float32 and t["attempts/x"].shape[1] == 81
+assert (t["attempts/verified"][:] == 1).all() and (t["attempts/objective"][:] <= 12).all()
+assert len(t["attempts/x"]) == i["verified_under_threshold"], (len(t["attempts/x"]), i)
+PY
+"$dsrun" "${other[@]}" --out "$work/other.h5" -q || bad "second collection"
+expect 2 "different collection.*--concat" -- "$dsrun" data merge "$work/ref.h5" "$work/other.h5" --out "$work/x.h5"
+"$dsrun" data merge --concat "$work/ref.h5" "$work/other.h5" --out "$work/cat.h5" -q \
+  && [ "$("$py" -c "import h5py; f = h5py.File('$work/cat.h5'); print(len(f['conditions']), len(f['attempts/job']))")" = "4 26" ] \
+  && ok "merge --concat appends conditions" || bad "merge --concat"
+
+# optimal-uniform from the filtered set.
+"$dsrun" --task "$build/plugins/libtwo_car.so" --generator optimal-uniform --data "$work/train.h5" \
+  --solver slsqp --samples 4 --conditions 2 -q --json "$work/ou.json" && ok "optimal-uniform runs with --data" \
+  || bad "optimal-uniform"
+expect 2 "dataset of task 'two_car'" -- "$dsrun" --task "$build/plugins/libquadrotor.so" \
+  --generator optimal-uniform --data "$work/train.h5" --samples 2 -q
+expect 2 "does not read a dataset" -- "$dsrun" --task "$build/plugins/libtwo_car.so" --generator uniform \
+  --data "$work/train.h5" --samples 2 -q
+
+# Bad input.
+head -c 3000 "$work/ref.h5" > "$work/trunc.h5"
+echo "not a dataset" > "$work/text.h5"
+expect 2 "trunc.h5" -- "$dsrun" data info "$work/trunc.h5"
+expect 2 "text.h5: not an HDF5 file" -- "$dsrun" data info "$work/text.h5"
+expect 2 "text.h5: not an HDF5 file" -- "$dsrun" --task "$build/plugins/libtwo_car.so" --generator optimal-uniform --data "$work/text.h5" --samples 2 -q
+expect 2 "--guesses 0" -- "$dsrun" collect --task "$build/plugins/libtwo_car.so" --conditions 2 --guesses 0 --out "$work/b.h5"
+expect 2 "--shard 2/2" -- "$dsrun" collect --task "$build/plugins/libtwo_car.so" --conditions 2 --shard 2/2 --out "$work/b.h5"
+expect 2 "--shard x" -- "$dsrun" collect --task "$build/plugins/libtwo_car.so" --conditions 2 --shard x --out "$work/b.h5"
+expect 2 "needs --out" -- "$dsrun" collect --task "$build/plugins/libtwo_car.so" --conditions 2
+expect 2 "exactly one of" -- "$dsrun" collect --task "$build/plugins/libtwo_car.so" --out "$work/b.h5"
+expect 2 "no collection grid" -- "$dsrun" collect --task "$build/plugins/libtwo_car.so" --grid --out "$work/b.h5"
+expect 2 "--condition" -- "$dsrun" collect --task "$build/plugins/libtwo_car.so" --condition 1,2 --out "$work/b.h5"
+expect 2 "not a diffusolve journal" -- bash -c "echo junk > '$work/j.h5.journal'; '$dsrun' ${args[*]} --out '$work/j.h5'"
+exit $fail
