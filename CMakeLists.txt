@@ -60,3 +60,7 @@ write_basic_package_version_file(${CMAKE_BINARY_DIR}/diffusolveConfigVersion.cma
   COMPATIBILITY SameMinorVersion)
 install(FILES ${CMAKE_BINARY_DIR}/diffusolveConfig.cmake ${CMAKE_BINARY_DIR}/diffusolveConfigVersion.cmake
         cmake/DiffusolvePlugin.cmake DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/diffusolve)
+
+# Shipped datasets (data/README.md): found at run time on the data search path.
+install(DIRECTORY data/ DESTINATION ${CMAKE_INSTALL_DATADIR}/diffusolve/data
+        FILES_MATCHING PATTERN "*.h5" PATTERN "*.md")

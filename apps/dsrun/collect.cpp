@@ -289,8 +289,9 @@ int cmd_collect(const Args& a, const std::string& command_line) {
   bar.set_base(shard_done);
   std::size_t new_attempts = 0;
 
-  // Batches of jobs (a few per worker) so that memory stays flat and checkpoints happen.
-  const std::size_t batch_size = static_cast<std::size_t>(std::max(64, 16 * workers));
+  // Batches of jobs so that memory stays flat; large, because the workers idle at the end of a
+  // batch while its slowest solve finishes.
+  const std::size_t batch_size = static_cast<std::size_t>(std::max(1024, 64 * workers));
   std::vector<ds::Job> batch;
   std::vector<std::uint64_t> batch_job;
   std::vector<std::uint64_t> batch_seed;
