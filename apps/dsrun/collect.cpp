@@ -18,6 +18,7 @@
 #include <chrono>
 #include <csignal>
 #include <cstdio>
+#include <filesystem>
 #include <iostream>
 #include <limits>
 #include <map>
@@ -99,6 +100,25 @@ struct MpiGuard {
 
 bool file_exists(const std::string& p) {
   return ::access(p.c_str(), F_OK) == 0;
+}
+
+// FILE.rank<r>-of-<R> files beside FILE (or their journals).
+std::vector<std::string> rank_files(const std::string& out, bool journals) {
+  namespace fs = std::filesystem;
+  std::vector<std::string> found;
+  const fs::path p(out);
+  const fs::path dir = p.has_parent_path() ? p.parent_path() : fs::path(".");
+  const std::string prefix = p.filename().string() + ".rank";
+  std::error_code ec;
+  for (const auto& e : fs::directory_iterator(dir, ec)) {
+    const std::string name = e.path().filename().string();
+    const bool journal = name.size() > 8 && name.compare(name.size() - 8, 8, ".journal") == 0;
+    if (name.rfind(prefix, 0) == 0 && journal == journals &&
+        name.find(".tmp-") == std::string::npos && name.find("-of-") != std::string::npos)
+      found.push_back(e.path().string());
+  }
+  std::sort(found.begin(), found.end());
+  return found;
 }
 
 std::string rank_file(const std::string& out, const Mpi& m) {
@@ -221,8 +241,14 @@ int cmd_collect(const Args& a, const std::string& command_line) {
     state.attempts.push_back(std::move(at));
     ++recovered;
   };
+  // Rank files of an earlier MPI run with any number of ranks are adopted too (so an MPI
+  // collection can be resumed with another rank count, or without MPI).
   std::vector<std::string> sources{a.out};
   if (own != a.out) sources.push_back(own);
+  const std::vector<std::string> stale = rank_files(a.out, false);
+  const std::vector<std::string> stale_journals = rank_files(a.out, true);
+  for (const auto& p : stale)
+    if (p != own) sources.push_back(p);
   for (const std::string& p : sources) {
     if (!file_exists(p)) continue;
     ds::Dataset prev = ds::read_dataset(p);
@@ -233,6 +259,8 @@ int cmd_collect(const Args& a, const std::string& command_line) {
     for (auto& at : prev.attempts) adopt(std::move(at));
   }
   std::vector<ds::Attempt> from_journal;
+  for (const auto& p : stale_journals)
+    if (p != own + ".journal") ds::AttemptJournal(p, key, n, &from_journal);
   ds::AttemptJournal journal(own + ".journal", key, n, &from_journal);
   for (auto& at : from_journal) adopt(std::move(at));
 
@@ -277,13 +305,18 @@ int cmd_collect(const Args& a, const std::string& command_line) {
   using Clock = std::chrono::steady_clock;
   auto last_checkpoint = Clock::now();
   const auto t_start = Clock::now();
+  // Checkpoints rewrite the whole file: keep them to <= 5% of the wall time on big collections.
+  double checkpoint_every = a.checkpoint_s;
   const auto checkpoint = [&] {
+    const auto t0 = Clock::now();
     std::sort(state.attempts.begin(), state.attempts.end(),
               [](const ds::Attempt& x, const ds::Attempt& y) { return x.job < y.job; });
     journal.sync();
     ds::write_dataset(own, state);
     journal.reset();
     last_checkpoint = Clock::now();
+    checkpoint_every = std::max(a.checkpoint_s,
+                                20.0 * std::chrono::duration<double>(last_checkpoint - t0).count());
   };
   ProgressBar bar(mpi.active ? "rank 0 collecting" : "collecting", show && !a.no_progress);
   bar.set_base(shard_done);
@@ -321,7 +354,7 @@ int cmd_collect(const Args& a, const std::string& command_line) {
       ++shard_done;
       ++new_attempts;
       bar.update(shard_done, shard_jobs, successes);
-      if (std::chrono::duration<double>(Clock::now() - last_checkpoint).count() >= a.checkpoint_s)
+      if (std::chrono::duration<double>(Clock::now() - last_checkpoint).count() >= checkpoint_every)
         checkpoint();
     });
     batch.clear();
@@ -371,7 +404,11 @@ int cmd_collect(const Args& a, const std::string& command_line) {
   checkpoint();
   const bool interrupted = g_stop.load();
   const bool complete = !failed && !interrupted && shard_done == shard_jobs;
-  if (complete && !mpi.active) journal.remove();
+  if (complete && !mpi.active) {
+    journal.remove();
+    for (const auto& p : stale) ::unlink(p.c_str());  // adopted: now in FILE
+    for (const auto& p : stale_journals) ::unlink(p.c_str());
+  }
   const double wall = std::chrono::duration<double>(Clock::now() - t_start).count();
 
   if (!a.quiet) {
@@ -416,6 +453,11 @@ int cmd_collect(const Args& a, const std::string& command_line) {
       std::sort(merged.attempts.begin(), merged.attempts.end(),
                 [](const ds::Attempt& x, const ds::Attempt& y) { return x.job < y.job; });
       ds::write_dataset(a.out, merged);
+      for (const auto& p : stale)  // rank files of earlier runs with other rank counts: adopted
+        if (std::find(parts.begin(), parts.end(), p) == parts.end()) ::unlink(p.c_str());
+      const std::string mine = "-of-" + std::to_string(mpi.size) + ".journal";
+      for (const auto& p : stale_journals)  // journals of other rank counts: adopted
+        if (p.find(mine) == std::string::npos) ::unlink(p.c_str());
       if (show)
         std::fprintf(stderr, "merged %d rank files into %s: %zu attempts, %zu verified\n", mpi.size,
                      a.out.c_str(), merged.attempts.size(), merged.verified_count());

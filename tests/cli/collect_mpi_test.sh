@@ -21,3 +21,14 @@ ls "$work" | grep -q rank && { echo "FAIL: rank files left behind"; exit 1; }
 mpirun -np 2 "$build/dsrun" "${args[@]}" --out "$work/mpi.h5" 2> "$work/again.log" || exit 1
 "$py" "$here/compare_datasets.py" "$work/one.h5" "$work/mpi.h5" || exit 1
 echo "ok: 2-rank MPI collection equals the one-process collection"
+# An MPI collection interrupted (SIGTERM to mpirun) and resumed without MPI completes and equals
+# the one-process collection (rank files adopted, then removed).
+mpirun -np 2 "$build/dsrun" "${args[@]}" --out "$work/r.h5" 2> "$work/r.log" &
+pid=$!
+sleep 2.5
+kill -TERM "$pid" 2> /dev/null
+wait "$pid"
+"$build/dsrun" "${args[@]}" --out "$work/r.h5" 2> "$work/r2.log" || { cat "$work/r2.log"; exit 1; }
+"$py" "$here/compare_datasets.py" "$work/one.h5" "$work/r.h5" || exit 1
+ls "$work" | grep -q "r.h5.rank" && { echo "FAIL: rank files left after the resume"; ls "$work"; exit 1; }
+echo "ok: interrupted MPI collection resumed without MPI equals the one-process collection"
