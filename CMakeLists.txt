@@ -30,6 +30,16 @@ target_compile_options(ds_warnings INTERFACE -Wall -Wextra -Wpedantic -Wshadow
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_path(DS_CERES_INCLUDE_DIR ceres/jet.h REQUIRED)
 find_package(PkgConfig REQUIRED)
+# LibTorch (Debian's libtorch-dev, CPU): learned generators and the tasks' tensor companions.
+option(DS_WITH_TORCH "Build the LibTorch parts (learned generators, task companions)" ON)
+if(DS_WITH_TORCH)
+  find_package(Torch QUIET)
+  if(TARGET torch)
+    message(STATUS "LibTorch ${Torch_VERSION}: learned generators on")
+  else()
+    message(STATUS "LibTorch not found: learned generators off")
+  endif()
+endif()
 
 # Git revision for provenance, refreshed at every build (cmake/GitRevision.cmake).
 add_custom_target(ds_git_revision BYPRODUCTS ${CMAKE_BINARY_DIR}/generated/ds_git_revision.h
@@ -40,6 +50,9 @@ include(DiffusolvePlugin)
 
 add_subdirectory(core)
 add_subdirectory(dataset)
+if(TARGET torch)
+  add_subdirectory(learn)
+endif()
 add_subdirectory(cr3bp)
 add_subdirectory(plugins)
 add_subdirectory(apps/dsrun)

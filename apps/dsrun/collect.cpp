@@ -480,6 +480,14 @@ int cmd_collect(const Args& a, const std::string& command_line) {
   return 0;
 }
 
+void set_generator_model(ds::Generator& generator, const std::string& model) {
+  if (model.empty()) return;
+  if (!generator.options().has("model"))
+    throw ds::InvalidInput("--model " + model + ": generator '" + generator.name() +
+                           "' has no model (dm, cdm and cvae-lstm do)");
+  generator.set_option("model", model);
+}
+
 void set_generator_data(ds::Generator& generator, const std::string& data) {
   if (data.empty()) return;
   if (!generator.options().has("data"))

@@ -45,6 +45,11 @@ struct Args {
   bool has_max_objective = false, all_attempts = false, no_dedupe = false, float32 = false;
   double dedupe_tol = 1e-4;
   int bins = 20;
+  // dsrun train
+  std::string model, device = "cpu";
+  int epochs = 0, batch = 0, threads = 0;
+  double lr = 0.0, lambda = 0.0, validation = 0.1;
+  bool has_lambda = false, no_resume = false;
 };
 
 nlohmann::json stats_json(const ds::Stats& s);

@@ -380,6 +380,7 @@ int cmd_run(const Args& a, const std::string& command_line) {
   apply_options(*generator, a.generator_opts, "--generator-opt");
 
   dsrun::set_generator_data(*generator, a.data);
+  dsrun::set_generator_model(*generator, a.model);
 
   ds::ExperimentRequest req;
   if (!a.condition.empty()) {
@@ -575,6 +576,23 @@ int main(int argc, char** argv) {
                    "Fold the journal into the HDF5 file every this many seconds")
       ->capture_default_str();
 
+  app.add_option("--model", a.model,
+                 "Model file of a learned generator (dm, cdm, cvae-lstm; default: the shipped "
+                 "model of the task)");
+  auto* train = app.add_subcommand(
+      "train", "Train a learned generator on a dataset (checkpoints; a rerun resumes)");
+  train->add_option("--epochs", a.epochs, "Epochs (default: the generator's)");
+  train->add_option("--batch", a.batch, "Batch size (default: the generator's)");
+  train->add_option("--lr", a.lr, "Adam learning rate (default: the generator's)");
+  auto* lambda_opt =
+      train->add_option("--lambda", a.lambda, "cdm: weight of the violation loss (default 1)");
+  train->add_option("--validation", a.validation, "Held-out fraction of the data")
+      ->capture_default_str();
+  train->add_option("--threads", a.threads, "LibTorch threads (0: every core)")
+      ->capture_default_str();
+  train->add_option("--device", a.device, "cpu or cuda")->capture_default_str();
+  train->add_flag("--no-resume", a.no_resume, "Start over even if a checkpoint matches");
+
   auto* data = app.add_subcommand("data", "Inspect and transform datasets: info, merge, filter");
   auto* data_info = data->add_subcommand("info", "Summarise a dataset");
   data_info->add_option("file", a.inputs, "Dataset (HDF5)")->required();
@@ -607,12 +625,14 @@ int main(int argc, char** argv) {
     return app.exit(e) == 0 ? 0 : 2;
   }
   a.has_max_objective = max_obj->count() > 0;
+  a.has_lambda = lambda_opt->count() > 0;
   try {
     if (*list) return cmd_list();
     if (*plot) return cmd_plot(a);
     if (*info)
       return cmd_info(a, task_opt->count() > 0, solver_opt->count() > 0, gen_opt->count() > 0);
     if (*collect) return dsrun::cmd_collect(a, command_line);
+    if (*train) return dsrun::cmd_train(a, command_line);
     if (*data_info) return dsrun::cmd_data_info(a);
     if (*data_merge) return dsrun::cmd_data_merge(a, command_line);
     if (*data_filter) return dsrun::cmd_data_filter(a, command_line);

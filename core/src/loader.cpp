@@ -78,8 +78,9 @@ std::string kind_name(std::uint32_t kind) {
   return known == "unknown" ? "unknown kind " + std::to_string(kind) : std::string(known);
 }
 
-// Refuses files that someone other than us (or root) could have replaced.
-void check_file_safety(const std::string& path) {
+}  // namespace
+
+void check_plugin_file_safety(const std::string& path) {
   const char* allow = std::getenv("DIFFUSOLVE_ALLOW_UNSAFE_PLUGINS");
   if (allow != nullptr && std::string(allow) == "1") return;
   struct stat st {};
@@ -97,6 +98,8 @@ void check_file_safety(const std::string& path) {
                           "trust it)");
 }
 
+namespace {
+
 struct OpenPlugin {
   std::shared_ptr<void> handle;
   ds_plugin_info info{};
@@ -107,7 +110,7 @@ OpenPlugin open_plugin(const std::string& name_or_path, std::uint32_t kind) {
   OpenPlugin p;
   p.path = real_path(
       resolve_plugin(name_or_path, static_cast<ds_plugin_kind>(kind == 0 ? DS_PLUGIN_TASK : kind)));
-  check_file_safety(p.path);
+  check_plugin_file_safety(p.path);
   ::dlerror();
   // RTLD_NODELETE: a plugin's code stays mapped for the life of the process. Unmapping it (and
   // the libraries it pulled in: Ipopt, MUMPS, a threaded BLAS) while their threads or static
@@ -283,7 +286,9 @@ std::vector<PluginDescription> discover_plugins(std::vector<std::string>* errors
     std::vector<std::string> files;
     while (dirent* e = ::readdir(d)) {
       const std::string f = e->d_name;
-      if (f.size() > 6 && f.rfind("lib", 0) == 0 && f.compare(f.size() - 3, 3, ".so") == 0)
+      const bool companion = f.size() > 9 && f.compare(f.size() - 9, 9, ".torch.so") == 0;
+      if (!companion && f.size() > 6 && f.rfind("lib", 0) == 0 &&
+          f.compare(f.size() - 3, 3, ".so") == 0)
         files.push_back(dir + "/" + f);
     }
     ::closedir(d);

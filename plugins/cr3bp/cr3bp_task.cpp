@@ -41,6 +41,9 @@ ds::TaskSpec make_spec(const Setup& su, double burn_max, double coast_max) {
   s.condition_names = {"thrust_max_N"};
   s.protocol_conditions = 1;
   s.objective_threshold = kObjectiveThreshold;
+  s.sequence_offset = 4;  // t_burn, t_coast_initial, t_coast_final, m_f
+  s.sequence_steps = kSegments;
+  s.sequence_width = 3;
   return s;
 }
 
@@ -61,6 +64,20 @@ class Cr3bpTask final : public ds::AutoDiffTask<Cr3bpTask> {
          {},
          1e-14,
          1e-4},
+        {"integrator",
+         ds::OptionType::kString,
+         "adaptive",
+         "adaptive: RK45 with step replay (the task's definition); fixed: classical RK4 with "
+         "fixed_steps steps per piece (branch-free; what the LibTorch companion uses)",
+         {"adaptive", "fixed"}},
+        {"fixed_steps",
+         ds::OptionType::kInt,
+         "100",
+         "RK4 steps per piece (coasts and thrust segments) of the fixed integrator and of the "
+         "LibTorch companion",
+         {},
+         4,
+         10000},
         {"t_burn_max",
          ds::OptionType::kDouble,
          std::to_string(kBurnMaxTU),
@@ -79,6 +96,8 @@ class Cr3bpTask final : public ds::AutoDiffTask<Cr3bpTask> {
   }
 
   void options_changed() override {
+    adaptive_ = options_.get_string("integrator") == "adaptive";
+    fixed_steps_ = static_cast<int>(options_.get_int("fixed_steps"));
     st_.rtol = options_.get_double("rtol");
     st_.atol = st_.rtol * 1e-2;
     spec_.upper[0] = options_.get_double("t_burn_max");
@@ -92,7 +111,13 @@ class Cr3bpTask final : public ds::AutoDiffTask<Cr3bpTask> {
 
   template <typename T, typename P>
   void constraints(const T* x, const P* y, T* g, T* h) const {
-    constraints_impl(x, y, g, h, true, 0);
+    constraints_impl(x, y, g, h, adaptive_, fixed_steps_);
+  }
+
+  /// The LibTorch companion's path (branch-free): always the fixed-step rollout.
+  template <typename T, typename P>
+  void batched_constraints(const T* x, const P* y, T* g, T* h) const {
+    constraints_impl(x, y, g, h, false, fixed_steps_);
   }
 
   /// Fixed-step RK4 rollout of the same dynamics (steps_per_segment RK4 steps on every piece:
@@ -236,6 +261,8 @@ class Cr3bpTask final : public ds::AutoDiffTask<Cr3bpTask> {
 
   Setup su_;
   AdaptiveSettings st_;
+  bool adaptive_ = true;
+  int fixed_steps_ = 100;
 };
 
 }  // namespace

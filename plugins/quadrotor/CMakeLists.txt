@@ -1,1 +1,1 @@
-diffusolve_add_plugin(quadrotor KIND task NAME quadrotor SOURCES quadrotor.cpp)
+diffusolve_add_plugin(quadrotor KIND task NAME quadrotor SOURCES quadrotor.cpp TORCH)

@@ -264,6 +264,9 @@ ds::TaskSpec make_spec() {
   for (int o = 1; o <= kObstacles; ++o) s.condition_names.push_back("r" + std::to_string(o));
   s.protocol_conditions = 20;
   s.objective_threshold = 4.57;
+  s.sequence_offset = 1;  // t_f
+  s.sequence_steps = kSteps;
+  s.sequence_width = 3;
   return s;
 }
 

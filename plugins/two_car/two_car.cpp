@@ -209,6 +209,9 @@ ds::TaskSpec make_spec(int substeps) {
   s.condition_names = {"ox1", "oy1", "ox2", "oy2", "r1", "r2"};
   s.protocol_conditions = 20;
   s.objective_threshold = 12.0;
+  s.sequence_offset = 1;  // t_f
+  s.sequence_steps = kSteps;
+  s.sequence_width = kCarsControls;
   return s;
 }
 

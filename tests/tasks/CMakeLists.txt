@@ -12,3 +12,9 @@ add_dependencies(quadrotor_test quadrotor)
 ds_add_test(cr3bp_task_test SOURCES cr3bp_task_test.cpp LIBS ds_cr3bp)
 target_include_directories(cr3bp_task_test PRIVATE ${PROJECT_SOURCE_DIR}/plugins/cr3bp)
 add_dependencies(cr3bp_task_test cr3bp_task)
+
+if(TARGET ds_learn)
+  ds_add_test(torch_task_test SOURCES torch_task_test.cpp LIBS ds_learn)
+  add_dependencies(torch_task_test two_car two_car_torch quadrotor quadrotor_torch cr3bp_task
+                   cr3bp_task_torch)
+endif()

@@ -3,9 +3,13 @@
 // Example:
 //   generator.prepare(task);                        // load a model, check dimensions
 //   ds::Mat guesses = generator.generate(task, y, 10, seed);   // 10 rows, n columns
+//
+// Learned generators are also trainable (`dsrun train`): trainable() is true and train() fits a
+// model to a dataset and writes the model file.
 #pragma once
 
 #include <cstdint>
+#include <functional>
 #include <string>
 
 #include "diffusolve/options.hpp"
@@ -13,6 +17,35 @@
 #include "diffusolve/types.hpp"
 
 namespace ds {
+
+/// What `dsrun train` asks of a trainable generator. Zero / negative numbers mean "the
+/// generator's default".
+struct TrainRequest {
+  std::string data;         ///< dataset (HDF5); its verified attempts are the training set
+  std::string out;          ///< model file to write (checkpoints: out + ".ckpt")
+  std::string task_plugin;  ///< path of the task plugin (its LibTorch companion gives V for cdm)
+  int epochs = 0;
+  int batch = 0;
+  double lr = 0.0;
+  double lambda = -1.0;     ///< cdm: weight of the violation loss
+  double validation = 0.1;  ///< fraction of the data held out
+  std::uint64_t seed = 1;
+  int threads = 0;             ///< 0: every core
+  std::string device = "cpu";  ///< "cpu" or "cuda" (where LibTorch has it)
+  bool resume = true;          ///< continue from the checkpoint when it matches
+  std::string command;         ///< the command line (provenance)
+};
+
+/// Reported after every epoch.
+struct TrainProgress {
+  int epoch = 0, epochs = 0;
+  double train_loss = 0.0;  ///< total (diffusion + lambda * violation)
+  double diffusion_loss = 0.0, violation_loss = 0.0;
+  double validation_loss = 0.0;
+  double elapsed_s = 0.0;
+  bool resumed = false;  ///< this epoch was restored from a checkpoint
+};
+using TrainProgressFn = std::function<void(const TrainProgress&)>;
 
 class Generator : public Configurable {
  public:
@@ -27,6 +60,13 @@ class Generator : public Configurable {
   virtual StartHint hint() const { return StartHint::kUnknown; }
   /// Provenance: e.g. the model file hash; empty when not applicable.
   virtual std::string provenance() const { return {}; }
+  /// True for generators that `dsrun train` can fit.
+  virtual bool trainable() const { return false; }
+  /// Fits the generator to req.data and writes req.out; throws InvalidInput on bad input.
+  virtual void train(const Task& task, const TrainRequest& req, const TrainProgressFn& progress) {
+    (void)task, (void)req, (void)progress;
+    throw InvalidInput("generator '" + name() + "' is not trainable");
+  }
 };
 
 }  // namespace ds

@@ -63,6 +63,10 @@ struct PluginDescription {
   std::string description;
 };
 
+/// Throws PluginError(kUnsafeFile) when `path` is world-writable or owned by another user than
+/// us or root (unless DIFFUSOLVE_ALLOW_UNSAFE_PLUGINS=1). Applied to every file loaded as code.
+void check_plugin_file_safety(const std::string& path);
+
 /// The directories searched for plugins by name, in order (existing ones only).
 std::vector<std::string> plugin_search_path();
 

@@ -20,7 +20,7 @@
 #include <exception>
 
 /// Bumped whenever the C++ interfaces (Task, Solver, Generator, value types) change layout.
-#define DS_PLUGIN_ABI_VERSION 2u
+#define DS_PLUGIN_ABI_VERSION 3u
 
 extern "C" {
 
@@ -76,8 +76,14 @@ typedef int (*ds_plugin_entry_fn)(ds_plugin_info* info);
     return 0;                                                                        \
   }
 
+#ifdef DS_TORCH_COMPANION
+// Second compilation of a task's source for its LibTorch companion (diffusolve/torch_task.hpp).
+#include "diffusolve/torch_task.hpp"
+#define DS_TASK_PLUGIN(CLASS, NAME, DESCRIPTION) DS_DETAIL_TORCH_COMPANION(CLASS)
+#else
 #define DS_TASK_PLUGIN(CLASS, NAME, DESCRIPTION) \
   DS_DETAIL_PLUGIN(CLASS, ::ds::Task, DS_PLUGIN_TASK, NAME, DESCRIPTION)
+#endif
 #define DS_SOLVER_PLUGIN(CLASS, NAME, DESCRIPTION) \
   DS_DETAIL_PLUGIN(CLASS, ::ds::Solver, DS_PLUGIN_SOLVER, NAME, DESCRIPTION)
 #define DS_GENERATOR_PLUGIN(CLASS, NAME, DESCRIPTION) \

@@ -1,0 +1,139 @@
+// dsrun train — fits a trainable generator (dm, cdm, cvae-lstm) to a dataset and writes its model
+// file, with a progress bar of the losses, a loss-curve CSV (MODEL.loss.csv) and its plot
+// (MODEL.loss.svg), and per-epoch checkpoints (MODEL.ckpt) that a rerun resumes from.
+#include <unistd.h>
+
+#include <cmath>
+#include <cstdio>
+#include <fstream>
+#include <sstream>
+
+#include "commands.hpp"
+#include "diffusolve/loader.hpp"
+#include "diffusolve/provenance.hpp"
+
+namespace dsrun {
+namespace {
+
+// A small SVG of the loss columns of MODEL.loss.csv (log scale).
+void write_loss_svg(const std::string& csv_path, const std::string& svg_path,
+                    const std::string& title) {
+  std::ifstream in(csv_path);
+  std::string line;
+  std::getline(in, line);
+  std::vector<std::string> names;
+  {
+    std::stringstream ss(line);
+    std::string c;
+    while (std::getline(ss, c, ',')) names.push_back(c);
+  }
+  std::vector<std::vector<double>> cols(names.size());
+  while (std::getline(in, line)) {
+    std::stringstream ss(line);
+    std::string c;
+    for (std::size_t i = 0; i < names.size() && std::getline(ss, c, ','); ++i)
+      cols[i].push_back(std::strtod(c.c_str(), nullptr));
+  }
+  if (cols.empty() || cols[0].size() < 1) return;
+  const double w = 640, h = 360, l = 60, r = 20, t = 40, b = 40;
+  double lo = 1e300, hi = -1e300;
+  const std::vector<int> show = {2, 3, 4};  // diffusion, violation, validation
+  for (int c : show)
+    if (c < static_cast<int>(cols.size()))
+      for (double v : cols[c])
+        if (v > 0) lo = std::min(lo, std::log10(v)), hi = std::max(hi, std::log10(v));
+  if (!(hi > lo)) hi = lo + 1;
+  const double e0 = cols[0].front(), e1 = std::max(cols[0].back(), e0 + 1);
+  std::ostringstream s;
+  s << "<svg xmlns='http://www.w3.org/2000/svg' width='" << w << "' height='" << h
+    << "' font-family='sans-serif' font-size='12'>\n<rect width='100%' height='100%' "
+       "fill='white'/>\n<text x='"
+    << l << "' y='20'>" << title << "</text>\n";
+  s << "<rect x='" << l << "' y='" << t << "' width='" << w - l - r << "' height='" << h - t - b
+    << "' fill='none' stroke='#888'/>\n";
+  for (int k = static_cast<int>(std::floor(lo)); k <= static_cast<int>(std::ceil(hi)); ++k) {
+    const double y = t + (h - t - b) * (1 - (k - lo) / (hi - lo));
+    if (y < t || y > h - b) continue;
+    s << "<text x='5' y='" << y + 4 << "'>1e" << k << "</text><line x1='" << l << "' x2='" << w - r
+      << "' y1='" << y << "' y2='" << y << "' stroke='#eee'/>\n";
+  }
+  s << "<text x='" << w / 2 << "' y='" << h - 8 << "'>epoch (" << e0 << " .. " << e1
+    << ")</text>\n";
+  const char* colours[] = {"#1f77b4", "#d62728", "#2ca02c"};
+  int legend = 0;
+  for (std::size_t q = 0; q < show.size(); ++q) {
+    const int c = show[q];
+    if (c >= static_cast<int>(cols.size())) continue;
+    std::string pts;
+    for (std::size_t i = 0; i < cols[c].size(); ++i) {
+      if (!(cols[c][i] > 0)) continue;
+      const double x = l + (w - l - r) * (cols[0][i] - e0) / (e1 - e0);
+      const double y = t + (h - t - b) * (1 - (std::log10(cols[c][i]) - lo) / (hi - lo));
+      pts += std::to_string(x) + "," + std::to_string(y) + " ";
+    }
+    if (pts.empty()) continue;
+    s << "<polyline fill='none' stroke='" << colours[q] << "' stroke-width='1.5' points='" << pts
+      << "'/>\n<text x='" << w - r - 150 << "' y='" << t + 16 + 14 * legend++ << "' fill='"
+      << colours[q] << "'>" << names[c] << "</text>\n";
+  }
+  s << "</svg>\n";
+  write_file_atomic(svg_path, s.str());
+}
+
+}  // namespace
+
+int cmd_train(const Args& a, const std::string& command_line) {
+  if (a.task.empty()) throw ds::InvalidInput("dsrun train needs --task (a path or a name)");
+  if (a.data.empty()) throw ds::InvalidInput("dsrun train needs --data FILE (a dataset)");
+  if (a.out.empty()) throw ds::InvalidInput("dsrun train needs --out MODEL (the model file)");
+  if (a.epochs < 0) throw ds::InvalidInput("--epochs: expected a positive number");
+  if (a.batch < 0) throw ds::InvalidInput("--batch: expected a positive number");
+  if (a.lr < 0 || !std::isfinite(a.lr)) throw ds::InvalidInput("--lr: expected a positive number");
+  if (a.threads < 0) throw ds::InvalidInput("--threads: expected >= 0 (0: every core)");
+  if (!(a.validation >= 0 && a.validation < 1))
+    throw ds::InvalidInput("--validation: expected a fraction in [0, 1)");
+  ds::PluginDescription td, gd;
+  auto task = ds::load_task(a.task, &td);
+  auto gen = ds::load_generator(a.generator, &gd);
+  apply_options(*task, a.task_opts, "--task-opt");
+  apply_options(*gen, a.generator_opts, "--generator-opt");
+  if (!gen->trainable())
+    throw ds::InvalidInput("--generator " + a.generator + ": generator '" + gd.name +
+                           "' is not trainable (dm, cdm and cvae-lstm are)");
+  ds::TrainRequest req;
+  req.data = a.data;
+  req.out = a.out;
+  req.task_plugin = td.path;
+  req.epochs = a.epochs;
+  req.batch = a.batch;
+  req.lr = a.lr;
+  req.lambda = a.has_lambda ? a.lambda : -1.0;
+  req.validation = a.validation;
+  req.seed = a.seed;
+  req.threads = a.threads;
+  req.device = a.device;
+  req.resume = !a.no_resume;
+  req.command = command_line;
+  if (!a.quiet)
+    std::fprintf(stderr, "diffusolve train: task %s, generator %s, data %s -> %s\n",
+                 task->name().c_str(), gd.name.c_str(), a.data.c_str(), a.out.c_str());
+  const bool tty = ::isatty(2) != 0;
+  gen->train(*task, req, [&](const ds::TrainProgress& p) {
+    if (a.quiet || a.no_progress) return;
+    const double eta = p.epoch > 0 ? p.elapsed_s / p.epoch * (p.epochs - p.epoch) : 0.0;
+    std::fprintf(stderr,
+                 "%sepoch %d/%d  loss %.4g (diffusion %.4g, violation %.4g)  validation %.4g  "
+                 "%.0f s, ETA %.0f s%s",
+                 tty ? "\r" : "", p.epoch, p.epochs, p.train_loss, p.diffusion_loss,
+                 p.violation_loss, p.validation_loss, p.elapsed_s, eta, tty ? "\033[K" : "\n");
+    if (tty && p.epoch == p.epochs) std::fputc('\n', stderr);
+  });
+  write_loss_svg(a.out + ".loss.csv", a.out + ".loss.svg",
+                 gd.name + " on " + task->name() + ": losses per epoch (log scale)");
+  if (!a.quiet)
+    std::fprintf(stderr, "wrote %s, %s.loss.csv, %s.loss.svg\n", a.out.c_str(), a.out.c_str(),
+                 a.out.c_str());
+  return 0;
+}
+
+}  // namespace dsrun

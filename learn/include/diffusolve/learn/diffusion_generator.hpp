@@ -1,0 +1,44 @@
+// diffusolve/learn/diffusion_generator.hpp — the conditional diffusion generators dm (DiffuSolve)
+// and cdm (DiffuSolve+, with the constraint-violation loss), as ds::Generator.
+//
+// No LibTorch in this header (the implementation hides it), so plugins that instantiate these
+// classes compile fast. The model: a residual MLP denoiser eps_theta(x_k, k, y) on x normalised
+// to [-1, 1] by the task's box, conditioned on the diffusion step (sinusoidal embedding + MLP)
+// and on y (an MLP embedding, replaced by a learned null embedding with probability p_uncond:
+// classifier-free guidance). Cosine noise schedule over K steps, noise prediction, EMA weights.
+// cdm adds lambda * E[(1/k) V(clip(x0_hat), y)] with V from the task's own constraint templates
+// on tensors (its LibTorch companion), the condition never dropped in that term.
+//
+// Sampling: `sampler=ddpm` (all K steps) or `ddim` (`steps` strided steps, deterministic given
+// the seed), guided noise c * eps(x, k, y) + (1 - c) * eps(x, k, null) with c = `guidance`.
+//
+// Example:
+//   dsrun train --task two_car --generator cdm --data data/two_car/train.h5 --out cdm.h5
+//   dsrun --task two_car --generator cdm --model cdm.h5 --generator-opt sampler=ddim
+#pragma once
+
+#include <memory>
+#include <string>
+
+#include "diffusolve/generator.hpp"
+
+namespace ds::learn {
+
+class DiffusionGenerator : public Generator {
+ public:
+  explicit DiffusionGenerator(bool constrained);
+  ~DiffusionGenerator() override;
+  std::string name() const override { return constrained_ ? "cdm" : "dm"; }
+  void prepare(const Task& task) override;
+  Mat generate(const Task& task, const Vec& y, int count, std::uint64_t seed) override;
+  std::string provenance() const override;
+  bool trainable() const override { return true; }
+  void train(const Task& task, const TrainRequest& req, const TrainProgressFn& progress) override;
+
+ private:
+  struct Impl;
+  bool constrained_;
+  std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace ds::learn

@@ -1,0 +1,70 @@
+// diffusolve/learn/torch_util.hpp — shared LibTorch helpers of the learned generators: threads and
+// devices, seeded generators, normalisation to the unit box, training data from a dataset,
+// modules and Adam state to and from model files, EMA.
+#pragma once
+
+#include <torch/torch.h>
+
+#include <cstdint>
+#include <string>
+
+#include "diffusolve/dataset.hpp"
+#include "diffusolve/model_file.hpp"
+#include "diffusolve/task.hpp"
+
+namespace ds::learn {
+
+/// LibTorch intra-op threads: n > 0 as given, 0 = every core of this process.
+void set_threads(int n);
+/// "cpu", or "cuda" when LibTorch was built with it (else InvalidInput naming the device).
+torch::Device pick_device(const std::string& name);
+/// A CPU generator seeded with `seed` (sampling and training are reproducible per seed).
+at::Generator make_generator(std::uint64_t seed);
+
+/// Maps x and y between the task's boxes and [-1, 1] (per column; a degenerate range maps to 0).
+struct Normaliser {
+  torch::Tensor x_lo, x_hi, y_lo, y_hi;  // float32 (n), (max(k, 1))
+  static Normaliser from_task(const Task& task);
+  static Normaliser from_model(const ModelFile& m, const std::string& path);
+  void store(ModelFile& m) const;
+  torch::Tensor x_to_unit(const torch::Tensor& x) const;
+  torch::Tensor x_from_unit(const torch::Tensor& u) const;
+  torch::Tensor y_to_unit(const torch::Tensor& y) const;
+  torch::Tensor y_from_unit(const torch::Tensor& u) const;
+  /// One condition (k) -> unit tensor (max(k, 1)).
+  torch::Tensor condition(const Vec& y) const;
+  /// Unit rows (B, n) -> rows in the box, as doubles clipped into [lower, upper].
+  Mat to_box(const torch::Tensor& u, const Task& task) const;
+};
+
+/// The verified solutions of a dataset, normalised, split into training and validation rows.
+struct TrainingData {
+  DatasetInfo info;
+  std::string sha256;
+  Normaliser norm;
+  torch::Tensor train_x, train_y, val_x, val_y;  // float32, unit box
+  std::int64_t rows() const { return train_x.size(0) + val_x.size(0); }
+};
+/// Reads `path` (must belong to `task`: name and dimensions), keeps verified attempts with finite
+/// x, splits off `validation` of the rows (seeded). Throws InvalidInput naming the file.
+TrainingData load_training_data(const std::string& path, const Task& task, double validation = 0.1,
+                                std::uint64_t seed = 1);
+
+/// Sets every option in a JSON object text {"name": "value", ...} (a dataset's task_options).
+void apply_json_options(Configurable& c, const std::string& json_text, const std::string& what);
+
+/// Parameters and buffers <-> model-file arrays named prefix + module path.
+void save_module(torch::nn::Module& m, ModelFile& f, const std::string& prefix);
+void load_module(torch::nn::Module& m, const ModelFile& f, const std::string& prefix,
+                 const std::string& path);
+/// Adam moments and step counts (checkpoints).
+void save_adam(torch::optim::Adam& opt, torch::nn::Module& m, ModelFile& f,
+               const std::string& prefix);
+void load_adam(torch::optim::Adam& opt, torch::nn::Module& m, const ModelFile& f,
+               const std::string& prefix, const std::string& path);
+/// dst's parameters = src's.
+void copy_parameters(torch::nn::Module& src, torch::nn::Module& dst);
+/// ema = decay * ema + (1 - decay) * net.
+void ema_update(torch::nn::Module& net, torch::nn::Module& ema, double decay);
+
+}  // namespace ds::learn

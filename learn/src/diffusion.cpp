@@ -1,0 +1,451 @@
+// dm / cdm: conditional diffusion over normalised x, LibTorch (see diffusion_generator.hpp).
+#include <torch/torch.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <numeric>
+
+#include "diffusolve/dataset.hpp"
+#include "diffusolve/learn/diffusion_generator.hpp"
+#include "diffusolve/learn/torch_loader.hpp"
+#include "diffusolve/learn/torch_util.hpp"
+#include "diffusolve/loader.hpp"
+#include "diffusolve/model_file.hpp"
+#include "diffusolve/pipeline.hpp"
+#include "diffusolve/provenance.hpp"
+
+namespace ds::learn {
+namespace {
+
+constexpr double kPi = 3.14159265358979323846;
+
+struct Arch {
+  int n = 0, k = 0;
+  int hidden = 256, blocks = 3, embed = 128;
+  int diffusion_steps = 500;
+};
+
+// Sinusoidal embedding of the step index (dim even).
+torch::Tensor step_embedding(const torch::Tensor& t, int dim) {
+  const int half = dim / 2;
+  auto freqs =
+      torch::exp(-std::log(10000.0) *
+                 torch::arange(half, torch::TensorOptions().dtype(torch::kFloat32)) / half);
+  auto args = t.to(torch::kFloat32).unsqueeze(1) * freqs.unsqueeze(0);
+  return torch::cat({torch::sin(args), torch::cos(args)}, 1);
+}
+
+struct BlockImpl : torch::nn::Module {
+  explicit BlockImpl(int h)
+      : norm(register_module("norm", torch::nn::LayerNorm(torch::nn::LayerNormOptions({h})))),
+        film(register_module("film", torch::nn::Linear(h, 2 * h))),
+        fc1(register_module("fc1", torch::nn::Linear(h, h))),
+        fc2(register_module("fc2", torch::nn::Linear(h, h))) {}
+  torch::Tensor forward(const torch::Tensor& x, const torch::Tensor& cond) {
+    auto ss = film(torch::silu(cond)).chunk(2, 1);
+    auto z = norm(x) * (1 + ss[0]) + ss[1];
+    z = fc2(torch::silu(fc1(torch::silu(z))));
+    return x + z;
+  }
+  torch::nn::LayerNorm norm;
+  torch::nn::Linear film, fc1, fc2;
+};
+TORCH_MODULE(Block);
+
+struct DenoiserImpl : torch::nn::Module {
+  explicit DenoiserImpl(const Arch& a) : arch(a) {
+    in = register_module("in", torch::nn::Linear(a.n, a.hidden));
+    t1 = register_module("t1", torch::nn::Linear(a.embed, a.hidden));
+    t2 = register_module("t2", torch::nn::Linear(a.hidden, a.hidden));
+    y1 = register_module("y1", torch::nn::Linear(std::max(a.k, 1), a.hidden));
+    y2 = register_module("y2", torch::nn::Linear(a.hidden, a.hidden));
+    null_y = register_parameter("null_y", torch::zeros({a.hidden}));
+    for (int b = 0; b < a.blocks; ++b)
+      blocks.push_back(register_module("block" + std::to_string(b), Block(a.hidden)));
+    out_norm =
+        register_module("out_norm", torch::nn::LayerNorm(torch::nn::LayerNormOptions({a.hidden})));
+    out = register_module("out", torch::nn::Linear(a.hidden, a.n));
+  }
+  /// x (B, n) normalised, t (B) long, y (B, k) normalised, drop (B) bool: use the null condition.
+  torch::Tensor forward(const torch::Tensor& x, const torch::Tensor& t, const torch::Tensor& y,
+                        const torch::Tensor& drop) {
+    auto te = t2(torch::silu(t1(step_embedding(t, arch.embed))));
+    auto ye = y2(torch::silu(y1(y)));
+    ye = torch::where(drop.unsqueeze(1), null_y.unsqueeze(0).expand_as(ye), ye);
+    auto cond = te + ye;
+    auto h = in(x);
+    for (auto& b : blocks) h = b->forward(h, cond);
+    return out(torch::silu(out_norm(h)));
+  }
+  Arch arch;
+  torch::nn::Linear in{nullptr}, t1{nullptr}, t2{nullptr}, y1{nullptr}, y2{nullptr};
+  torch::Tensor null_y;
+  std::vector<Block> blocks;
+  torch::nn::LayerNorm out_norm{nullptr};
+  torch::nn::Linear out{nullptr};
+};
+TORCH_MODULE(Denoiser);
+
+// Cosine schedule (Nichol & Dhariwal 2021): alpha_bar(t) for t = 1..K, betas clipped at 0.999.
+struct Schedule {
+  torch::Tensor beta, alpha, alpha_bar;  // (K), index t-1 for step t
+  explicit Schedule(int K) {
+    constexpr double s = 0.008;
+    std::vector<double> ab(static_cast<std::size_t>(K) + 1);
+    for (int t = 0; t <= K; ++t) {
+      const double f = std::cos((static_cast<double>(t) / K + s) / (1 + s) * kPi / 2);
+      ab[static_cast<std::size_t>(t)] = f * f;
+    }
+    std::vector<float> b(static_cast<std::size_t>(K)), a(b.size()), abar(b.size());
+    double prod = 1.0;
+    for (int t = 1; t <= K; ++t) {
+      const double bt = std::min(1.0 - ab[t] / ab[t - 1], 0.999);
+      prod *= 1.0 - bt;
+      b[static_cast<std::size_t>(t - 1)] = static_cast<float>(bt);
+      a[static_cast<std::size_t>(t - 1)] = static_cast<float>(1.0 - bt);
+      abar[static_cast<std::size_t>(t - 1)] = static_cast<float>(prod);
+    }
+    beta = torch::tensor(b);
+    alpha = torch::tensor(a);
+    alpha_bar = torch::tensor(abar);
+  }
+};
+
+std::string json_text(const nlohmann::json& j) {
+  return j.dump();
+}
+
+}  // namespace
+
+struct DiffusionGenerator::Impl {
+  Arch arch;
+  Denoiser net{nullptr};
+  std::unique_ptr<Schedule> sched;
+  Normaliser norm;
+  std::string model_path, model_sha;
+  std::string loaded_for;  // task the model is loaded for
+};
+
+DiffusionGenerator::DiffusionGenerator(bool constrained)
+    : constrained_(constrained), impl_(std::make_unique<Impl>()) {
+  options_ = OptionSet({
+      {"model", OptionType::kString, "",
+       "model file (HDF5, from dsrun train); empty: the shipped default <task>/" +
+           std::string(constrained ? "cdm" : "dm") + ".h5 on the data search path"},
+      {"sampler",
+       OptionType::kString,
+       "ddim",
+       "ddpm: all K diffusion steps; ddim: `steps` strided deterministic steps",
+       {"ddpm", "ddim"}},
+      {"steps", OptionType::kInt, "50", "DDIM steps", {}, 1, 100000},
+      {"guidance", OptionType::kDouble, "5", "classifier-free guidance weight c", {}, 0.0, 100.0},
+      {"threads", OptionType::kInt, "0", "LibTorch threads (0: every core)", {}, 0, 1024},
+      {"device",
+       OptionType::kString,
+       "cpu",
+       "cpu or cuda (where LibTorch has it)",
+       {"cpu", "cuda"}},
+      {"hidden", OptionType::kInt, "256", "training: width of the denoiser", {}, 8, 8192},
+      {"blocks", OptionType::kInt, "3", "training: residual blocks", {}, 1, 64},
+      {"diffusion_steps", OptionType::kInt, "500", "training: K", {}, 2, 100000},
+      {"p_uncond", OptionType::kDouble, "0.1", "training: condition dropout", {}, 0.0, 1.0},
+      {"ema",
+       OptionType::kDouble,
+       "0.999",
+       "training: EMA decay of the weights",
+       {},
+       0.0,
+       0.999999},
+  });
+}
+
+DiffusionGenerator::~DiffusionGenerator() = default;
+
+std::string DiffusionGenerator::provenance() const {
+  if (impl_->model_path.empty()) return {};
+  return "model " + impl_->model_path + " sha256 " + impl_->model_sha;
+}
+
+void DiffusionGenerator::prepare(const Task& task) {
+  std::string path = options_.get_string("model");
+  const std::string gen = name();
+  if (path.empty()) {
+    const std::string rel = task.name() + "/" + gen + ".h5";
+    path = find_data_file(rel);
+    if (path.empty())
+      throw InvalidInput(
+          "generator '" + gen + "': no default model " + rel + " for task '" + task.name() +
+          "' on the data search path; train one with: dsrun train --task " + task.name() +
+          " --generator " + gen + " --data data/" + task.name() + "/train.h5 --out data/" + rel +
+          " (see data/README.md), or pass --model FILE");
+  }
+  const ModelFile m = read_model_file(path, gen, task.name());
+  Impl& s = *impl_;
+  s.arch.n = std::stoi(m.attr("num_variables"));
+  s.arch.k = std::stoi(m.attr("num_conditions"));
+  if (s.arch.n != task.num_variables() || s.arch.k != task.num_conditions())
+    throw InvalidInput("model file " + path + ": trained for n = " + std::to_string(s.arch.n) +
+                       ", k = " + std::to_string(s.arch.k) + ", task '" + task.name() +
+                       "' has n = " + std::to_string(task.num_variables()) +
+                       ", k = " + std::to_string(task.num_conditions()));
+  s.arch.hidden = std::stoi(m.attr("hidden"));
+  s.arch.blocks = std::stoi(m.attr("blocks"));
+  s.arch.embed = std::stoi(m.attr("embed"));
+  s.arch.diffusion_steps = std::stoi(m.attr("diffusion_steps"));
+  set_threads(static_cast<int>(options_.get_int("threads")));
+  s.net = Denoiser(s.arch);
+  load_module(*s.net, m, "net.", path);
+  s.norm = Normaliser::from_model(m, path);
+  s.net->eval();
+  s.sched = std::make_unique<Schedule>(s.arch.diffusion_steps);
+  s.model_path = path;
+  s.model_sha = sha256_file(path);
+  s.loaded_for = task.name();
+}
+
+Mat DiffusionGenerator::generate(const Task& task, const Vec& y, int count, std::uint64_t seed) {
+  Impl& s = *impl_;
+  if (!s.net) throw InvalidInput("generator '" + name() + "': prepare() was not called");
+  if (count < 0) throw InvalidInput("generator '" + name() + "': count must be >= 0");
+  if (count == 0) return Mat(0, task.num_variables());
+  torch::NoGradGuard no_grad;
+  const torch::Device device = pick_device(options_.get_string("device"));
+  s.net->to(device);
+  at::Generator g = make_generator(seed);
+  const auto f32 = torch::TensorOptions().dtype(torch::kFloat32);
+  const int n = s.arch.n, K = s.arch.diffusion_steps;
+  const double c = options_.get_double("guidance");
+  torch::Tensor yn = s.norm.condition(y).unsqueeze(0).expand({count, std::max(s.arch.k, 1)});
+  torch::Tensor y2 = torch::cat({yn, yn}, 0).to(device);
+  torch::Tensor drop =
+      torch::cat({torch::zeros({count}, torch::kBool), torch::ones({count}, torch::kBool)})
+          .to(device);
+  torch::Tensor x = torch::randn({count, n}, g, f32).to(device);
+  const auto ab = s.sched->alpha_bar, al = s.sched->alpha, be = s.sched->beta;
+  const auto eps_at = [&](const torch::Tensor& xt, int t) {
+    torch::Tensor tt =
+        torch::full({2 * count}, t - 1, torch::TensorOptions().dtype(torch::kLong)).to(device);
+    torch::Tensor e = s.net->forward(torch::cat({xt, xt}, 0), tt, y2, drop);
+    auto parts = e.chunk(2, 0);
+    return c * parts[0] + (1.0 - c) * parts[1];
+  };
+  if (options_.get_string("sampler") == "ddpm") {
+    for (int t = K; t >= 1; --t) {
+      const double abt = ab[t - 1].item<double>(), at = al[t - 1].item<double>();
+      const double abp = t > 1 ? ab[t - 2].item<double>() : 1.0, bt = be[t - 1].item<double>();
+      torch::Tensor e = eps_at(x, t);
+      torch::Tensor x0 = ((x - std::sqrt(1 - abt) * e) / std::sqrt(abt)).clamp(-1, 1);
+      // Posterior q(x_{t-1} | x_t, x0): mean and variance beta_tilde.
+      torch::Tensor mean =
+          (std::sqrt(abp) * bt / (1 - abt)) * x0 + (std::sqrt(at) * (1 - abp) / (1 - abt)) * x;
+      if (t > 1) {
+        const double var = bt * (1 - abp) / (1 - abt);
+        x = mean + std::sqrt(var) * torch::randn({count, n}, g, f32).to(device);
+      } else {
+        x = mean;
+      }
+    }
+  } else {
+    const int S = std::min<int>(static_cast<int>(options_.get_int("steps")), K);
+    std::vector<int> ts;
+    for (int i = 0; i < S; ++i)
+      ts.push_back(K - static_cast<int>(std::llround(static_cast<double>(i) * K / S)));
+    for (std::size_t i = 0; i < ts.size(); ++i) {
+      const int t = ts[i];
+      const int tp = i + 1 < ts.size() ? ts[i + 1] : 0;
+      const double abt = ab[t - 1].item<double>(), abp = tp > 0 ? ab[tp - 1].item<double>() : 1.0;
+      torch::Tensor e = eps_at(x, t);
+      torch::Tensor x0 = ((x - std::sqrt(1 - abt) * e) / std::sqrt(abt)).clamp(-1, 1);
+      e = (x - std::sqrt(abt) * x0) / std::sqrt(1 - abt);
+      x = std::sqrt(abp) * x0 + std::sqrt(1 - abp) * e;
+    }
+  }
+  return s.norm.to_box(x.clamp(-1, 1).to(torch::kCPU), task);
+}
+
+void DiffusionGenerator::train(const Task& task, const TrainRequest& req,
+                               const TrainProgressFn& progress) {
+  const std::string gen = name();
+  if (req.out.empty()) throw InvalidInput("dsrun train needs --out MODEL");
+  TrainingData data = load_training_data(req.data, task);
+  Arch arch;
+  arch.n = task.num_variables();
+  arch.k = task.num_conditions();
+  arch.hidden = static_cast<int>(options_.get_int("hidden"));
+  arch.blocks = static_cast<int>(options_.get_int("blocks"));
+  arch.diffusion_steps = static_cast<int>(options_.get_int("diffusion_steps"));
+  const double p_uncond = options_.get_double("p_uncond");
+  const double ema_decay = options_.get_double("ema");
+  const int epochs = req.epochs > 0 ? req.epochs : 200;
+  const int batch = req.batch > 0 ? req.batch : (constrained_ ? 1024 : 256);
+  const double lr = req.lr > 0 ? req.lr : 1e-3;
+  const double lambda = constrained_ ? (req.lambda >= 0 ? req.lambda : 1.0) : 0.0;
+  set_threads(req.threads);
+  const torch::Device device = pick_device(req.device);
+
+  std::shared_ptr<TorchTask> tt;
+  if (constrained_) {
+    if (req.task_plugin.empty())
+      throw InvalidInput(
+          "generator 'cdm' needs the task plugin's path (for its LibTorch companion)");
+    tt = load_torch_task(req.task_plugin);
+    apply_json_options(tt->task(), data.info.task_options, "dataset " + req.data + " task_options");
+  }
+
+  torch::manual_seed(static_cast<std::uint64_t>(req.seed));
+  Denoiser net(arch);
+  Denoiser ema(arch);
+  net->to(device);
+  ema->to(device);
+  copy_parameters(*net, *ema);
+  torch::optim::Adam opt(net->parameters(), torch::optim::AdamOptions(lr));
+  Schedule sched(arch.diffusion_steps);
+  const torch::Tensor ab = sched.alpha_bar.to(device);
+
+  nlohmann::json hyper = {{"epochs", epochs},
+                          {"batch", batch},
+                          {"lr", lr},
+                          {"lambda", lambda},
+                          {"hidden", arch.hidden},
+                          {"blocks", arch.blocks},
+                          {"embed", arch.embed},
+                          {"diffusion_steps", arch.diffusion_steps},
+                          {"p_uncond", p_uncond},
+                          {"ema", ema_decay},
+                          {"seed", req.seed},
+                          {"validation", req.validation},
+                          {"dataset_sha256", data.sha256}};
+  const std::string hyper_text = json_text(hyper);
+  const auto make_file = [&](bool checkpoint, int epoch) {
+    ModelFile m;
+    m.attrs = {{"generator", gen},
+               {"task", task.name()},
+               {"num_variables", std::to_string(arch.n)},
+               {"num_conditions", std::to_string(arch.k)},
+               {"hidden", std::to_string(arch.hidden)},
+               {"blocks", std::to_string(arch.blocks)},
+               {"embed", std::to_string(arch.embed)},
+               {"diffusion_steps", std::to_string(arch.diffusion_steps)},
+               {"hyperparameters", hyper_text},
+               {"dataset", req.data},
+               {"dataset_sha256", data.sha256},
+               {"dataset_rows", std::to_string(data.rows())},
+               {"task_options", data.info.task_options},
+               {"git_revision", git_revision()},
+               {"created_utc", utc_timestamp()},
+               {"command", req.command},
+               {"epochs_done", std::to_string(epoch)}};
+    data.norm.store(m);
+    save_module(*ema, m, "net.");  // the EMA weights are the model
+    if (checkpoint) {
+      save_module(*net, m, "train.");
+      save_adam(opt, *net, m, "adam.");
+    }
+    return m;
+  };
+
+  const std::string ckpt = req.out + ".ckpt";
+  int start_epoch = 0;
+  if (req.resume && ::access(ckpt.c_str(), R_OK) == 0) {
+    const ModelFile c = read_model_file(ckpt, gen, task.name());
+    if (c.attr("hyperparameters") == hyper_text) {
+      load_module(*ema, c, "net.", ckpt);
+      load_module(*net, c, "train.", ckpt);
+      load_adam(opt, *net, c, "adam.", ckpt);
+      start_epoch = std::stoi(c.attr("epochs_done"));
+    }
+  }
+
+  const auto t0 = std::chrono::steady_clock::now();
+  const std::int64_t n_train = data.train_x.size(0);
+  std::ofstream csv(req.out + ".loss.csv", start_epoch > 0 ? std::ios::app : std::ios::trunc);
+  if (start_epoch == 0)
+    csv << "epoch,train_loss,diffusion_loss,violation_loss,validation_loss,elapsed_s\n";
+  const torch::Tensor tx = data.train_x.to(device), ty = data.train_y.to(device);
+  const torch::Tensor vx = data.val_x.to(device), vy = data.val_y.to(device);
+  for (int epoch = start_epoch; epoch < epochs; ++epoch) {
+    net->train();
+    at::Generator g = make_generator(derive_seed(req.seed, static_cast<std::uint64_t>(epoch)));
+    torch::Tensor perm =
+        torch::randperm(n_train, g, torch::TensorOptions().dtype(torch::kLong)).to(device);
+    double sum_loss = 0, sum_diff = 0, sum_vio = 0;
+    int steps = 0;
+    for (std::int64_t b0 = 0; b0 < n_train; b0 += batch) {
+      auto idx = perm.slice(0, b0, std::min<std::int64_t>(b0 + batch, n_train));
+      torch::Tensor x0 = tx.index_select(0, idx), y = ty.index_select(0, idx);
+      const auto B = x0.size(0);
+      torch::Tensor t = torch::randint(1, arch.diffusion_steps + 1, {B}, g,
+                                       torch::TensorOptions().dtype(torch::kLong))
+                            .to(device);
+      torch::Tensor eps = torch::randn(x0.sizes(), g, x0.options().device(torch::kCPU)).to(device);
+      torch::Tensor abt = ab.index_select(0, t - 1).unsqueeze(1);
+      torch::Tensor xt = abt.sqrt() * x0 + (1 - abt).sqrt() * eps;
+      torch::Tensor drop = (torch::rand({B}, g) < p_uncond).to(device);
+      torch::Tensor pred = net->forward(xt, t - 1, y, drop);
+      torch::Tensor l_diff = torch::mse_loss(pred, eps);
+      torch::Tensor loss = l_diff;
+      double vio = 0;
+      if (constrained_ && lambda > 0) {
+        // The condition is never dropped in L_vio: only rows that kept it.
+        torch::Tensor keep = torch::logical_not(drop).nonzero().squeeze(1);
+        if (keep.numel() > 0) {
+          torch::Tensor x0_hat =
+              ((xt - (1 - abt).sqrt() * pred) / abt.sqrt()).index_select(0, keep).clamp(-1, 1);
+          torch::Tensor xb = data.norm.x_from_unit(x0_hat.to(torch::kCPU));
+          torch::Tensor yb = data.norm.y_from_unit(y.index_select(0, keep).to(torch::kCPU));
+          torch::Tensor v = tt->violation(xb, yb);
+          torch::Tensor w = 1.0 / t.index_select(0, keep).to(torch::kCPU).to(torch::kFloat32);
+          torch::Tensor l_vio = (w * v).mean();
+          loss = loss + lambda * l_vio.to(device);
+          vio = l_vio.item<double>();
+        }
+      }
+      opt.zero_grad();
+      loss.backward();
+      opt.step();
+      ema_update(*net, *ema, ema_decay);
+      sum_loss += loss.item<double>();
+      sum_diff += l_diff.item<double>();
+      sum_vio += vio;
+      ++steps;
+    }
+    // Validation: diffusion loss of the EMA model on held-out rows, fixed noise.
+    double val = 0;
+    if (vx.size(0) > 0) {
+      torch::NoGradGuard ng;
+      ema->eval();
+      at::Generator gv = make_generator(derive_seed(req.seed, 0xFA11ull));
+      const auto B = vx.size(0);
+      torch::Tensor t = torch::randint(1, arch.diffusion_steps + 1, {B}, gv,
+                                       torch::TensorOptions().dtype(torch::kLong))
+                            .to(device);
+      torch::Tensor eps = torch::randn(vx.sizes(), gv, vx.options().device(torch::kCPU)).to(device);
+      torch::Tensor abt = ab.index_select(0, t - 1).unsqueeze(1);
+      torch::Tensor xt = abt.sqrt() * vx + (1 - abt).sqrt() * eps;
+      val = torch::mse_loss(ema->forward(xt, t - 1, vy, torch::zeros({B}, torch::kBool).to(device)),
+                            eps)
+                .item<double>();
+    }
+    TrainProgress p;
+    p.epoch = epoch + 1;
+    p.epochs = epochs;
+    p.train_loss = sum_loss / std::max(steps, 1);
+    p.diffusion_loss = sum_diff / std::max(steps, 1);
+    p.violation_loss = sum_vio / std::max(steps, 1);
+    p.validation_loss = val;
+    p.elapsed_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    csv << p.epoch << ',' << p.train_loss << ',' << p.diffusion_loss << ',' << p.violation_loss
+        << ',' << p.validation_loss << ',' << p.elapsed_s << '\n';
+    csv.flush();
+    write_model_file(ckpt, make_file(true, epoch + 1));
+    if (progress) progress(p);
+  }
+  write_model_file(req.out, make_file(false, epochs));
+  ::unlink(ckpt.c_str());
+}
+
+}  // namespace ds::learn
