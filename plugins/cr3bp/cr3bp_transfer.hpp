@@ -289,10 +289,17 @@ void shoot(const Anchors& an, const Dynamics& dyn, const T* x, const P* y, bool 
     return out;
   };
   auto integrate7 = [&](const State7<T>& s0, const std::array<T, 3>& c, const T& cn, const T& dur) {
-    State7<double> s0d;
-    for (int i = 0; i < 7; ++i) s0d[i] = value_of(s0[i]);
-    const std::array<double, 3> cd = {value_of(c[0]), value_of(c[1]), value_of(c[2])};
-    const double cnd = value_of(cn), dd = value_of(dur);
+    // Double copies for the adaptive step control only (the fixed path never needs values:
+    // batched tensors have none).
+    State7<double> s0d{};
+    std::array<double, 3> cd{};
+    double cnd = 0.0, dd = 0.0;
+    if (adaptive) {
+      for (int i = 0; i < 7; ++i) s0d[i] = value_of(s0[i]);
+      cd = {value_of(c[0]), value_of(c[1]), value_of(c[2])};
+      cnd = value_of(cn);
+      dd = value_of(dur);
+    }
     auto f = [&](const State7<T>& s) { return thrust_rhs(s, c, cn, dur, dyn); };
     auto fd = [&](const State7<double>& s) { return thrust_rhs(s, cd, cnd, dd, dyn); };
     return integrate(f, fd, s0, s0d, dur, s0[6]);
@@ -300,7 +307,7 @@ void shoot(const Anchors& an, const Dynamics& dyn, const T* x, const P* y, bool 
   auto integrate6 = [&](const State6<double>& s0c, const T& dur, const T& mass) {
     State6<T> s0;
     for (int i = 0; i < 6; ++i) s0[i] = ds::constant(s0c[i], like);
-    const double dd = value_of(dur);
+    const double dd = adaptive ? value_of(dur) : 0.0;
     auto f = [&](const State6<T>& s) { return coast_rhs(s, dur, dyn.mu); };
     auto fd = [&](const State6<double>& s) { return coast_rhs(s, dd, dyn.mu); };
     const State6<T> out = integrate(f, fd, s0, s0c, dur, mass);
