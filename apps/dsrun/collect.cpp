@@ -307,7 +307,12 @@ int cmd_collect(const Args& a, const std::string& command_line) {
   const auto t_start = Clock::now();
   // Checkpoints rewrite the whole file: keep them to <= 5% of the wall time on big collections.
   double checkpoint_every = a.checkpoint_s;
+  // Only rewrite FILE when it lacks something (a no-op rerun leaves a complete file, and its
+  // hash, untouched: other collections may use it as their --data).
+  bool dirty = !from_journal.empty() || !file_exists(own) || !stale.empty();
   const auto checkpoint = [&] {
+    if (!dirty) return;
+    dirty = false;
     const auto t0 = Clock::now();
     std::sort(state.attempts.begin(), state.attempts.end(),
               [](const ds::Attempt& x, const ds::Attempt& y) { return x.job < y.job; });
@@ -348,6 +353,7 @@ int cmd_collect(const Args& a, const std::string& command_line) {
       else
         at.x = ds::Vec::Constant(n, std::numeric_limits<double>::quiet_NaN());
       journal.append(at);
+      dirty = true;
       successes += at.verified ? 1 : 0;
       done.insert(at.job);
       state.attempts.push_back(std::move(at));

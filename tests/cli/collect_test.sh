@@ -50,6 +50,10 @@ same "$work/ref.h5" "$work/k.h5" "after $kills kill -9 and resumes the dataset e
 "$dsrun" "${args[@]}" --out "$work/k.h5" 2> "$work/again.log"
 grep -q "complete: 0 new attempts" "$work/again.log" && ok "complete collection: nothing redone" \
   || { bad "rerun redid work"; cat "$work/again.log"; }
+sum_before=$(sha256sum < "$work/k.h5")
+"$dsrun" "${args[@]}" --out "$work/k.h5" 2> /dev/null
+[ "$(sha256sum < "$work/k.h5")" = "$sum_before" ] && ok "a no-op rerun leaves the file byte for byte" \
+  || bad "a no-op rerun rewrote the file"
 
 # SIGINT: saves, says how to continue, exits 130; the resume completes it.
 "$dsrun" "${args[@]}" --out "$work/i.h5" > /dev/null 2> "$work/int.log" &
