@@ -37,7 +37,8 @@ void write_loss_svg(const std::string& csv_path, const std::string& svg_path,
   if (cols.empty() || cols[0].size() < 1) return;
   const double w = 640, h = 360, l = 60, r = 20, t = 40, b = 40;
   double lo = 1e300, hi = -1e300;
-  const std::vector<int> show = {2, 3, 4};  // diffusion, violation, validation
+  std::vector<int> show;  // the named terms and the validation loss
+  for (int c = 2; c + 1 < static_cast<int>(names.size()); ++c) show.push_back(c);
   for (int c : show)
     if (c < static_cast<int>(cols.size()))
       for (double v : cols[c])
@@ -59,7 +60,7 @@ void write_loss_svg(const std::string& csv_path, const std::string& svg_path,
   }
   s << "<text x='" << w / 2 << "' y='" << h - 8 << "'>epoch (" << e0 << " .. " << e1
     << ")</text>\n";
-  const char* colours[] = {"#1f77b4", "#d62728", "#2ca02c"};
+  const char* colours[] = {"#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#ff7f0e", "#8c564b"};
   int legend = 0;
   for (std::size_t q = 0; q < show.size(); ++q) {
     const int c = show[q];
@@ -72,9 +73,9 @@ void write_loss_svg(const std::string& csv_path, const std::string& svg_path,
       pts += std::to_string(x) + "," + std::to_string(y) + " ";
     }
     if (pts.empty()) continue;
-    s << "<polyline fill='none' stroke='" << colours[q] << "' stroke-width='1.5' points='" << pts
-      << "'/>\n<text x='" << w - r - 150 << "' y='" << t + 16 + 14 * legend++ << "' fill='"
-      << colours[q] << "'>" << names[c] << "</text>\n";
+    s << "<polyline fill='none' stroke='" << colours[q % 6] << "' stroke-width='1.5' points='"
+      << pts << "'/>\n<text x='" << w - r - 150 << "' y='" << t + 16 + 14 * legend++ << "' fill='"
+      << colours[q % 6] << "'>" << names[c] << "</text>\n";
   }
   s << "</svg>\n";
   write_file_atomic(svg_path, s.str());
@@ -121,11 +122,15 @@ int cmd_train(const Args& a, const std::string& command_line) {
   gen->train(*task, req, [&](const ds::TrainProgress& p) {
     if (a.quiet || a.no_progress) return;
     const double eta = p.epoch > 0 ? p.elapsed_s / p.epoch * (p.epochs - p.epoch) : 0.0;
-    std::fprintf(stderr,
-                 "%sepoch %d/%d  loss %.4g (diffusion %.4g, violation %.4g)  validation %.4g  "
-                 "%.0f s, ETA %.0f s%s",
-                 tty ? "\r" : "", p.epoch, p.epochs, p.train_loss, p.diffusion_loss,
-                 p.violation_loss, p.validation_loss, p.elapsed_s, eta, tty ? "\033[K" : "\n");
+    std::string parts;
+    for (const auto& [name, v] : p.parts) {
+      char buf[64];
+      std::snprintf(buf, sizeof buf, "%s%s %.4g", parts.empty() ? "" : ", ", name.c_str(), v);
+      parts += buf;
+    }
+    std::fprintf(stderr, "%sepoch %d/%d  loss %.4g (%s)  validation %.4g  %.0f s, ETA %.0f s%s",
+                 tty ? "\r" : "", p.epoch, p.epochs, p.train_loss, parts.c_str(), p.validation_loss,
+                 p.elapsed_s, eta, tty ? "\033[K" : "\n");
     if (tty && p.epoch == p.epochs) std::fputc('\n', stderr);
   });
   write_loss_svg(a.out + ".loss.csv", a.out + ".loss.svg",

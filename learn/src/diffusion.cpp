@@ -271,7 +271,7 @@ void DiffusionGenerator::train(const Task& task, const TrainRequest& req,
                                const TrainProgressFn& progress) {
   const std::string gen = name();
   if (req.out.empty()) throw InvalidInput("dsrun train needs --out MODEL");
-  TrainingData data = load_training_data(req.data, task);
+  TrainingData data = load_training_data(req.data, task, req.validation, req.seed);
   Arch arch;
   arch.n = task.num_variables();
   arch.k = task.num_conditions();
@@ -348,104 +348,77 @@ void DiffusionGenerator::train(const Task& task, const TrainRequest& req,
     return m;
   };
 
-  const std::string ckpt = req.out + ".ckpt";
-  int start_epoch = 0;
-  if (req.resume && ::access(ckpt.c_str(), R_OK) == 0) {
-    const ModelFile c = read_model_file(ckpt, gen, task.name());
-    if (c.attr("hyperparameters") == hyper_text) {
-      load_module(*ema, c, "net.", ckpt);
-      load_module(*net, c, "train.", ckpt);
-      load_adam(opt, *net, c, "adam.", ckpt);
-      start_epoch = std::stoi(c.attr("epochs_done"));
-    }
-  }
-
-  const auto t0 = std::chrono::steady_clock::now();
-  const std::int64_t n_train = data.train_x.size(0);
-  std::ofstream csv(req.out + ".loss.csv", start_epoch > 0 ? std::ios::app : std::ios::trunc);
-  if (start_epoch == 0)
-    csv << "epoch,train_loss,diffusion_loss,violation_loss,validation_loss,elapsed_s\n";
-  const torch::Tensor tx = data.train_x.to(device), ty = data.train_y.to(device);
   const torch::Tensor vx = data.val_x.to(device), vy = data.val_y.to(device);
-  for (int epoch = start_epoch; epoch < epochs; ++epoch) {
+  data.train_x = data.train_x.to(device);
+  data.train_y = data.train_y.to(device);
+  long long updates = 0;
+  TrainHooks hooks;
+  hooks.parts = constrained_ ? std::vector<std::string>{"diffusion", "violation"}
+                             : std::vector<std::string>{"diffusion"};
+  hooks.step = [&](const torch::Tensor& x0, const torch::Tensor& y, at::Generator& g) {
     net->train();
-    at::Generator g = make_generator(derive_seed(req.seed, static_cast<std::uint64_t>(epoch)));
-    torch::Tensor perm =
-        torch::randperm(n_train, g, torch::TensorOptions().dtype(torch::kLong)).to(device);
-    double sum_loss = 0, sum_diff = 0, sum_vio = 0;
-    int steps = 0;
-    for (std::int64_t b0 = 0; b0 < n_train; b0 += batch) {
-      auto idx = perm.slice(0, b0, std::min<std::int64_t>(b0 + batch, n_train));
-      torch::Tensor x0 = tx.index_select(0, idx), y = ty.index_select(0, idx);
-      const auto B = x0.size(0);
-      torch::Tensor t = torch::randint(1, arch.diffusion_steps + 1, {B}, g,
-                                       torch::TensorOptions().dtype(torch::kLong))
-                            .to(device);
-      torch::Tensor eps = torch::randn(x0.sizes(), g, x0.options().device(torch::kCPU)).to(device);
-      torch::Tensor abt = ab.index_select(0, t - 1).unsqueeze(1);
-      torch::Tensor xt = abt.sqrt() * x0 + (1 - abt).sqrt() * eps;
-      torch::Tensor drop = (torch::rand({B}, g) < p_uncond).to(device);
-      torch::Tensor pred = net->forward(xt, t - 1, y, drop);
-      torch::Tensor l_diff = torch::mse_loss(pred, eps);
-      torch::Tensor loss = l_diff;
-      double vio = 0;
-      if (constrained_ && lambda > 0) {
-        // The condition is never dropped in L_vio: only rows that kept it.
-        torch::Tensor keep = torch::logical_not(drop).nonzero().squeeze(1);
-        if (keep.numel() > 0) {
-          torch::Tensor x0_hat =
-              ((xt - (1 - abt).sqrt() * pred) / abt.sqrt()).index_select(0, keep).clamp(-1, 1);
-          torch::Tensor xb = data.norm.x_from_unit(x0_hat.to(torch::kCPU));
-          torch::Tensor yb = data.norm.y_from_unit(y.index_select(0, keep).to(torch::kCPU));
-          torch::Tensor v = tt->violation(xb, yb);
-          torch::Tensor w = 1.0 / t.index_select(0, keep).to(torch::kCPU).to(torch::kFloat32);
-          torch::Tensor l_vio = (w * v).mean();
-          loss = loss + lambda * l_vio.to(device);
-          vio = l_vio.item<double>();
-        }
+    const auto B = x0.size(0);
+    torch::Tensor t = torch::randint(1, arch.diffusion_steps + 1, {B}, g,
+                                     torch::TensorOptions().dtype(torch::kLong))
+                          .to(device);
+    torch::Tensor eps = torch::randn(x0.sizes(), g, torch::TensorOptions()).to(device);
+    torch::Tensor abt = ab.index_select(0, t - 1).unsqueeze(1);
+    torch::Tensor xt = abt.sqrt() * x0 + (1 - abt).sqrt() * eps;
+    torch::Tensor drop = (torch::rand({B}, g) < p_uncond).to(device);
+    torch::Tensor pred = net->forward(xt, t - 1, y, drop);
+    torch::Tensor l_diff = torch::mse_loss(pred, eps);
+    torch::Tensor loss = l_diff;
+    double vio = 0;
+    if (constrained_ && lambda > 0) {
+      // The condition is never dropped in L_vio: only rows that kept it.
+      torch::Tensor keep = torch::logical_not(drop).nonzero().squeeze(1);
+      if (keep.numel() > 0) {
+        torch::Tensor x0_hat =
+            ((xt - (1 - abt).sqrt() * pred) / abt.sqrt()).index_select(0, keep).clamp(-1, 1);
+        torch::Tensor xb = data.norm.x_from_unit(x0_hat.to(torch::kCPU));
+        torch::Tensor yb = data.norm.y_from_unit(y.index_select(0, keep).to(torch::kCPU));
+        torch::Tensor v = tt->violation(xb, yb);
+        torch::Tensor w = 1.0 / t.index_select(0, keep).to(torch::kCPU).to(torch::kFloat32);
+        torch::Tensor l_vio = (w * v).mean();
+        loss = loss + lambda * l_vio.to(device);
+        vio = l_vio.item<double>();
       }
-      opt.zero_grad();
-      loss.backward();
-      opt.step();
-      ema_update(*net, *ema, ema_decay);
-      sum_loss += loss.item<double>();
-      sum_diff += l_diff.item<double>();
-      sum_vio += vio;
-      ++steps;
     }
-    // Validation: diffusion loss of the EMA model on held-out rows, fixed noise.
-    double val = 0;
-    if (vx.size(0) > 0) {
-      torch::NoGradGuard ng;
-      ema->eval();
-      at::Generator gv = make_generator(derive_seed(req.seed, 0xFA11ull));
-      const auto B = vx.size(0);
-      torch::Tensor t = torch::randint(1, arch.diffusion_steps + 1, {B}, gv,
-                                       torch::TensorOptions().dtype(torch::kLong))
-                            .to(device);
-      torch::Tensor eps = torch::randn(vx.sizes(), gv, vx.options().device(torch::kCPU)).to(device);
-      torch::Tensor abt = ab.index_select(0, t - 1).unsqueeze(1);
-      torch::Tensor xt = abt.sqrt() * vx + (1 - abt).sqrt() * eps;
-      val = torch::mse_loss(ema->forward(xt, t - 1, vy, torch::zeros({B}, torch::kBool).to(device)),
-                            eps)
-                .item<double>();
-    }
-    TrainProgress p;
-    p.epoch = epoch + 1;
-    p.epochs = epochs;
-    p.train_loss = sum_loss / std::max(steps, 1);
-    p.diffusion_loss = sum_diff / std::max(steps, 1);
-    p.violation_loss = sum_vio / std::max(steps, 1);
-    p.validation_loss = val;
-    p.elapsed_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-    csv << p.epoch << ',' << p.train_loss << ',' << p.diffusion_loss << ',' << p.violation_loss
-        << ',' << p.validation_loss << ',' << p.elapsed_s << '\n';
-    csv.flush();
-    write_model_file(ckpt, make_file(true, epoch + 1));
-    if (progress) progress(p);
-  }
-  write_model_file(req.out, make_file(false, epochs));
-  ::unlink(ckpt.c_str());
+    opt.zero_grad();
+    loss.backward();
+    opt.step();
+    // EMA with the usual warm-up: the average forgets its random start within ~10 steps.
+    ++updates;
+    ema_update(*net, *ema, std::min(ema_decay, (1.0 + updates) / (10.0 + updates)));
+    std::vector<double> out = {loss.item<double>(), l_diff.item<double>()};
+    if (constrained_) out.push_back(vio);
+    return out;
+  };
+  // Validation: diffusion loss of the EMA model on held-out rows, fixed noise.
+  hooks.validate = [&]() -> double {
+    if (vx.size(0) == 0) return 0.0;
+    torch::NoGradGuard ng;
+    ema->eval();
+    at::Generator gv = make_generator(derive_seed(req.seed, 0xFA11ull));
+    const auto B = vx.size(0);
+    torch::Tensor t = torch::randint(1, arch.diffusion_steps + 1, {B}, gv,
+                                     torch::TensorOptions().dtype(torch::kLong))
+                          .to(device);
+    torch::Tensor eps = torch::randn(vx.sizes(), gv, torch::TensorOptions()).to(device);
+    torch::Tensor abt = ab.index_select(0, t - 1).unsqueeze(1);
+    torch::Tensor xt = abt.sqrt() * vx + (1 - abt).sqrt() * eps;
+    torch::Tensor keep_all = torch::zeros({B}, torch::kBool).to(device);
+    return torch::mse_loss(ema->forward(xt, t - 1, vy, keep_all), eps).item<double>();
+  };
+  hooks.make_file = make_file;
+  hooks.restore = [&](const ModelFile& c, const std::string& path) {
+    const long long per_epoch = (data.train_x.size(0) + batch - 1) / batch;
+    updates = std::stoll(c.attr("epochs_done")) * per_epoch;
+    load_module(*ema, c, "net.", path);
+    load_module(*net, c, "train.", path);
+    load_adam(opt, *net, c, "adam.", path);
+  };
+  run_training(req, data, gen, task.name(), hyper_text, epochs, batch, hooks, progress);
 }
 
 }  // namespace ds::learn

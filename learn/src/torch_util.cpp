@@ -1,9 +1,13 @@
 #include "diffusolve/learn/torch_util.hpp"
 
 #include <ATen/CPUGeneratorImpl.h>
+#include <unistd.h>
 
 #include <algorithm>
+#include <chrono>
 #include <cmath>
+#include <cstdio>
+#include <fstream>
 #include <nlohmann/json.hpp>
 
 #include "diffusolve/pipeline.hpp"
@@ -237,6 +241,74 @@ void ema_update(torch::nn::Module& net, torch::nn::Module& ema, double decay) {
   torch::NoGradGuard ng;
   auto s = net.parameters(), d = ema.parameters();
   for (std::size_t i = 0; i < s.size(); ++i) d[i].mul_(decay).add_(s[i], 1.0 - decay);
+}
+
+}  // namespace ds::learn
+
+namespace ds::learn {
+
+void run_training(const TrainRequest& req, const TrainingData& data, const std::string& generator,
+                  const std::string& task, const std::string& hyper, int epochs, int batch,
+                  TrainHooks& hooks, const TrainProgressFn& progress) {
+  const std::string ckpt = req.out + ".ckpt";
+  int start = 0;
+  if (req.resume && ::access(ckpt.c_str(), R_OK) == 0) {
+    const ModelFile c = read_model_file(ckpt, generator, task);
+    if (c.attr("hyperparameters") == hyper) {
+      hooks.restore(c, ckpt);
+      start = std::stoi(c.attr("epochs_done"));
+    }
+  }
+  const std::string csv_path = req.out + ".loss.csv";
+  std::string csv;
+  if (start > 0) {
+    std::ifstream in(csv_path);
+    std::string line;
+    for (int l = 0; l <= start && std::getline(in, line); ++l) csv += line + "\n";
+  } else {
+    csv = "epoch,train_loss";
+    for (const auto& p : hooks.parts) csv.append(",").append(p).append("_loss");
+    csv += ",validation_loss,elapsed_s\n";
+  }
+  const auto t0 = std::chrono::steady_clock::now();
+  const std::int64_t n = data.train_x.size(0);
+  const torch::Device device = data.train_x.device();
+  for (int epoch = start; epoch < epochs; ++epoch) {
+    at::Generator g = make_generator(derive_seed(req.seed, static_cast<std::uint64_t>(epoch)));
+    torch::Tensor perm = torch::randperm(n, g, torch::TensorOptions().dtype(torch::kLong));
+    std::vector<double> sums(hooks.parts.size() + 1, 0.0);
+    int steps = 0;
+    for (std::int64_t b0 = 0; b0 < n; b0 += batch) {
+      torch::Tensor idx = perm.slice(0, b0, std::min<std::int64_t>(b0 + batch, n)).to(device);
+      const std::vector<double> l =
+          hooks.step(data.train_x.index_select(0, idx), data.train_y.index_select(0, idx), g);
+      for (std::size_t i = 0; i < sums.size() && i < l.size(); ++i) sums[i] += l[i];
+      ++steps;
+    }
+    TrainProgress p;
+    p.epoch = epoch + 1;
+    p.epochs = epochs;
+    p.train_loss = sums[0] / std::max(steps, 1);
+    for (std::size_t i = 0; i < hooks.parts.size(); ++i)
+      p.parts.emplace_back(hooks.parts[i], sums[i + 1] / std::max(steps, 1));
+    p.validation_loss = hooks.validate ? hooks.validate() : 0.0;
+    p.elapsed_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    csv.append(std::to_string(p.epoch)).append(",").append(std::to_string(p.train_loss));
+    for (const auto& part : p.parts) csv.append(",").append(std::to_string(part.second));
+    csv.append(",").append(std::to_string(p.validation_loss));
+    csv.append(",").append(std::to_string(p.elapsed_s)).append("\n");
+    {  // the curve first: a kill before the checkpoint leaves one extra line, dropped on resume
+      const std::string tmp = csv_path + ".tmp";
+      std::ofstream out(tmp, std::ios::trunc);
+      out << csv;
+      out.close();
+      std::rename(tmp.c_str(), csv_path.c_str());
+    }
+    write_model_file(ckpt, hooks.make_file(true, epoch + 1));
+    if (progress) progress(p);
+  }
+  write_model_file(req.out, hooks.make_file(false, epochs));
+  ::unlink(ckpt.c_str());
 }
 
 }  // namespace ds::learn

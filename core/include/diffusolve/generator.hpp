@@ -11,6 +11,8 @@
 #include <cstdint>
 #include <functional>
 #include <string>
+#include <utility>
+#include <vector>
 
 #include "diffusolve/options.hpp"
 #include "diffusolve/task.hpp"
@@ -39,11 +41,10 @@ struct TrainRequest {
 /// Reported after every epoch.
 struct TrainProgress {
   int epoch = 0, epochs = 0;
-  double train_loss = 0.0;  ///< total (diffusion + lambda * violation)
-  double diffusion_loss = 0.0, violation_loss = 0.0;
-  double validation_loss = 0.0;
+  double train_loss = 0.0;  ///< the total minimised (e.g. diffusion + lambda * violation)
+  std::vector<std::pair<std::string, double>> parts;  ///< its named terms, epoch means
+  double validation_loss = 0.0;                       ///< held-out rows
   double elapsed_s = 0.0;
-  bool resumed = false;  ///< this epoch was restored from a checkpoint
 };
 using TrainProgressFn = std::function<void(const TrainProgress&)>;
 

@@ -6,9 +6,12 @@
 #include <torch/torch.h>
 
 #include <cstdint>
+#include <functional>
 #include <string>
+#include <vector>
 
 #include "diffusolve/dataset.hpp"
+#include "diffusolve/generator.hpp"
 #include "diffusolve/model_file.hpp"
 #include "diffusolve/task.hpp"
 
@@ -66,5 +69,34 @@ void load_adam(torch::optim::Adam& opt, torch::nn::Module& m, const ModelFile& f
 void copy_parameters(torch::nn::Module& src, torch::nn::Module& dst);
 /// ema = decay * ema + (1 - decay) * net.
 void ema_update(torch::nn::Module& net, torch::nn::Module& ema, double decay);
+
+}  // namespace ds::learn
+
+namespace ds::learn {
+
+/// One model's side of the shared training loop (run_training).
+struct TrainHooks {
+  /// Names of the loss terms step() returns after the total (e.g. {"diffusion", "violation"}).
+  std::vector<std::string> parts;
+  /// One minibatch (unit-box x and y): forward, backward, optimiser step. Returns
+  /// {total, part_1, ..., part_m}.
+  std::function<std::vector<double>(const torch::Tensor& x, const torch::Tensor& y,
+                                    at::Generator& g)>
+      step;
+  /// Loss on the held-out rows (fixed noise), or 0 when there are none.
+  std::function<double()> validate;
+  /// The model file: checkpoint = also the training state (optimiser, raw weights).
+  std::function<ModelFile(bool checkpoint, int epochs_done)> make_file;
+  /// Restores the training state from a checkpoint written by make_file(true, ...).
+  std::function<void(const ModelFile& checkpoint, const std::string& path)> restore;
+};
+
+/// Epochs over shuffled minibatches (seeded per epoch, so a resumed run continues exactly),
+/// MODEL.loss.csv, a checkpoint MODEL.ckpt after every epoch (resumed when its
+/// "hyperparameters" attribute equals `hyper`), progress, then MODEL. Interrupt-safe: every file
+/// is written atomically.
+void run_training(const TrainRequest& req, const TrainingData& data, const std::string& generator,
+                  const std::string& task, const std::string& hyper, int epochs, int batch,
+                  TrainHooks& hooks, const TrainProgressFn& progress);
 
 }  // namespace ds::learn
