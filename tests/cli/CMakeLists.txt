@@ -19,3 +19,6 @@ set_tests_properties(Cli.CollectResumeShardsDataAndErrors PROPERTIES TIMEOUT 600
 add_test(NAME Cli.CollectMpiTwoRanksEqualsOneProcess
   COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/collect_mpi_test.sh ${CMAKE_BINARY_DIR} ${DS_DEBIAN_PYTHON})
 set_tests_properties(Cli.CollectMpiTwoRanksEqualsOneProcess PROPERTIES TIMEOUT 300 SKIP_RETURN_CODE 77)
+add_test(NAME Cli.TrainResumeModelsAndErrors
+  COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/train_test.sh ${CMAKE_BINARY_DIR} ${DS_DEBIAN_PYTHON})
+set_tests_properties(Cli.TrainResumeModelsAndErrors PROPERTIES TIMEOUT 600 SKIP_RETURN_CODE 77)

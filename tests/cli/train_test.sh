@@ -1,0 +1,84 @@
+#!/usr/bin/env bash
+# dsrun train end to end on a tiny two_car dataset: dm and cdm train, write a model file with its
+# provenance, a loss curve (CSV, SVG) and resume exactly after kill -9; the models sample through
+# dsrun; wrong-task, corrupt and missing models are refused with one clear message.
+# Arguments: BUILD_DIR PYTHON (with h5py).
+set -uo pipefail
+build=$1 py=$2
+dsrun=$build/dsrun
+work=$(mktemp -d /tmp/ds_train_XXXXXX)
+trap 'rm -rf "$work"' EXIT
+fail=0
+ok() { echo "ok: $*"; }
+bad() { echo "FAIL: $*"; fail=1; }
+expect() {
+  local code=$1 pattern=$2
+  shift 3
+  "$@" > "$work/out" 2> "$work/err"
+  local rc=$?
+  if [ "$rc" -ne "$code" ]; then bad "exit $rc (wanted $code): $*"; cat "$work/err"; return; fi
+  if ! grep -qE -- "$pattern" "$work/err"; then bad "message /$pattern/ missing: $*"; cat "$work/err"; return; fi
+  if grep -qiE "terminate called|Segmentation|core dumped" "$work/err"; then bad "crash: $*"; return; fi
+  ok "$* -> $code"
+}
+task=$build/plugins/libtwo_car.so
+[ -f "$build/plugins/libgenerator_dm.so" ] || { echo "no LibTorch generators built: skipped"; exit 77; }
+"$dsrun" collect --task "$task" --solver slsqp --conditions 4 --guesses 8 --seed 3 --jobs 2 -q \
+  --out "$work/c.h5" && "$dsrun" data filter "$work/c.h5" --out "$work/t.h5" --max-objective 100 -q \
+  || { bad "dataset"; exit 1; }
+
+"$dsrun" train --task "$task" --generator dm --data "$work/t.h5" --out "$work/dm.h5" --epochs 4 \
+  --seed 2 --threads 1 --no-progress 2> "$work/dm.log" || { bad "dm train"; cat "$work/dm.log"; }
+[ -f "$work/dm.h5" ] && [ -f "$work/dm.h5.loss.csv" ] && [ -f "$work/dm.h5.loss.svg" ] && [ ! -f "$work/dm.h5.ckpt" ] \
+  && ok "dm: model, loss CSV and SVG written, checkpoint removed" || bad "dm outputs"
+"$py" - "$work/dm.h5" "$work/t.h5" <<'PY' && ok "model file provenance" || bad "model file provenance"
+import hashlib, sys, h5py
+m = h5py.File(sys.argv[1], "r")
+a = {k: (v.decode() if isinstance(v, bytes) else str(v)) for k, v in m.attrs.items()}
+assert a["schema"] == "diffusolve-model" and a["generator"] == "dm" and a["task"] == "two_car", a
+assert a["num_variables"] == "81" and a["dataset_sha256"] == hashlib.sha256(open(sys.argv[2], "rb").read()).hexdigest()
+assert "git_revision" in a and "hyperparameters" in a and "norm.x_lo" in m["params"]
+PY
+[ "$(wc -l < "$work/dm.h5.loss.csv")" = 5 ] && ok "loss curve: header + 4 epochs" || bad "loss curve lines"
+
+# kill -9 mid-training, resume: the same final model as an uninterrupted run.
+"$dsrun" train --task "$task" --generator dm --data "$work/t.h5" --out "$work/r.h5" --epochs 30 \
+  --seed 2 --threads 1 --no-progress 2> /dev/null &
+pid=$!
+for i in $(seq 1 100); do [ -f "$work/r.h5.ckpt" ] && break; sleep 0.1; done
+sleep 0.3
+kill -9 "$pid" 2> /dev/null
+wait "$pid" 2> /dev/null
+[ -f "$work/r.h5" ] && echo "(training finished before the kill)"
+"$dsrun" train --task "$task" --generator dm --data "$work/t.h5" --out "$work/r.h5" --epochs 30 \
+  --seed 2 --threads 1 --no-progress 2> "$work/r.log" || bad "resume"
+"$dsrun" train --task "$task" --generator dm --data "$work/t.h5" --out "$work/u.h5" --epochs 30 \
+  --seed 2 --threads 1 --no-progress 2> /dev/null || bad "uninterrupted"
+"$py" - "$work/r.h5" "$work/u.h5" "$work/r.h5.loss.csv" <<'PY' && ok "resumed training equals the uninterrupted one" || bad "resume differs"
+import sys, h5py, numpy as np
+a, b = h5py.File(sys.argv[1], "r")["params"], h5py.File(sys.argv[2], "r")["params"]
+assert set(a) == set(b)
+worst = max(float(np.abs(a[k][:] - b[k][:]).max()) for k in a)
+assert worst < 1e-5, worst
+epochs = [int(l.split(",")[0]) for l in open(sys.argv[3]).read().split("\n")[1:] if l]
+assert epochs == list(range(1, 31)), epochs
+PY
+
+"$dsrun" --task "$task" --generator dm --model "$work/dm.h5" --solver slsqp --samples 4 \
+  --conditions 2 -q --json "$work/dm.json" && ok "dm samples through dsrun" || bad "dm sampling"
+"$dsrun" --task "$task" --generator dm --model "$work/dm.h5" --generator-opt sampler=ddpm \
+  --generator-opt guidance=1 --solver slsqp --samples 2 --conditions 1 -q && ok "ddpm sampler" || bad "ddpm"
+"$dsrun" train --task "$task" --generator cdm --data "$work/t.h5" --out "$work/cdm.h5" --epochs 2 \
+  --threads 1 --no-progress 2> "$work/cdm.log" && grep -q "violation" "$work/cdm.h5.loss.csv" \
+  && ok "cdm trains with the violation term" || { bad "cdm train"; cat "$work/cdm.log"; }
+
+echo garbage > "$work/bad.h5"
+expect 2 "bad.h5: not an HDF5 file" -- "$dsrun" --task "$task" --generator dm --model "$work/bad.h5" --samples 2
+expect 2 "trained for task 'two_car'" -- "$dsrun" --task "$build/plugins/libquadrotor.so" --generator dm --model "$work/dm.h5" --samples 2
+expect 2 "'cdm' model, expected a 'dm' model" -- "$dsrun" --task "$task" --generator dm --model "$work/cdm.h5" --samples 2
+expect 2 "has no model" -- "$dsrun" --task "$task" --generator uniform --model "$work/dm.h5" --samples 2
+expect 2 "not trainable" -- "$dsrun" train --task "$task" --generator uniform --data "$work/t.h5" --out "$work/x.h5"
+expect 2 "needs --data" -- "$dsrun" train --task "$task" --generator dm --out "$work/x.h5"
+expect 2 "dataset of task 'two_car'" -- "$dsrun" train --task "$build/plugins/libquadrotor.so" --generator dm --data "$work/t.h5" --out "$work/x.h5"
+expect 2 "--validation" -- "$dsrun" train --task "$task" --generator dm --data "$work/t.h5" --out "$work/x.h5" --validation 1.5
+exit $fail
