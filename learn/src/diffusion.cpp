@@ -171,27 +171,11 @@ std::string DiffusionGenerator::provenance() const {
 }
 
 void DiffusionGenerator::prepare(const Task& task) {
-  std::string path = options_.get_string("model");
-  const std::string gen = name();
-  if (path.empty()) {
-    const std::string rel = task.name() + "/" + gen + ".h5";
-    path = find_data_file(rel);
-    if (path.empty())
-      throw InvalidInput(
-          "generator '" + gen + "': no default model " + rel + " for task '" + task.name() +
-          "' on the data search path; train one with: dsrun train --task " + task.name() +
-          " --generator " + gen + " --data data/" + task.name() + "/train.h5 --out data/" + rel +
-          " (see data/README.md), or pass --model FILE");
-  }
-  const ModelFile m = read_model_file(path, gen, task.name());
+  std::string path;
+  const ModelFile m = load_model_for(options_, name(), task, &path);
   Impl& s = *impl_;
-  s.arch.n = std::stoi(m.attr("num_variables"));
-  s.arch.k = std::stoi(m.attr("num_conditions"));
-  if (s.arch.n != task.num_variables() || s.arch.k != task.num_conditions())
-    throw InvalidInput("model file " + path + ": trained for n = " + std::to_string(s.arch.n) +
-                       ", k = " + std::to_string(s.arch.k) + ", task '" + task.name() +
-                       "' has n = " + std::to_string(task.num_variables()) +
-                       ", k = " + std::to_string(task.num_conditions()));
+  s.arch.n = task.num_variables();
+  s.arch.k = task.num_conditions();
   s.arch.hidden = std::stoi(m.attr("hidden"));
   s.arch.blocks = std::stoi(m.attr("blocks"));
   s.arch.embed = std::stoi(m.attr("embed"));
@@ -322,23 +306,11 @@ void DiffusionGenerator::train(const Task& task, const TrainRequest& req,
   const std::string hyper_text = json_text(hyper);
   const auto make_file = [&](bool checkpoint, int epoch) {
     ModelFile m;
-    m.attrs = {{"generator", gen},
-               {"task", task.name()},
-               {"num_variables", std::to_string(arch.n)},
-               {"num_conditions", std::to_string(arch.k)},
-               {"hidden", std::to_string(arch.hidden)},
-               {"blocks", std::to_string(arch.blocks)},
-               {"embed", std::to_string(arch.embed)},
-               {"diffusion_steps", std::to_string(arch.diffusion_steps)},
-               {"hyperparameters", hyper_text},
-               {"dataset", req.data},
-               {"dataset_sha256", data.sha256},
-               {"dataset_rows", std::to_string(data.rows())},
-               {"task_options", data.info.task_options},
-               {"git_revision", git_revision()},
-               {"created_utc", utc_timestamp()},
-               {"command", req.command},
-               {"epochs_done", std::to_string(epoch)}};
+    m.attrs = model_attrs(gen, task, req, data, hyper_text, epoch);
+    m.attrs["hidden"] = std::to_string(arch.hidden);
+    m.attrs["blocks"] = std::to_string(arch.blocks);
+    m.attrs["embed"] = std::to_string(arch.embed);
+    m.attrs["diffusion_steps"] = std::to_string(arch.diffusion_steps);
     data.norm.store(m);
     save_module(*ema, m, "net.");  // the EMA weights are the model
     if (checkpoint) {

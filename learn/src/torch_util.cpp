@@ -10,6 +10,7 @@
 #include <fstream>
 #include <nlohmann/json.hpp>
 
+#include "diffusolve/loader.hpp"
 #include "diffusolve/pipeline.hpp"
 #include "diffusolve/provenance.hpp"
 
@@ -309,6 +310,52 @@ void run_training(const TrainRequest& req, const TrainingData& data, const std::
   }
   write_model_file(req.out, hooks.make_file(false, epochs));
   ::unlink(ckpt.c_str());
+}
+
+}  // namespace ds::learn
+
+namespace ds::learn {
+
+ModelFile load_model_for(const OptionSet& options, const std::string& generator, const Task& task,
+                         std::string* path_out) {
+  std::string path = options.get_string("model");
+  if (path.empty()) {
+    const std::string rel = task.name() + "/" + generator + ".h5";
+    path = find_data_file(rel);
+    if (path.empty())
+      throw InvalidInput(
+          "generator '" + generator + "': no default model " + rel + " for task '" + task.name() +
+          "' on the data search path; train one with: dsrun train --task " + task.name() +
+          " --generator " + generator + " --data data/" + task.name() + "/train.h5 --out data/" +
+          rel + " (see data/README.md), or pass --model FILE");
+  }
+  ModelFile m = read_model_file(path, generator, task.name());
+  const int n = std::stoi(m.attr("num_variables")), k = std::stoi(m.attr("num_conditions"));
+  if (n != task.num_variables() || k != task.num_conditions())
+    throw InvalidInput("model file " + path + ": trained for n = " + std::to_string(n) +
+                       ", k = " + std::to_string(k) + ", task '" + task.name() +
+                       "' has n = " + std::to_string(task.num_variables()) +
+                       ", k = " + std::to_string(task.num_conditions()));
+  if (path_out != nullptr) *path_out = path;
+  return m;
+}
+
+std::map<std::string, std::string> model_attrs(const std::string& generator, const Task& task,
+                                               const TrainRequest& req, const TrainingData& data,
+                                               const std::string& hyper, int epochs_done) {
+  return {{"generator", generator},
+          {"task", task.name()},
+          {"num_variables", std::to_string(task.num_variables())},
+          {"num_conditions", std::to_string(task.num_conditions())},
+          {"hyperparameters", hyper},
+          {"dataset", req.data},
+          {"dataset_sha256", data.sha256},
+          {"dataset_rows", std::to_string(data.rows())},
+          {"task_options", data.info.task_options},
+          {"git_revision", git_revision()},
+          {"created_utc", utc_timestamp()},
+          {"command", req.command},
+          {"epochs_done", std::to_string(epochs_done)}};
 }
 
 }  // namespace ds::learn

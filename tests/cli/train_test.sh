@@ -72,6 +72,11 @@ PY
   --threads 1 --no-progress 2> "$work/cdm.log" && grep -q "violation" "$work/cdm.h5.loss.csv" \
   && ok "cdm trains with the violation term" || { bad "cdm train"; cat "$work/cdm.log"; }
 
+"$dsrun" train --task "$task" --generator cvae-lstm --data "$work/t.h5" --out "$work/cv.h5" --epochs 2 \
+  --threads 1 --no-progress 2> "$work/cv.log" && grep -q "kl_loss" "$work/cv.h5.loss.csv" \
+  && "$dsrun" --task "$task" --generator cvae-lstm --model "$work/cv.h5" --solver slsqp --samples 2 \
+     --conditions 1 -q && ok "cvae-lstm trains and samples" || { bad "cvae-lstm"; cat "$work/cv.log"; }
+
 echo garbage > "$work/bad.h5"
 expect 2 "bad.h5: not an HDF5 file" -- "$dsrun" --task "$task" --generator dm --model "$work/bad.h5" --samples 2
 expect 2 "trained for task 'two_car'" -- "$dsrun" --task "$build/plugins/libquadrotor.so" --generator dm --model "$work/dm.h5" --samples 2

@@ -7,6 +7,7 @@
 
 #include <cstdint>
 #include <functional>
+#include <map>
 #include <string>
 #include <vector>
 
@@ -98,5 +99,21 @@ struct TrainHooks {
 void run_training(const TrainRequest& req, const TrainingData& data, const std::string& generator,
                   const std::string& task, const std::string& hyper, int epochs, int batch,
                   TrainHooks& hooks, const TrainProgressFn& progress);
+
+}  // namespace ds::learn
+
+namespace ds::learn {
+
+/// The model file of a learned generator: the "model" option, or the shipped default
+/// <task>/<generator>.h5 on the data search path (a missing default names the command that
+/// trains it). Checks generator, task and dimensions; *path receives the file used.
+ModelFile load_model_for(const OptionSet& options, const std::string& generator, const Task& task,
+                         std::string* path);
+
+/// Attributes every model file carries: generator, task, n, k, hyper-parameters, dataset and its
+/// hash, task options, git revision, time, command, epochs done.
+std::map<std::string, std::string> model_attrs(const std::string& generator, const Task& task,
+                                               const TrainRequest& req, const TrainingData& data,
+                                               const std::string& hyper, int epochs_done);
 
 }  // namespace ds::learn
