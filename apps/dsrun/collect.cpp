@@ -152,13 +152,11 @@ int cmd_collect(const Args& a, const std::string& command_line) {
   const bool root = mpi.rank == 0;
   const bool show = !a.quiet && root;
 
-  ds::PluginDescription td, sd, gd;
-  auto task = ds::load_task(a.task, &td);
-  auto solver = ds::load_solver(a.solver, &sd);
-  auto generator = ds::load_generator(a.generator, &gd);
-  apply_options(*task, a.task_opts, "--task-opt");
-  apply_options(*solver, a.solver_opts, "--solver-opt");
-  apply_options(*generator, a.generator_opts, "--generator-opt");
+  const dsrun::Loaded loaded = dsrun::load_plugins(a);
+  const auto& task = loaded.task;
+  const auto& solver = loaded.solver;
+  const auto& generator = loaded.generator;
+  const ds::PluginDescription &sd = loaded.solver_info, &gd = loaded.generator_info;
   set_generator_data(*generator, a.data);
   generator->prepare(*task);
   const int n = task->num_variables();

@@ -12,6 +12,17 @@ using nlohmann::json;
 
 namespace dsrun {
 
+Loaded load_plugins(const Args& a) {
+  Loaded l;
+  l.task = ds::load_task(a.task, &l.task_info);
+  l.solver = ds::load_solver(a.solver, &l.solver_info);
+  l.generator = ds::load_generator(a.generator, &l.generator_info);
+  apply_options(*l.task, a.task_opts, "--task-opt");
+  apply_options(*l.solver, a.solver_opts, "--solver-opt");
+  apply_options(*l.generator, a.generator_opts, "--generator-opt");
+  return l;
+}
+
 json stats_json(const ds::Stats& s) {
   return {{"count", s.count},   {"mean", s.mean}, {"std", s.std}, {"q25", s.q25},
           {"median", s.median}, {"q75", s.q75},   {"min", s.min}, {"max", s.max}};

@@ -2,12 +2,16 @@
 #pragma once
 
 #include <cstdint>
+#include <memory>
 #include <nlohmann/json.hpp>
 #include <string>
 #include <vector>
 
+#include "diffusolve/generator.hpp"
+#include "diffusolve/loader.hpp"
 #include "diffusolve/metrics.hpp"
 #include "diffusolve/options.hpp"
+#include "diffusolve/solver.hpp"
 #include "diffusolve/task.hpp"
 
 namespace dsrun {
@@ -51,6 +55,15 @@ struct Args {
   double lr = 0.0, lambda = 0.0, validation = 0.1;
   bool has_lambda = false, no_resume = false;
 };
+
+/// The task, solver and generator named by the flags, loaded and with their options applied.
+struct Loaded {
+  std::shared_ptr<ds::Task> task;
+  std::shared_ptr<ds::Solver> solver;
+  std::shared_ptr<ds::Generator> generator;
+  ds::PluginDescription task_info, solver_info, generator_info;
+};
+Loaded load_plugins(const Args& a);
 
 nlohmann::json stats_json(const ds::Stats& s);
 nlohmann::json vec_json(const ds::Vec& v);

@@ -371,13 +371,12 @@ int cmd_run(const Args& a, const std::string& command_line) {
   if (a.records_format != "jsonl" && a.records_format != "csv")
     throw ds::InvalidInput("--records-format " + a.records_format + ": expected jsonl or csv");
 
-  ds::PluginDescription td, sd, gd;
-  auto task = ds::load_task(a.task, &td);
-  auto solver = ds::load_solver(a.solver, &sd);
-  auto generator = ds::load_generator(a.generator, &gd);
-  apply_options(*task, a.task_opts, "--task-opt");
-  apply_options(*solver, a.solver_opts, "--solver-opt");
-  apply_options(*generator, a.generator_opts, "--generator-opt");
+  const dsrun::Loaded loaded = dsrun::load_plugins(a);
+  const auto& task = loaded.task;
+  const auto& solver = loaded.solver;
+  const auto& generator = loaded.generator;
+  const ds::PluginDescription &td = loaded.task_info, &sd = loaded.solver_info,
+                              &gd = loaded.generator_info;
 
   dsrun::set_generator_data(*generator, a.data);
   dsrun::set_generator_model(*generator, a.model);

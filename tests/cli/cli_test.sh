@@ -7,21 +7,7 @@ dsrun=$build/dsrun
 tp=$build/tests/plugins
 work=$(mktemp -d /tmp/ds_cli_XXXXXX)
 trap 'rm -rf "$work"' EXIT
-fail=0
-ok() { echo "ok: $*"; }
-bad() { echo "FAIL: $*"; fail=1; }
-
-# expect CODE PATTERN -- command...: exit code and a message matching PATTERN on stderr.
-expect() {
-  local code=$1 pattern=$2
-  shift 3
-  "$@" > "$work/out" 2> "$work/err"
-  local rc=$?
-  if [ "$rc" -ne "$code" ]; then bad "exit $rc (wanted $code): $*"; cat "$work/err"; return; fi
-  if ! grep -qE -- "$pattern" "$work/err"; then bad "message /$pattern/ missing: $*"; cat "$work/err"; return; fi
-  if grep -qiE "terminate called|Segmentation|core dumped" "$work/err"; then bad "crash: $*"; return; fi
-  ok "$* -> $code"
-}
+source "$(dirname "$0")/lib.sh"
 
 # A real run on two_car with ipopt: JSON keys the issue names.
 if "$dsrun" --task "$build/plugins/libtwo_car.so" --generator uniform --solver ipopt --samples 4 \

@@ -10,19 +10,7 @@ dsrun=$build/dsrun
 here=$(cd "$(dirname "$0")" && pwd)
 work=$(mktemp -d /tmp/ds_collect_XXXXXX)
 trap 'rm -rf "$work"' EXIT
-fail=0
-ok() { echo "ok: $*"; }
-bad() { echo "FAIL: $*"; fail=1; }
-expect() {
-  local code=$1 pattern=$2
-  shift 3
-  "$@" > "$work/out" 2> "$work/err"
-  local rc=$?
-  if [ "$rc" -ne "$code" ]; then bad "exit $rc (wanted $code): $*"; cat "$work/err"; return; fi
-  if ! grep -qE -- "$pattern" "$work/err"; then bad "message /$pattern/ missing: $*"; cat "$work/err"; return; fi
-  if grep -qiE "terminate called|Segmentation|core dumped" "$work/err"; then bad "crash: $*"; return; fi
-  ok "$* -> $code"
-}
+source "$(dirname "$0")/lib.sh"
 same() { "$py" "$here/compare_datasets.py" "$1" "$2" && ok "$3" || bad "$3"; }
 
 args=(collect --task "$build/plugins/libtwo_car.so" --solver slsqp --conditions 3 --guesses 8

@@ -8,19 +8,7 @@ build=$1 py=$2
 dsrun=$build/dsrun
 work=$(mktemp -d /tmp/ds_train_XXXXXX)
 trap 'rm -rf "$work"' EXIT
-fail=0
-ok() { echo "ok: $*"; }
-bad() { echo "FAIL: $*"; fail=1; }
-expect() {
-  local code=$1 pattern=$2
-  shift 3
-  "$@" > "$work/out" 2> "$work/err"
-  local rc=$?
-  if [ "$rc" -ne "$code" ]; then bad "exit $rc (wanted $code): $*"; cat "$work/err"; return; fi
-  if ! grep -qE -- "$pattern" "$work/err"; then bad "message /$pattern/ missing: $*"; cat "$work/err"; return; fi
-  if grep -qiE "terminate called|Segmentation|core dumped" "$work/err"; then bad "crash: $*"; return; fi
-  ok "$* -> $code"
-}
+source "$(dirname "$0")/lib.sh"
 task=$build/plugins/libtwo_car.so
 [ -f "$build/plugins/libgenerator_dm.so" ] || { echo "no LibTorch generators built: skipped"; exit 77; }
 "$dsrun" collect --task "$task" --solver slsqp --conditions 4 --guesses 8 --seed 3 --jobs 2 -q \
