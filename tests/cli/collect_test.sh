@@ -103,6 +103,35 @@ expect 2 "dataset of task 'two_car'" -- "$dsrun" --task "$build/plugins/libquadr
 expect 2 "does not read a dataset" -- "$dsrun" --task "$build/plugins/libtwo_car.so" --generator uniform \
   --data "$work/train.h5" --samples 2 -q
 
+# Faulty tasks: hung solves are cut at the hard cut-off and crashed ones recorded; the
+# collection completes, and rerunning it redoes nothing.
+for f in hang segv; do
+  "$dsrun" collect --task "$build/tests/plugins/libtoy.so" --task-opt fault=$f --solver slsqp \
+    --conditions 2 --guesses 6 --seed 1 --jobs 2 --hard-timeout 1 --no-progress -q \
+    --out "$work/fault-$f.h5" || bad "collect with fault=$f"
+  "$dsrun" data info "$work/fault-$f.h5" -q --json "$work/fault-$f.json"
+  "$py" - "$work/fault-$f.json" $f <<'PY' && ok "fault=$f: every attempt recorded with its cause" || bad "fault=$f records"
+import json, sys
+i = json.load(open(sys.argv[1]))
+want = {"hang": "timed_out", "segv": "crashed"}[sys.argv[2]]
+assert i["attempts"] == 12 and i["distinct_jobs"] == 12, i
+assert i["status_counts"].get(want, 0) >= 1 and i["verified"] >= 1, i["status_counts"]
+PY
+done
+
+# The shipped solution banks: optimal-uniform without --data finds data/<task>/train.h5.
+for t in two_car quadrotor cr3bp; do
+  if "$dsrun" --task "$build/plugins/lib$t.so" --generator optimal-uniform --solver slsqp \
+       --solver-opt maxeval=1 --samples 2 --conditions 1 -q --json "$work/bank-$t.json" \
+     && grep -q "data/$t/train.h5" "$work/bank-$t.json"; then
+    ok "$t: optimal-uniform uses the shipped bank"
+  else
+    bad "$t: shipped bank"
+  fi
+done
+expect 2 "no shipped solution bank" -- env DIFFUSOLVE_DATA_PATH=/nonexistent "$dsrun" \
+  --task "$build/tests/plugins/libtoy.so" --generator optimal-uniform --samples 1
+
 # Bad input.
 head -c 3000 "$work/ref.h5" > "$work/trunc.h5"
 echo "not a dataset" > "$work/text.h5"

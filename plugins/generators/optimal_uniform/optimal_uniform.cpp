@@ -38,13 +38,11 @@ class OptimalUniform final : public ds::Generator {
       if (path.empty()) {
         std::string dirs;
         for (const auto& d : ds::data_search_path()) dirs += "\n  " + d;
-        throw ds::InvalidInput(
-            "generator 'optimal-uniform': no shipped solution bank " + rel + " for task '" +
-            task.name() + "' on the data search path" +
-            (dirs.empty() ? std::string(" (no data directory found)") : dirs) +
-            "\ncollect one with: dsrun collect --task " + task.name() +
-            " --conditions 100 --guesses 100 --out c.h5 && dsrun data filter c.h5 --out " + rel +
-            " (see data/README.md), or pass --data FILE");
+        throw ds::InvalidInput("generator 'optimal-uniform': no shipped solution bank " + rel +
+                               " for task '" + task.name() + "' on the data search path" +
+                               (dirs.empty() ? std::string(" (no data directory found)") : dirs) +
+                               "\nmake it with: scripts/build-datasets.sh " + task.name() +
+                               " (data/README.md), or pass --data FILE");
       }
     }
     const ds::Dataset d = ds::read_dataset(path);
