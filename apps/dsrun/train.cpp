@@ -58,6 +58,13 @@ void write_loss_svg(const std::string& csv_path, const std::string& svg_path,
     s << "<text x='5' y='" << y + 4 << "'>1e" << k << "</text><line x1='" << l << "' x2='" << w - r
       << "' y1='" << y << "' y2='" << y << "' stroke='#eee'/>\n";
   }
+  // The ends of the axis, labelled with their values (the range is often within one decade).
+  for (const double v : {lo, hi}) {
+    const double y = t + (h - t - b) * (1 - (v - lo) / (hi - lo));
+    char lab[32];
+    std::snprintf(lab, sizeof lab, "%.3g", std::pow(10.0, v));
+    s << "<text x='5' y='" << y + 4 << "'>" << lab << "</text>\n";
+  }
   s << "<text x='" << w / 2 << "' y='" << h - 8 << "'>epoch (" << e0 << " .. " << e1
     << ")</text>\n";
   const char* colours[] = {"#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#ff7f0e", "#8c564b"};
