@@ -108,8 +108,11 @@ int cmd_data_info(const Args& a) {
   std::printf("  task %s (n = %d, k = %d), kind %s%s%s\n", i.task.c_str(), i.num_variables,
               i.num_conditions, i.kind.c_str(),
               i.filter.empty() ? "" : ", filter: ", i.filter.c_str());
-  std::printf("  %zu attempts over %zu conditions (%d guesses each), %zu verified (%.1f%%)\n", na,
-              d.conditions.size(), i.guesses_per_condition, nv,
+  const std::string per = i.guesses_per_condition > 0
+                              ? " (" + std::to_string(i.guesses_per_condition) + " guesses each)"
+                              : std::string();
+  std::printf("  %zu attempts over %zu conditions%s, %zu verified (%.1f%%)\n", na,
+              d.conditions.size(), per.c_str(), nv,
               na ? 100.0 * static_cast<double>(nv) / static_cast<double>(na) : 0.0);
   std::string sts;
   for (const auto& [k, v] : status)
@@ -269,7 +272,7 @@ int cmd_data_filter(const Args& a, const std::string& command_line) {
   }
   char desc[256];
   std::snprintf(
-      desc, sizeof desc, "%s, J <= %.17g, %s", a.all_attempts ? "all attempts" : "verified only",
+      desc, sizeof desc, "%s, J <= %.10g, %s", a.all_attempts ? "all attempts" : "verified only",
       threshold,
       a.no_dedupe
           ? "no de-duplication"
