@@ -95,6 +95,14 @@ TEST_P(TaskConformance, SpecIsConsistent) {
         << "condition " << i;
     EXPECT_LE(s.condition_lower[i], s.condition_upper[i]) << "condition " << i;
   }
+  // A declared control-sequence layout (cvae-lstm) covers x exactly.
+  if (s.sequence_steps > 0) {
+    EXPECT_GE(s.sequence_offset, 0);
+    EXPECT_GT(s.sequence_width, 0);
+    EXPECT_EQ(s.sequence_offset + s.sequence_steps * s.sequence_width, n);
+  }
+  // A collection grid, if any, lies in the condition box.
+  for (const ds::Vec& y : t.collection_conditions()) EXPECT_NO_THROW(t.check_condition(y));
   std::set<std::string> names(s.variable_names.begin(), s.variable_names.end());
   EXPECT_EQ(names.size(), s.variable_names.size()) << "duplicate variable names";
   EXPECT_GT(s.protocol_conditions, 0);
