@@ -157,7 +157,6 @@ int cmd_collect(const Args& a, const std::string& command_line) {
   const auto& solver = loaded.solver;
   const auto& generator = loaded.generator;
   const ds::PluginDescription &sd = loaded.solver_info, &gd = loaded.generator_info;
-  set_generator_data(*generator, a.data);
   generator->prepare(*task);
   const int n = task->num_variables();
 
@@ -482,22 +481,6 @@ int cmd_collect(const Args& a, const std::string& command_line) {
   }
   if (show && !mpi.active) std::fprintf(stderr, "wrote %s\n", a.out.c_str());
   return 0;
-}
-
-void set_generator_model(ds::Generator& generator, const std::string& model) {
-  if (model.empty()) return;
-  if (!generator.options().has("model"))
-    throw ds::InvalidInput("--model " + model + ": generator '" + generator.name() +
-                           "' has no model (dm, cdm and cvae-lstm do)");
-  generator.set_option("model", model);
-}
-
-void set_generator_data(ds::Generator& generator, const std::string& data) {
-  if (data.empty()) return;
-  if (!generator.options().has("data"))
-    throw ds::InvalidInput("--data " + data + ": generator '" + generator.name() +
-                           "' does not read a dataset (optimal-uniform does)");
-  generator.set_option("data", data);
 }
 
 }  // namespace dsrun

@@ -17,11 +17,5 @@ int cmd_data_filter(const Args& a, const std::string& command_line);
 
 /// `dsrun train`: fits a trainable generator to a dataset.
 int cmd_train(const Args& a, const std::string& command_line);
-/// --model FILE: the model file of a learned generator (option "model").
-void set_generator_model(ds::Generator& generator, const std::string& model);
-
-/// --data FILE: hands the dataset to a generator that reads one (option "data"); an error for
-/// generators without that option.
-void set_generator_data(ds::Generator& generator, const std::string& data);
 
 }  // namespace dsrun

@@ -6,11 +6,23 @@
 #include <fstream>
 #include <sstream>
 
+#include "diffusolve/files.hpp"
 #include "diffusolve/provenance.hpp"
 
 using nlohmann::json;
 
 namespace dsrun {
+
+namespace {
+// --data FILE / --model FILE: a generator option of that name; an error for generators without.
+void set_file_option(ds::Generator& g, const std::string& option, const std::string& value,
+                     const std::string& lacks) {
+  if (value.empty()) return;
+  if (!g.options().has(option))
+    throw ds::InvalidInput("--" + option + " " + value + ": generator '" + g.name() + "' " + lacks);
+  g.set_option(option, value);
+}
+}  // namespace
 
 Loaded load_plugins(const Args& a) {
   Loaded l;
@@ -20,6 +32,8 @@ Loaded load_plugins(const Args& a) {
   apply_options(*l.task, a.task_opts, "--task-opt");
   apply_options(*l.solver, a.solver_opts, "--solver-opt");
   apply_options(*l.generator, a.generator_opts, "--generator-opt");
+  set_file_option(*l.generator, "data", a.data, "does not read a dataset (optimal-uniform does)");
+  set_file_option(*l.generator, "model", a.model, "has no model (dm, cdm and cvae-lstm do)");
   return l;
 }
 
@@ -104,16 +118,6 @@ void check_run_flags(const Args& a) {
 
 double hard_timeout(const Args& a) {
   return a.hard_timeout >= 0 ? a.hard_timeout : (a.time_limit > 0 ? a.time_limit * 1.5 + 1.0 : 0.0);
-}
-
-void write_file_atomic(const std::string& path, const std::string& text) {
-  const std::string tmp = path + ".tmp";
-  std::ofstream f(tmp, std::ios::trunc);
-  if (!f) throw ds::InvalidInput("cannot write " + path);
-  f << text;
-  f.close();
-  if (!f || std::rename(tmp.c_str(), path.c_str()) != 0)
-    throw ds::InvalidInput("cannot write " + path);
 }
 
 }  // namespace dsrun

@@ -56,7 +56,8 @@ struct Args {
   bool has_lambda = false, no_resume = false;
 };
 
-/// The task, solver and generator named by the flags, loaded and with their options applied.
+/// The task, solver and generator named by the flags, loaded, with their options applied and
+/// --data / --model handed to the generator.
 struct Loaded {
   std::shared_ptr<ds::Task> task;
   std::shared_ptr<ds::Solver> solver;
@@ -80,7 +81,5 @@ std::vector<ds::Vec> explicit_conditions(const std::vector<std::string>& texts,
 void check_run_flags(const Args& a);
 /// Hard cut-off: --hard-timeout, else 1.5 x --time-limit + 1 s, else none.
 double hard_timeout(const Args& a);
-/// Writes text to path atomically (temporary file, then rename); throws InvalidInput.
-void write_file_atomic(const std::string& path, const std::string& text);
 
 }  // namespace dsrun

@@ -8,6 +8,7 @@
 
 #include "commands.hpp"
 #include "diffusolve/dataset.hpp"
+#include "diffusolve/files.hpp"
 #include "diffusolve/loader.hpp"
 #include "diffusolve/metrics.hpp"
 #include "diffusolve/provenance.hpp"
@@ -101,7 +102,7 @@ int cmd_data_info(const Args& a) {
             {"command", i.command},
             {"filter", i.filter},
             {"collection_key", i.collection_key}};
-  if (!a.json_file.empty()) write_file_atomic(a.json_file, j.dump(2) + "\n");
+  if (!a.json_file.empty()) ds::write_text_atomic(a.json_file, j.dump(2) + "\n");
   if (a.quiet) return 0;
 
   std::printf("dataset %s\n", path.c_str());

@@ -20,6 +20,7 @@
 #include "commands.hpp"
 #include "common.hpp"
 #include "diffusolve/experiment.hpp"
+#include "diffusolve/files.hpp"
 #include "diffusolve/loader.hpp"
 #include "diffusolve/provenance.hpp"
 #include "progress.hpp"
@@ -115,8 +116,8 @@ void write_trajectories(const std::string& path, const ds::Task& task,
     out << line.dump() << "\n";
   }
   out.close();
-  if (!out || std::rename((path + ".tmp").c_str(), path.c_str()) != 0)
-    throw ds::InvalidInput("cannot write " + path);
+  if (!out) throw ds::InvalidInput("cannot write " + path);
+  ds::replace_file(path + ".tmp", path);
 }
 
 int cmd_plot(const Args& a) {
@@ -378,9 +379,6 @@ int cmd_run(const Args& a, const std::string& command_line) {
   const ds::PluginDescription &td = loaded.task_info, &sd = loaded.solver_info,
                               &gd = loaded.generator_info;
 
-  dsrun::set_generator_data(*generator, a.data);
-  dsrun::set_generator_model(*generator, a.model);
-
   ds::ExperimentRequest req;
   if (!a.condition.empty()) {
     if (a.conditions > 0) throw ds::InvalidInput("--conditions and --condition exclude each other");
@@ -475,7 +473,7 @@ int cmd_run(const Args& a, const std::string& command_line) {
   };
   if (!a.quiet) print_summary(s, header);
   const auto write_json = [&](const std::string& path) {
-    dsrun::write_file_atomic(path, summary.dump(2) + "\n");
+    ds::write_text_atomic(path, summary.dump(2) + "\n");
   };
   if (!a.out.empty()) write_json(a.out + "/summary.json");
   if (a.save_trajectories)

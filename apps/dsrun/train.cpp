@@ -9,6 +9,7 @@
 #include <sstream>
 
 #include "commands.hpp"
+#include "diffusolve/files.hpp"
 #include "diffusolve/loader.hpp"
 #include "diffusolve/provenance.hpp"
 
@@ -85,7 +86,7 @@ void write_loss_svg(const std::string& csv_path, const std::string& svg_path,
       << colours[q % 6] << "'>" << names[c] << "</text>\n";
   }
   s << "</svg>\n";
-  write_file_atomic(svg_path, s.str());
+  ds::write_text_atomic(svg_path, s.str());
 }
 
 }  // namespace

@@ -1,60 +1,20 @@
 #include "diffusolve/dataset.hpp"
 
-#include <fcntl.h>
-#include <hdf5.h>
 #include <unistd.h>
 
 #include <algorithm>
 #include <cstring>
 #include <functional>
 
+#include "diffusolve/files.hpp"
+#include "hdf5_util.hpp"
+
 namespace ds {
 namespace {
 
-// RAII for HDF5 identifiers.
-class Id {
- public:
-  Id() = default;
-  Id(hid_t id, herr_t (*close)(hid_t)) : id_(id), close_(close) {}
-  Id(Id&& o) noexcept : id_(o.id_), close_(o.close_) { o.id_ = -1; }
-  Id& operator=(Id&& o) noexcept {
-    std::swap(id_, o.id_);
-    std::swap(close_, o.close_);
-    return *this;
-  }
-  ~Id() {
-    if (id_ >= 0 && close_) close_(id_);
-  }
-  operator hid_t() const { return id_; }
-  bool ok() const { return id_ >= 0; }
-
- private:
-  hid_t id_ = -1;
-  herr_t (*close_)(hid_t) = nullptr;
-};
-
-void quiet_hdf5() {
-  static const bool once = [] {
-    H5Eset_auto2(H5E_DEFAULT, nullptr, nullptr);
-    return true;
-  }();
-  (void)once;
-}
-
-// The innermost message of HDF5's error stack ("file signature not found", ...).
-std::string hdf5_error() {
-  std::string msg;
-  H5Ewalk2(
-      H5E_DEFAULT, H5E_WALK_DOWNWARD,
-      [](unsigned n, const H5E_error2_t* e, void* data) -> herr_t {
-        auto* m = static_cast<std::string*>(data);
-        if (n == 0 && e->desc) *m = e->desc;
-        return 0;
-      },
-      &msg);
-  H5Eclear2(H5E_DEFAULT);
-  return msg.empty() ? "HDF5 error" : msg;
-}
+using hdf5::hdf5_error;
+using hdf5::Id;
+using hdf5::quiet_hdf5;
 
 struct Reader {
   std::string path;
@@ -441,17 +401,7 @@ void write_dataset(const std::string& path, const Dataset& d, const WriteOptions
     w.str_attr("status_names", names);
     if (H5Fflush(f, H5F_SCOPE_GLOBAL) < 0) w.fail("flush");
   }
-  // fsync the finished file, then rename it over the destination (atomic on POSIX).
-  const int fd = ::open(tmp.c_str(), O_RDONLY | O_CLOEXEC);
-  if (fd >= 0) {
-    ::fsync(fd);
-    ::close(fd);
-  }
-  if (std::rename(tmp.c_str(), path.c_str()) != 0) {
-    const std::string why = std::strerror(errno);
-    ::unlink(tmp.c_str());
-    throw InvalidInput("cannot write dataset " + path + ": rename failed (" + why + ")");
-  }
+  replace_file(tmp, path);  // fsync + atomic rename
 }
 
 }  // namespace ds

@@ -1,25 +1,19 @@
 #include "diffusolve/model_file.hpp"
 
-#include <fcntl.h>
-#include <hdf5.h>
 #include <unistd.h>
 
 #include <cerrno>
 #include <cstring>
 #include <numeric>
 
+#include "diffusolve/files.hpp"
 #include "diffusolve/types.hpp"
+#include "hdf5_util.hpp"
 
 namespace ds {
 namespace {
 
-struct Closer {
-  hid_t id;
-  herr_t (*close)(hid_t);
-  ~Closer() {
-    if (id >= 0) close(id);
-  }
-};
+using hdf5::Id;
 
 std::string escape(const std::string& name) {  // '/' would make groups
   std::string s = name;
@@ -49,29 +43,29 @@ const ModelArray* ModelFile::find(const std::string& name) const {
 }
 
 void write_model_file(const std::string& path, const ModelFile& m) {
-  H5Eset_auto2(H5E_DEFAULT, nullptr, nullptr);
+  hdf5::quiet_hdf5();
   const std::string tmp = path + ".tmp-" + std::to_string(::getpid());
   const auto fail = [&](const std::string& what) {
     ::unlink(tmp.c_str());
     throw InvalidInput("cannot write model file " + path + ": " + what);
   };
   {
-    Closer f{H5Fcreate(tmp.c_str(), H5F_ACC_TRUNC, H5P_DEFAULT, H5P_DEFAULT), H5Fclose};
-    if (f.id < 0) fail("cannot create " + tmp);
+    Id f{H5Fcreate(tmp.c_str(), H5F_ACC_TRUNC, H5P_DEFAULT, H5P_DEFAULT), H5Fclose};
+    if (f < 0) fail("cannot create " + tmp);
     std::map<std::string, std::string> attrs = m.attrs;
     attrs["schema"] = "diffusolve-model";
     attrs["schema_version"] = std::to_string(kModelSchemaVersion);
     for (const auto& [k, v] : attrs) {
-      Closer t{H5Tcopy(H5T_C_S1), H5Tclose};
-      H5Tset_size(t.id, std::max<std::size_t>(1, v.size()));
-      Closer sp{H5Screate(H5S_SCALAR), H5Sclose};
-      Closer a{H5Acreate2(f.id, k.c_str(), t.id, sp.id, H5P_DEFAULT, H5P_DEFAULT), H5Aclose};
+      Id t{H5Tcopy(H5T_C_S1), H5Tclose};
+      H5Tset_size(t, std::max<std::size_t>(1, v.size()));
+      Id sp{H5Screate(H5S_SCALAR), H5Sclose};
+      Id a{H5Acreate2(f, k.c_str(), t, sp, H5P_DEFAULT, H5P_DEFAULT), H5Aclose};
       std::string buf = v;
       buf.resize(std::max<std::size_t>(1, v.size()), '\0');
-      if (a.id < 0 || H5Awrite(a.id, t.id, buf.data()) < 0) fail("attribute " + k);
+      if (a < 0 || H5Awrite(a, t, buf.data()) < 0) fail("attribute " + k);
     }
-    Closer g{H5Gcreate2(f.id, "params", H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT), H5Gclose};
-    if (g.id < 0) fail("group params");
+    Id g{H5Gcreate2(f, "params", H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT), H5Gclose};
+    if (g < 0) fail("group params");
     for (const auto& arr : m.arrays) {
       const auto count =
           std::accumulate(arr.shape.begin(), arr.shape.end(), std::int64_t{1}, std::multiplies<>());
@@ -80,54 +74,47 @@ void write_model_file(const std::string& path, const ModelFile& m) {
              " values for its shape");
       std::vector<hsize_t> dims(arr.shape.begin(), arr.shape.end());
       if (dims.empty()) dims.push_back(1);
-      Closer sp{H5Screate_simple(static_cast<int>(dims.size()), dims.data(), nullptr), H5Sclose};
-      Closer d{H5Dcreate2(g.id, escape(arr.name).c_str(), H5T_IEEE_F32LE, sp.id, H5P_DEFAULT,
-                          H5P_DEFAULT, H5P_DEFAULT),
-               H5Dclose};
-      if (d.id < 0 || (count > 0 && H5Dwrite(d.id, H5T_NATIVE_FLOAT, H5S_ALL, H5S_ALL, H5P_DEFAULT,
-                                             arr.data.data()) < 0))
+      Id sp{H5Screate_simple(static_cast<int>(dims.size()), dims.data(), nullptr), H5Sclose};
+      Id d{H5Dcreate2(g, escape(arr.name).c_str(), H5T_IEEE_F32LE, sp, H5P_DEFAULT, H5P_DEFAULT,
+                      H5P_DEFAULT),
+           H5Dclose};
+      if (d < 0 || (count > 0 && H5Dwrite(d, H5T_NATIVE_FLOAT, H5S_ALL, H5S_ALL, H5P_DEFAULT,
+                                          arr.data.data()) < 0))
         fail("array " + arr.name);
     }
-    if (H5Fflush(f.id, H5F_SCOPE_GLOBAL) < 0) fail("flush");
+    if (H5Fflush(f, H5F_SCOPE_GLOBAL) < 0) fail("flush");
   }
-  const int fd = ::open(tmp.c_str(), O_RDONLY | O_CLOEXEC);
-  if (fd >= 0) {
-    ::fsync(fd);
-    ::close(fd);
-  }
-  if (std::rename(tmp.c_str(), path.c_str()) != 0)
-    fail(std::string("rename: ") + std::strerror(errno));
+  replace_file(tmp, path);  // fsync + atomic rename
 }
 
 namespace {
 
 ModelFile read_unchecked(const std::string& path) {
-  H5Eset_auto2(H5E_DEFAULT, nullptr, nullptr);
+  hdf5::quiet_hdf5();
   const auto fail = [&](const std::string& what) -> InvalidInput {
     return InvalidInput("model file " + path + ": " + what);
   };
   if (::access(path.c_str(), R_OK) != 0)
     throw fail(std::string("cannot read the file (") + std::strerror(errno) + ")");
   if (H5Fis_hdf5(path.c_str()) <= 0) throw fail("not an HDF5 file (corrupt or truncated?)");
-  Closer f{H5Fopen(path.c_str(), H5F_ACC_RDONLY, H5P_DEFAULT), H5Fclose};
-  if (f.id < 0) throw fail("cannot open as HDF5 (corrupt or truncated?)");
+  Id f{H5Fopen(path.c_str(), H5F_ACC_RDONLY, H5P_DEFAULT), H5Fclose};
+  if (f < 0) throw fail("cannot open as HDF5 (corrupt or truncated?)");
   ModelFile m;
   H5O_info_t oinfo;
-  if (H5Oget_info(f.id, &oinfo) < 0) throw fail("cannot read the root object");
+  if (H5Oget_info(f, &oinfo) < 0) throw fail("cannot read the root object");
   for (hsize_t i = 0; i < oinfo.num_attrs; ++i) {
-    Closer a{H5Aopen_by_idx(f.id, ".", H5_INDEX_NAME, H5_ITER_INC, i, H5P_DEFAULT, H5P_DEFAULT),
-             H5Aclose};
-    if (a.id < 0) throw fail("cannot read attribute " + std::to_string(i));
+    Id a{H5Aopen_by_idx(f, ".", H5_INDEX_NAME, H5_ITER_INC, i, H5P_DEFAULT, H5P_DEFAULT), H5Aclose};
+    if (a < 0) throw fail("cannot read attribute " + std::to_string(i));
     char name[256] = {0};
-    H5Aget_name(a.id, sizeof name - 1, name);
-    Closer t{H5Aget_type(a.id), H5Tclose};
-    if (H5Tget_class(t.id) != H5T_STRING || H5Tis_variable_str(t.id) > 0) continue;
-    const std::size_t size = H5Tget_size(t.id);
+    H5Aget_name(a, sizeof name - 1, name);
+    Id t{H5Aget_type(a), H5Tclose};
+    if (H5Tget_class(t) != H5T_STRING || H5Tis_variable_str(t) > 0) continue;
+    const std::size_t size = H5Tget_size(t);
     if (size > (1u << 24)) throw fail(std::string("attribute ") + name + " is too large");
-    Closer mem{H5Tcopy(H5T_C_S1), H5Tclose};
-    H5Tset_size(mem.id, size + 1);
+    Id mem{H5Tcopy(H5T_C_S1), H5Tclose};
+    H5Tset_size(mem, size + 1);
     std::string v(size + 1, '\0');
-    if (H5Aread(a.id, mem.id, v.data()) < 0) throw fail(std::string("attribute ") + name);
+    if (H5Aread(a, mem, v.data()) < 0) throw fail(std::string("attribute ") + name);
     v.resize(std::strlen(v.c_str()));
     m.attrs[name] = v;
   }
@@ -136,22 +123,22 @@ ModelFile read_unchecked(const std::string& path) {
   if (m.attrs["schema_version"] != std::to_string(kModelSchemaVersion))
     throw fail("schema version " + m.attrs["schema_version"] + ", this diffusolve reads version " +
                std::to_string(kModelSchemaVersion));
-  Closer g{H5Gopen2(f.id, "params", H5P_DEFAULT), H5Gclose};
-  if (g.id < 0) throw fail("missing group 'params'");
+  Id g{H5Gopen2(f, "params", H5P_DEFAULT), H5Gclose};
+  if (g < 0) throw fail("missing group 'params'");
   H5G_info_t ginfo;
-  if (H5Gget_info(g.id, &ginfo) < 0) throw fail("cannot list 'params'");
+  if (H5Gget_info(g, &ginfo) < 0) throw fail("cannot list 'params'");
   for (hsize_t i = 0; i < ginfo.nlinks; ++i) {
     char name[512] = {0};
-    if (H5Lget_name_by_idx(g.id, ".", H5_INDEX_NAME, H5_ITER_INC, i, name, sizeof name - 1,
+    if (H5Lget_name_by_idx(g, ".", H5_INDEX_NAME, H5_ITER_INC, i, name, sizeof name - 1,
                            H5P_DEFAULT) < 0)
       throw fail("cannot list 'params'");
-    Closer d{H5Dopen2(g.id, name, H5P_DEFAULT), H5Dclose};
-    if (d.id < 0) throw fail(std::string("cannot open array ") + name);
-    Closer sp{H5Dget_space(d.id), H5Sclose};
-    const int rank = H5Sget_simple_extent_ndims(sp.id);
+    Id d{H5Dopen2(g, name, H5P_DEFAULT), H5Dclose};
+    if (d < 0) throw fail(std::string("cannot open array ") + name);
+    Id sp{H5Dget_space(d), H5Sclose};
+    const int rank = H5Sget_simple_extent_ndims(sp);
     if (rank < 1 || rank > 8) throw fail(std::string("array ") + name + " has a bad rank");
     std::vector<hsize_t> dims(static_cast<std::size_t>(rank));
-    H5Sget_simple_extent_dims(sp.id, dims.data(), nullptr);
+    H5Sget_simple_extent_dims(sp, dims.data(), nullptr);
     ModelArray arr;
     arr.name = unescape(name);
     std::uint64_t count = 1;
@@ -163,7 +150,7 @@ ModelFile read_unchecked(const std::string& path) {
     }
     arr.data.resize(count);
     if (count > 0 &&
-        H5Dread(d.id, H5T_NATIVE_FLOAT, H5S_ALL, H5S_ALL, H5P_DEFAULT, arr.data.data()) < 0)
+        H5Dread(d, H5T_NATIVE_FLOAT, H5S_ALL, H5S_ALL, H5P_DEFAULT, arr.data.data()) < 0)
       throw fail(std::string("array ") + name + " cannot be read (truncated or corrupt)");
     m.arrays.push_back(std::move(arr));
   }

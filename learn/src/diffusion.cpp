@@ -327,15 +327,24 @@ void DiffusionGenerator::train(const Task& task, const TrainRequest& req,
   TrainHooks hooks;
   hooks.parts = constrained_ ? std::vector<std::string>{"diffusion", "violation"}
                              : std::vector<std::string>{"diffusion"};
+  // Forward process q(x_t | x_0): a step t in 1..K per row, the noise, alpha_bar_t and x_t.
+  struct Noised {
+    torch::Tensor t, eps, abt, xt;
+  };
+  const auto noise = [&](const torch::Tensor& x0, at::Generator& g) {
+    Noised q;
+    q.t = torch::randint(1, arch.diffusion_steps + 1, {x0.size(0)}, g,
+                         torch::TensorOptions().dtype(torch::kLong))
+              .to(device);
+    q.eps = torch::randn(x0.sizes(), g, torch::TensorOptions()).to(device);
+    q.abt = ab.index_select(0, q.t - 1).unsqueeze(1);
+    q.xt = q.abt.sqrt() * x0 + (1 - q.abt).sqrt() * q.eps;
+    return q;
+  };
   hooks.step = [&](const torch::Tensor& x0, const torch::Tensor& y, at::Generator& g) {
     net->train();
     const auto B = x0.size(0);
-    torch::Tensor t = torch::randint(1, arch.diffusion_steps + 1, {B}, g,
-                                     torch::TensorOptions().dtype(torch::kLong))
-                          .to(device);
-    torch::Tensor eps = torch::randn(x0.sizes(), g, torch::TensorOptions()).to(device);
-    torch::Tensor abt = ab.index_select(0, t - 1).unsqueeze(1);
-    torch::Tensor xt = abt.sqrt() * x0 + (1 - abt).sqrt() * eps;
+    const auto [t, eps, abt, xt] = noise(x0, g);
     torch::Tensor drop = (torch::rand({B}, g) < p_uncond).to(device);
     torch::Tensor pred = net->forward(xt, t - 1, y, drop);
     torch::Tensor l_diff = torch::mse_loss(pred, eps);
@@ -372,14 +381,8 @@ void DiffusionGenerator::train(const Task& task, const TrainRequest& req,
     torch::NoGradGuard ng;
     ema->eval();
     at::Generator gv = make_generator(derive_seed(req.seed, 0xFA11ull));
-    const auto B = vx.size(0);
-    torch::Tensor t = torch::randint(1, arch.diffusion_steps + 1, {B}, gv,
-                                     torch::TensorOptions().dtype(torch::kLong))
-                          .to(device);
-    torch::Tensor eps = torch::randn(vx.sizes(), gv, torch::TensorOptions()).to(device);
-    torch::Tensor abt = ab.index_select(0, t - 1).unsqueeze(1);
-    torch::Tensor xt = abt.sqrt() * vx + (1 - abt).sqrt() * eps;
-    torch::Tensor keep_all = torch::zeros({B}, torch::kBool).to(device);
+    const auto [t, eps, abt, xt] = noise(vx, gv);
+    torch::Tensor keep_all = torch::zeros({vx.size(0)}, torch::kBool).to(device);
     return torch::mse_loss(ema->forward(xt, t - 1, vy, keep_all), eps).item<double>();
   };
   hooks.make_file = make_file;

@@ -10,6 +10,7 @@
 #include <fstream>
 #include <nlohmann/json.hpp>
 
+#include "diffusolve/files.hpp"
 #include "diffusolve/loader.hpp"
 #include "diffusolve/pipeline.hpp"
 #include "diffusolve/provenance.hpp"
@@ -298,13 +299,8 @@ void run_training(const TrainRequest& req, const TrainingData& data, const std::
     for (const auto& part : p.parts) csv.append(",").append(std::to_string(part.second));
     csv.append(",").append(std::to_string(p.validation_loss));
     csv.append(",").append(std::to_string(p.elapsed_s)).append("\n");
-    {  // the curve first: a kill before the checkpoint leaves one extra line, dropped on resume
-      const std::string tmp = csv_path + ".tmp";
-      std::ofstream out(tmp, std::ios::trunc);
-      out << csv;
-      out.close();
-      std::rename(tmp.c_str(), csv_path.c_str());
-    }
+    // The curve first: a kill before the checkpoint leaves one extra line, dropped on resume.
+    write_text_atomic(csv_path, csv);
     write_model_file(ckpt, hooks.make_file(true, epoch + 1));
     if (progress) progress(p);
   }
