@@ -3,7 +3,7 @@
 # raw-sample violation (Table 3: mean +- std, q25, median, raw feasible ratio) and, after
 # solving, the feasible-optimal ratio and time to solution (q25, speedup over uniform).
 #   TASKS (default "two_car quadrotor cr3bp")  GENERATORS (default "uniform optimal-uniform
-#   cvae-lstm dm cdm")  SOLVER (default ipopt)  SAMPLES (default 600)  SEED (1)
+#   cvae-lstm dm cdm")  SOLVER (default: the task's protocol solver)  SAMPLES (default 600)  SEED (1)
 #   MODEL_DIR (default: the shipped data/<task>/<generator>.h5)  EXTRA (more dsrun flags)
 #   BUILD_DIR (default build). Prints one table per task; JSON summaries in $OUT (default a
 #   temporary directory).
@@ -12,16 +12,17 @@ cd "$(dirname "$0")/.."
 build=${BUILD_DIR:-build}
 tasks=${TASKS:-"two_car quadrotor cr3bp"}
 gens=${GENERATORS:-"uniform optimal-uniform cvae-lstm dm cdm"}
-solver=${SOLVER:-ipopt} samples=${SAMPLES:-600} seed=${SEED:-1}
+solver=${SOLVER:-} samples=${SAMPLES:-600} seed=${SEED:-1}
 out=${OUT:-$(mktemp -d /tmp/ds_gbench_XXXXXX)}
 mkdir -p "$out"
 echo "machine: $(nproc) cores, $(grep -m1 'model name' /proc/cpuinfo | cut -d: -f2 | sed 's/^ //'), git $(git rev-parse --short HEAD 2>/dev/null || echo unknown)"
 for task in $tasks; do
-  echo "task $task, solver $solver, $samples samples, seed $seed"
+  echo "task $task, solver ${solver:-(protocol)}, $samples samples, seed $seed${EXTRA:+, $EXTRA}"
   for g in $gens; do
     model=()
     if [ -n "${MODEL_DIR:-}" ] && [ -f "$MODEL_DIR/$task/$g.h5" ]; then model=(--model "$MODEL_DIR/$task/$g.h5"); fi
-    if ! "$build/dsrun" --task "$task" --generator "$g" "${model[@]}" --solver "$solver" \
+    [ -n "$solver" ] && model+=(--solver "$solver")
+    if ! "$build/dsrun" --task "$task" --generator "$g" "${model[@]}" \
         --samples "$samples" --seed "$seed" -q --json "$out/$task-$g.json" ${EXTRA:-} 2> "$out/$task-$g.err"; then
       echo "  $g: failed ($(head -c 200 "$out/$task-$g.err"))"
     fi

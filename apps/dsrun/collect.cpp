@@ -186,8 +186,8 @@ int cmd_collect(const Args& a, const std::string& command_line) {
                {"generator_provenance", generator->provenance()},
                {"seed", a.seed},
                {"guesses", a.guesses},
-               {"time_limit_s", a.time_limit},
-               {"hard_timeout_s", hard_timeout(a)},
+               {"time_limit_s", loaded.time_limit},
+               {"hard_timeout_s", hard_timeout(a, loaded.time_limit)},
                {"feas_tol", a.feas_tol}};
   json cj = json::array();
   for (const auto& y : conditions) {
@@ -224,7 +224,7 @@ int cmd_collect(const Args& a, const std::string& command_line) {
   info.machine = machine_json().dump();
   info.shard_index = user_shard.index;
   info.shard_count = user_shard.count;
-  info.time_limit_s = a.time_limit;
+  info.time_limit_s = loaded.time_limit;
   info.feas_tol = a.feas_tol;
   state.conditions = conditions;
 
@@ -287,14 +287,14 @@ int cmd_collect(const Args& a, const std::string& command_line) {
 
   SignalGuard signals;
   ds::SolveContext ctx;
-  ctx.time_limit_s = a.time_limit;
+  ctx.time_limit_s = loaded.time_limit;
   ctx.hint = generator->hint();
   ds::VerifyOptions vo;
   vo.constraint_tol = a.feas_tol;
   ds::PoolOptions po;
   po.workers = a.jobs;
   po.in_process = a.in_process;
-  po.hard_timeout_s = hard_timeout(a);
+  po.hard_timeout_s = hard_timeout(a, loaded.time_limit);
   po.cancel = &g_stop;
   ds::WorkerPool pool([&](const ds::Job& j) { return ds::solve_job(*task, *solver, j, ctx, vo); },
                       po);

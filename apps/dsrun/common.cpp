@@ -27,7 +27,12 @@ void set_file_option(ds::Generator& g, const std::string& option, const std::str
 Loaded load_plugins(const Args& a) {
   Loaded l;
   l.task = ds::load_task(a.task, &l.task_info);
-  l.solver = ds::load_solver(a.solver, &l.solver_info);
+  const ds::TaskSpec& spec = l.task->spec();
+  // The task's protocol solver and time limit stand in for flags that were not given.
+  l.solver = ds::load_solver(
+      a.has_solver || spec.protocol_solver.empty() ? a.solver : spec.protocol_solver,
+      &l.solver_info);
+  l.time_limit = a.has_time_limit ? a.time_limit : spec.protocol_time_limit;
   l.generator = ds::load_generator(a.generator, &l.generator_info);
   apply_options(*l.task, a.task_opts, "--task-opt");
   apply_options(*l.solver, a.solver_opts, "--solver-opt");
@@ -116,8 +121,8 @@ void check_run_flags(const Args& a) {
   if (!(a.feas_tol > 0)) throw ds::InvalidInput("--feas-tol: expected a positive number");
 }
 
-double hard_timeout(const Args& a) {
-  return a.hard_timeout >= 0 ? a.hard_timeout : (a.time_limit > 0 ? a.time_limit * 1.5 + 1.0 : 0.0);
+double hard_timeout(const Args& a, double time_limit) {
+  return a.hard_timeout >= 0 ? a.hard_timeout : (time_limit > 0 ? time_limit * 1.5 + 1.0 : 0.0);
 }
 
 }  // namespace dsrun

@@ -24,9 +24,11 @@ struct Args {
   std::vector<std::string> condition;
   int jobs = 0;
   bool in_process = false;
+  bool raw_only = false;  // run: verify the raw samples only, no solver (Table 3)
   std::string out, json_file, records_format = "jsonl";
   std::vector<std::string> solver_opts, task_opts, generator_opts;
   double time_limit = 0.0;
+  bool has_solver = false, has_time_limit = false;  // given on the command line
   double hard_timeout = -1.0;
   double feas_tol = 1e-5;
   bool no_progress = false;
@@ -63,6 +65,8 @@ struct Loaded {
   std::shared_ptr<ds::Solver> solver;
   std::shared_ptr<ds::Generator> generator;
   ds::PluginDescription task_info, solver_info, generator_info;
+  /// --time-limit, else the task's protocol_time_limit.
+  double time_limit = 0.0;
 };
 Loaded load_plugins(const Args& a);
 
@@ -80,6 +84,6 @@ std::vector<ds::Vec> explicit_conditions(const std::vector<std::string>& texts,
 /// Common checks of --jobs, --time-limit, --feas-tol.
 void check_run_flags(const Args& a);
 /// Hard cut-off: --hard-timeout, else 1.5 x --time-limit + 1 s, else none.
-double hard_timeout(const Args& a);
+double hard_timeout(const Args& a, double time_limit);
 
 }  // namespace dsrun

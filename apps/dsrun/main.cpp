@@ -299,6 +299,8 @@ int cmd_info(const Args& a, bool task_given, bool solver_given, bool generator_g
               << s.protocol_seed << ")";
     if (s.objective_threshold < 1e299)
       std::cout << ", training filter J <= " << s.objective_threshold;
+    if (!s.protocol_solver.empty()) std::cout << ", solver " << s.protocol_solver;
+    if (s.protocol_time_limit > 0) std::cout << ", time limit " << s.protocol_time_limit << " s";
     std::cout << "\nvariable bounds:\n";
     print_bounds(s.lower, s.upper, s.variable_names);
     std::cout << "condition box:\n";
@@ -337,6 +339,7 @@ void print_summary(const ds::ExperimentSummary& s, const std::string& header) {
   };
   row("time to solution", s.time_s, "s (sampling + solving)");
   row("solve time", s.solve_time_s, "s");
+  std::printf("  %-24s %.4g s for %d samples\n", "sampling", s.sampling_time_s, s.samples);
   row("iterations", s.iterations, "");
   std::printf("  %-24s %.6g\n", "best objective", s.best_objective);
   std::printf("  %-24s samples %.3f, solutions %.3f\n", "Vendi score", s.vendi_samples,
@@ -390,11 +393,12 @@ int cmd_run(const Args& a, const std::string& command_line) {
   }
   req.samples = a.samples;
   req.seed = a.seed;
-  req.context.time_limit_s = a.time_limit;
+  req.context.time_limit_s = loaded.time_limit;
   req.verify.constraint_tol = a.feas_tol;
   req.pool.workers = a.jobs;
   req.pool.in_process = a.in_process;
-  req.pool.hard_timeout_s = dsrun::hard_timeout(a);
+  req.solve = !a.raw_only;
+  req.pool.hard_timeout_s = dsrun::hard_timeout(a, loaded.time_limit);
 
   if (!a.out.empty()) {
     ::mkdir(a.out.c_str(), 0755);
@@ -432,7 +436,7 @@ int cmd_run(const Args& a, const std::string& command_line) {
       {"solver_options", options_json(solver->options())},
       {"generator_options", options_json(generator->options())},
       {"generator_provenance", generator->provenance()},
-      {"time_limit_s", a.time_limit},
+      {"time_limit_s", loaded.time_limit},
       {"hard_timeout_s", req.pool.hard_timeout_s},
       {"verify",
        {{"constraint_tol", req.verify.constraint_tol}, {"bound_tol", req.verify.bound_tol}}},
@@ -467,6 +471,8 @@ int cmd_run(const Args& a, const std::string& command_line) {
       {"status_counts", s.status_counts},
       {"converged_but_infeasible", s.converged_infeasible},
       {"wall_time_s", s.wall_time_s},
+      {"sampling_time_s", s.sampling_time_s},
+      {"raw_only", a.raw_only},
       {"solves_per_second", s.wall_time_s > 0 ? s.samples / s.wall_time_s : 0.0},
       {"per_condition", conds},
       {"provenance", prov},
@@ -506,8 +512,9 @@ int main(int argc, char** argv) {
   auto* task_opt = app.add_option(
       "--task", a.task, "Task plugin: a path (plugins/libtwo_car.so) or a name (two_car)");
   auto* solver_opt =
-      app.add_option("--solver", a.solver, "Solver plugin: ipopt or slsqp, or a path")
-          ->capture_default_str();
+      app.add_option("--solver", a.solver,
+                     "Solver plugin: ipopt or slsqp, or a path (default: the task's protocol "
+                     "solver, else ipopt)");
   auto* gen_opt =
       app.add_option("--generator", a.generator, "Generator plugin: uniform, ..., or a path")
           ->capture_default_str();
@@ -522,6 +529,9 @@ int main(int argc, char** argv) {
   app.add_option("--jobs,-j", a.jobs, "Worker processes (default: number of cores)");
   app.add_flag("--in-process", a.in_process,
                "Solve in the dsrun process (debugging; no crash isolation)");
+  app.add_flag("--raw-only", a.raw_only,
+               "Only sample and verify the raw guesses (raw violation, raw feasible ratio); no "
+               "solver runs");
   app.add_option(
       "--out", a.out,
       "run: directory for records and summary.json; collect, data: the output dataset file");
@@ -532,8 +542,10 @@ int main(int argc, char** argv) {
                  "Solver option NAME=VALUE (repeatable; dsrun info --solver S lists them)");
   app.add_option("--task-opt", a.task_opts, "Task option NAME=VALUE (repeatable)");
   app.add_option("--generator-opt", a.generator_opts, "Generator option NAME=VALUE (repeatable)");
-  app.add_option("--time-limit", a.time_limit,
-                 "Per-solve time limit in seconds for the solver (0 = none)");
+  auto* time_limit_opt = app.add_option(
+      "--time-limit", a.time_limit,
+      "Per-solve time limit in seconds for the solver (0 = none; default: the task's protocol "
+      "limit, else none)");
   app.add_option("--hard-timeout", a.hard_timeout,
                  "Kill a worker whose solve runs longer (s; default 1.5 x time limit + 1, none "
                  "without a time limit)");
@@ -623,6 +635,8 @@ int main(int argc, char** argv) {
   }
   a.has_max_objective = max_obj->count() > 0;
   a.has_lambda = lambda_opt->count() > 0;
+  a.has_solver = solver_opt->count() > 0;
+  a.has_time_limit = time_limit_opt->count() > 0;
   try {
     if (*list) return cmd_list();
     if (*plot) return cmd_plot(a);

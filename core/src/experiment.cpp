@@ -51,8 +51,25 @@ ExperimentResult run_experiment(const Task& task, Generator& generator, const So
 
   SolveContext ctx = req.context;
   ctx.hint = generator.hint();
-  WorkerPool pool([&](const Job& j) { return solve_job(task, solver, j, ctx, req.verify); },
-                  req.pool);
+  const auto verify_only = [&](const Job& j) {
+    JobResult r;
+    r.index = j.index;
+    r.result.status = SolveStatus::kNotSolved;
+    r.result.x = j.x0;
+    try {
+      r.raw = verify(task, j.y, j.x0, req.verify);
+    } catch (const std::exception& e) {
+      r.raw.max_violation = r.raw.violation = std::numeric_limits<double>::quiet_NaN();
+      r.error = std::string("verifying the initial guess: ") + e.what();
+    }
+    r.final = r.raw;
+    return r;
+  };
+  WorkerPool pool(
+      [&](const Job& j) {
+        return req.solve ? solve_job(task, solver, j, ctx, req.verify) : verify_only(j);
+      },
+      req.pool);
   int successes = 0;
   pool.run(jobs, [&](const JobResult& r, std::size_t done) {
     ExperimentRecord& rec = out.records.at(static_cast<std::size_t>(r.index));
@@ -80,6 +97,7 @@ ExperimentSummary summarise(const std::vector<ExperimentRecord>& records,
   std::vector<std::vector<const ExperimentRecord*>> by_condition(nc);
   for (const auto& r : records) {
     if (r.condition >= 0 && r.condition < nc) by_condition[r.condition].push_back(&r);
+    s.sampling_time_s += r.sample_time_s;
     ++s.status_counts[std::string(to_string(r.job.result.status))];
     if (r.job.result.status == SolveStatus::kConverged && !r.job.final.feasible)
       ++s.converged_infeasible;

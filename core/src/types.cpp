@@ -6,7 +6,7 @@
 
 namespace ds {
 namespace {
-constexpr std::array<std::pair<SolveStatus, std::string_view>, 9> kStatusNames{{
+constexpr std::array<std::pair<SolveStatus, std::string_view>, 10> kStatusNames{{
     {SolveStatus::kConverged, "converged"},
     {SolveStatus::kAcceptable, "acceptable"},
     {SolveStatus::kInfeasible, "infeasible"},
@@ -16,6 +16,7 @@ constexpr std::array<std::pair<SolveStatus, std::string_view>, 9> kStatusNames{{
     {SolveStatus::kError, "error"},
     {SolveStatus::kCrashed, "crashed"},
     {SolveStatus::kTimedOut, "timed_out"},
+    {SolveStatus::kNotSolved, "not_solved"},
 }};
 }  // namespace
 

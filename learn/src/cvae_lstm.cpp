@@ -97,12 +97,17 @@ CvaeLstmGenerator::CvaeLstmGenerator() : impl_(std::make_unique<Impl>()) {
       {"model", OptionType::kString, "",
        "model file (HDF5, from dsrun train); empty: the shipped default <task>/cvae-lstm.h5"},
       {"threads", OptionType::kInt, "0", "LibTorch threads (0: every core)", {}, 0, 1024},
+      hint_option("near_optimal"),
       {"beta", OptionType::kDouble, "0.01", "training: weight of the KL term", {}, 0.0, 100.0},
       {"hidden", OptionType::kInt, "128", "training: width of the MLPs and the LSTM", {}, 8, 4096},
   });
 }
 
 CvaeLstmGenerator::~CvaeLstmGenerator() = default;
+
+StartHint CvaeLstmGenerator::hint() const {
+  return hint_from(options_);
+}
 
 std::string CvaeLstmGenerator::provenance() const {
   return impl_->path.empty() ? std::string() : "model " + impl_->path + " sha256 " + impl_->sha;

@@ -132,7 +132,7 @@ struct DiffusionGenerator::Impl {
 
 DiffusionGenerator::DiffusionGenerator(bool constrained)
     : constrained_(constrained), impl_(std::make_unique<Impl>()) {
-  options_ = OptionSet({
+  std::vector<OptionSpec> specs = {
       {"model", OptionType::kString, "",
        "model file (HDF5, from dsrun train); empty: the shipped default <task>/" +
            std::string(constrained ? "cdm" : "dm") + ".h5 on the data search path"},
@@ -142,7 +142,15 @@ DiffusionGenerator::DiffusionGenerator(bool constrained)
        "ddpm: all K diffusion steps; ddim: `steps` strided deterministic steps",
        {"ddpm", "ddim"}},
       {"steps", OptionType::kInt, "50", "DDIM steps", {}, 1, 100000},
-      {"guidance", OptionType::kDouble, "5", "classifier-free guidance weight c", {}, 0.0, 100.0},
+      hint_option("near_optimal"),
+      {"guidance",
+       OptionType::kDouble,
+       "1",
+       "classifier-free guidance weight c: c * eps(x, k, y) + (1 - c) * eps(x, k, null) (paper "
+       "code: 5; 1, the conditional model alone, halves the raw violation on our models)",
+       {},
+       0.0,
+       100.0},
       {"threads", OptionType::kInt, "0", "LibTorch threads (0: every core)", {}, 0, 1024},
       {"device",
        OptionType::kString,
@@ -160,7 +168,25 @@ DiffusionGenerator::DiffusionGenerator(bool constrained)
        {},
        0.0,
        0.999999},
-  });
+  };
+  specs.push_back({"init", OptionType::kString, "",
+                   "training: start from the weights of this dm or cdm model file (same task and "
+                   "architecture), e.g. a cdm fine-tuned from a dm"});
+  if (constrained) {
+    specs.push_back({"violation_grad_cap",
+                     OptionType::kDouble,
+                     "1",
+                     "training: the gradient of lambda * L_vio is scaled down to at most this "
+                     "multiple of the norm of the gradient of L_diff (0: no cap, the plain sum)",
+                     {},
+                     0.0,
+                     1e12});
+    specs.push_back({"violation_task_options", OptionType::kString, "{}",
+                     "training: JSON object of task options for the LibTorch companion that "
+                     "computes V, applied after the dataset's (e.g. {\"fixed_steps\":20} for a "
+                     "cheaper cr3bp rollout)"});
+  }
+  options_ = OptionSet(std::move(specs));
 }
 
 DiffusionGenerator::~DiffusionGenerator() = default;
@@ -168,6 +194,10 @@ DiffusionGenerator::~DiffusionGenerator() = default;
 std::string DiffusionGenerator::provenance() const {
   if (impl_->model_path.empty()) return {};
   return "model " + impl_->model_path + " sha256 " + impl_->model_sha;
+}
+
+StartHint DiffusionGenerator::hint() const {
+  return hint_from(options_);
 }
 
 void DiffusionGenerator::prepare(const Task& task) {
@@ -211,6 +241,11 @@ Mat DiffusionGenerator::generate(const Task& task, const Vec& y, int count, std:
   torch::Tensor x = torch::randn({count, n}, g, f32).to(device);
   const auto ab = s.sched->alpha_bar, al = s.sched->alpha, be = s.sched->beta;
   const auto eps_at = [&](const torch::Tensor& xt, int t) {
+    if (c == 1.0) {  // the conditional noise alone: half the work
+      torch::Tensor tt =
+          torch::full({count}, t - 1, torch::TensorOptions().dtype(torch::kLong)).to(device);
+      return s.net->forward(xt, tt, y2.narrow(0, 0, count), drop.narrow(0, 0, count));
+    }
     torch::Tensor tt =
         torch::full({2 * count}, t - 1, torch::TensorOptions().dtype(torch::kLong)).to(device);
     torch::Tensor e = s.net->forward(torch::cat({xt, xt}, 0), tt, y2, drop);
@@ -268,6 +303,7 @@ void DiffusionGenerator::train(const Task& task, const TrainRequest& req,
   const int batch = req.batch > 0 ? req.batch : (constrained_ ? 1024 : 256);
   const double lr = req.lr > 0 ? req.lr : 1e-3;
   const double lambda = constrained_ ? (req.lambda >= 0 ? req.lambda : 1.0) : 0.0;
+  const double grad_cap = constrained_ ? options_.get_double("violation_grad_cap") : 0.0;
   set_threads(req.threads);
   const torch::Device device = pick_device(req.device);
 
@@ -278,6 +314,8 @@ void DiffusionGenerator::train(const Task& task, const TrainRequest& req,
           "generator 'cdm' needs the task plugin's path (for its LibTorch companion)");
     tt = load_torch_task(req.task_plugin);
     apply_json_options(tt->task(), data.info.task_options, "dataset " + req.data + " task_options");
+    apply_json_options(tt->task(), options_.get_string("violation_task_options"),
+                       "--generator-opt violation_task_options");
   }
 
   torch::manual_seed(static_cast<std::uint64_t>(req.seed));
@@ -285,6 +323,24 @@ void DiffusionGenerator::train(const Task& task, const TrainRequest& req,
   Denoiser ema(arch);
   net->to(device);
   ema->to(device);
+  const std::string init = options_.get_string("init");
+  if (!init.empty()) {
+    // Both the trained and the averaged weights start from the given model's (EMA) weights.
+    const ModelFile m = read_model_file(init, {}, task.name());
+    const std::string g = m.attr("generator");
+    if (g != "dm" && g != "cdm")
+      throw InvalidInput("--generator-opt init=" + init + ": a " + g +
+                         " model, expected a dm or cdm model");
+    const std::pair<const char*, int> dims[] = {{"hidden", arch.hidden},
+                                                {"blocks", arch.blocks},
+                                                {"embed", arch.embed},
+                                                {"diffusion_steps", arch.diffusion_steps}};
+    for (const auto& [a, value] : dims)
+      if (m.attr(a) != std::to_string(value))
+        throw InvalidInput("--generator-opt init=" + init + ": " + a + " = " + m.attr(a) +
+                           ", this training uses " + std::to_string(value));
+    load_module(*net, m, "net.", init);
+  }
   copy_parameters(*net, *ema);
   torch::optim::Adam opt(net->parameters(), torch::optim::AdamOptions(lr));
   Schedule sched(arch.diffusion_steps);
@@ -303,6 +359,11 @@ void DiffusionGenerator::train(const Task& task, const TrainRequest& req,
                           {"seed", req.seed},
                           {"validation", req.validation},
                           {"dataset_sha256", data.sha256}};
+  if (constrained_) {
+    hyper["violation_task_options"] = options_.get_string("violation_task_options");
+    hyper["violation_grad_cap"] = grad_cap;
+  }
+  if (!init.empty()) hyper["init_sha256"] = sha256_file(init);
   const std::string hyper_text = json_text(hyper);
   const auto make_file = [&](bool checkpoint, int epoch) {
     ModelFile m;
@@ -323,9 +384,9 @@ void DiffusionGenerator::train(const Task& task, const TrainRequest& req,
   const torch::Tensor vx = data.val_x.to(device), vy = data.val_y.to(device);
   data.train_x = data.train_x.to(device);
   data.train_y = data.train_y.to(device);
-  long long updates = 0;
+  long long updates = 0, nonfinite_rows = 0, skipped_updates = 0;
   TrainHooks hooks;
-  hooks.parts = constrained_ ? std::vector<std::string>{"diffusion", "violation"}
+  hooks.parts = constrained_ ? std::vector<std::string>{"diffusion", "violation", "weight"}
                              : std::vector<std::string>{"diffusion"};
   // Forward process q(x_t | x_0): a step t in 1..K per row, the noise, alpha_bar_t and x_t.
   struct Noised {
@@ -349,6 +410,7 @@ void DiffusionGenerator::train(const Task& task, const TrainRequest& req,
     torch::Tensor pred = net->forward(xt, t - 1, y, drop);
     torch::Tensor l_diff = torch::mse_loss(pred, eps);
     torch::Tensor loss = l_diff;
+    torch::Tensor l_vio;
     double vio = 0;
     if (constrained_ && lambda > 0) {
       // The condition is never dropped in L_vio: only rows that kept it.
@@ -356,23 +418,77 @@ void DiffusionGenerator::train(const Task& task, const TrainRequest& req,
       if (keep.numel() > 0) {
         torch::Tensor x0_hat =
             ((xt - (1 - abt).sqrt() * pred) / abt.sqrt()).index_select(0, keep).clamp(-1, 1);
-        torch::Tensor xb = data.norm.x_from_unit(x0_hat.to(torch::kCPU));
-        torch::Tensor yb = data.norm.y_from_unit(y.index_select(0, keep).to(torch::kCPU));
+        // V in double: a rollout (cr3bp) of a poor x0_hat loses too much in float32.
+        torch::Tensor xb = data.norm.x_from_unit(x0_hat.to(torch::kCPU)).to(torch::kFloat64);
+        torch::Tensor yb =
+            data.norm.y_from_unit(y.index_select(0, keep).to(torch::kCPU)).to(torch::kFloat64);
+        torch::Tensor w = 1.0 / t.index_select(0, keep).to(torch::kCPU).to(torch::kFloat64);
         torch::Tensor v = tt->violation(xb, yb);
-        torch::Tensor w = 1.0 / t.index_select(0, keep).to(torch::kCPU).to(torch::kFloat32);
-        torch::Tensor l_vio = (w * v).mean();
-        loss = loss + lambda * l_vio.to(device);
-        vio = l_vio.item<double>();
+        // A row whose V is not finite (a rollout through a primary) would poison every gradient
+        // (0 * inf in its backward): such rows are left out of the graph altogether.
+        torch::Tensor finite = torch::isfinite(v.detach());
+        if (!finite.all().item<bool>()) {
+          torch::Tensor ok = finite.nonzero().squeeze(1);
+          nonfinite_rows += v.size(0) - ok.size(0);
+          v = ok.numel() > 0 ? tt->violation(xb.index_select(0, ok), yb.index_select(0, ok))
+                             : torch::zeros({0}, xb.options());
+          w = w.index_select(0, ok);
+        }
+        if (v.numel() > 0) {
+          l_vio = (w * v).sum() / static_cast<double>(keep.numel());
+          loss = loss + lambda * l_vio.to(torch::kFloat32).to(device);
+          vio = l_vio.item<double>();
+        }
       }
     }
     opt.zero_grad();
-    loss.backward();
+    double weight = lambda;
+    if (l_vio.defined() && grad_cap > 0) {
+      // Two gradients: a rollout's V (cr3bp) can have a gradient orders of magnitude above the
+      // diffusion loss's and would wipe out what the denoiser learns; its weight is capped.
+      const std::vector<torch::Tensor> params = net->parameters();
+      const auto gd = torch::autograd::grad({l_diff}, params, {}, true, false, true);
+      const auto gv =
+          torch::autograd::grad({l_vio.to(torch::kFloat32)}, params, {}, false, false, true);
+      double nd = 0, nv = 0;
+      for (std::size_t i = 0; i < params.size(); ++i) {
+        if (gd[i].defined()) nd += gd[i].pow(2).sum().item<double>();
+        if (gv[i].defined()) nv += gv[i].pow(2).sum().item<double>();
+      }
+      nd = std::sqrt(nd);
+      nv = std::sqrt(nv);
+      if (nv > 0 && lambda * nv > grad_cap * nd) weight = grad_cap * nd / nv;
+      for (std::size_t i = 0; i < params.size(); ++i) {
+        torch::Tensor gsum = gd[i].defined() ? gd[i].clone() : torch::zeros_like(params[i]);
+        if (gv[i].defined()) gsum += weight * gv[i];
+        params[i].mutable_grad() = gsum;
+      }
+    } else {
+      loss.backward();
+    }
+    if (constrained_) {
+      // Last line of defence: a non-finite gradient (e.g. a derivative of sqrt at 0 inside a
+      // rollout) skips this update instead of turning every weight into NaN.
+      bool finite_grad = true;
+      for (const auto& p : net->parameters())
+        if (p.grad().defined() && !torch::isfinite(p.grad()).all().item<bool>()) {
+          finite_grad = false;
+          break;
+        }
+      if (!finite_grad) {
+        ++skipped_updates;
+        return std::vector<double>{l_diff.item<double>(), l_diff.item<double>(), vio, 0.0};
+      }
+    }
     opt.step();
     // EMA with the usual warm-up: the average forgets its random start within ~10 steps.
     ++updates;
     ema_update(*net, *ema, std::min(ema_decay, (1.0 + updates) / (10.0 + updates)));
     std::vector<double> out = {loss.item<double>(), l_diff.item<double>()};
-    if (constrained_) out.push_back(vio);
+    if (constrained_) {
+      out.push_back(vio);
+      out.push_back(weight);
+    }
     return out;
   };
   // Validation: diffusion loss of the EMA model on held-out rows, fixed noise.
@@ -394,6 +510,11 @@ void DiffusionGenerator::train(const Task& task, const TrainRequest& req,
     load_adam(opt, *net, c, "adam.", path);
   };
   run_training(req, data, gen, task.name(), hyper_text, epochs, batch, hooks, progress);
+  if (nonfinite_rows > 0 || skipped_updates > 0)
+    std::fprintf(stderr,
+                 "cdm: %lld rows with a non-finite V were left out of L_vio; %lld updates with a "
+                 "non-finite gradient were skipped\n",
+                 nonfinite_rows, skipped_updates);
 }
 
 }  // namespace ds::learn

@@ -269,7 +269,9 @@ void run_training(const TrainRequest& req, const TrainingData& data, const std::
     for (int l = 0; l <= start && std::getline(in, line); ++l) csv += line + "\n";
   } else {
     csv = "epoch,train_loss";
-    for (const auto& p : hooks.parts) csv.append(",").append(p).append("_loss");
+    // Loss terms get a "_loss" suffix; other per-epoch figures (cdm's "weight") keep their name.
+    for (const auto& p : hooks.parts)
+      csv.append(",").append(p).append(p == "weight" ? "" : "_loss");
     csv += ",validation_loss,elapsed_s\n";
   }
   const auto t0 = std::chrono::steady_clock::now();
@@ -311,6 +313,19 @@ void run_training(const TrainRequest& req, const TrainingData& data, const std::
 }  // namespace ds::learn
 
 namespace ds::learn {
+
+OptionSpec hint_option(const std::string& def) {
+  return {"hint",
+          OptionType::kString,
+          def,
+          "start hint handed to the solver (near_optimal: its warm profile under profile=auto)",
+          {"unknown", "near_optimal"}};
+}
+
+StartHint hint_from(const OptionSet& options) {
+  return options.get_string("hint") == "near_optimal" ? StartHint::kNearOptimal
+                                                      : StartHint::kUnknown;
+}
 
 ModelFile load_model_for(const OptionSet& options, const std::string& generator, const Task& task,
                          std::string* path_out) {

@@ -41,6 +41,10 @@ ds::TaskSpec make_spec(const Setup& su, double burn_max, double coast_max) {
   s.condition_names = {"thrust_max_N"};
   s.protocol_conditions = 1;
   s.objective_threshold = kObjectiveThreshold;
+  // SLSQP verified 75% of uniform starts in the grid collection (Ipopt: 1-2 of 6, README), and
+  // a minute bounds the slow ones (median 9.5 s).
+  s.protocol_solver = "slsqp";
+  s.protocol_time_limit = 60.0;
   s.sequence_offset = 4;  // t_burn, t_coast_initial, t_coast_final, m_f
   s.sequence_steps = kSegments;
   s.sequence_width = 3;

@@ -44,6 +44,25 @@ b = sorted((json.loads(l) for l in open(sys.argv[2])), key=lambda r: r["index"])
 assert [r["x"] for r in a] == [r["x"] for r in b]
 PY
 
+# --raw-only: the raw samples are verified, nothing is solved (Table 3); sampling time reported.
+"$dsrun" --task "$build/plugins/libtwo_car.so" --generator uniform --raw-only --samples 6 --conditions 2 \
+  -q --out "$work/raw" --json "$work/raw.json" \
+  && "$py" - "$work/raw.json" "$work/raw/records.jsonl" <<'PY' && ok "raw-only run" || bad "raw-only run"
+import json, sys
+s = json.load(open(sys.argv[1]))
+assert s["raw_only"] is True and s["successes"] == 0 and s["status_counts"] == {"not_solved": 6}, s
+assert s["violation_raw"]["count"] == 6 and s["violation_raw"]["mean"] > 0 and s["sampling_time_s"] >= 0
+recs = [json.loads(l) for l in open(sys.argv[2])]
+assert all(r["status"] == "not_solved" and r["iterations"] == 0 for r in recs), recs[0]
+PY
+# The task's protocol solver and time limit stand in for missing flags (cr3bp: slsqp, 60 s).
+"$dsrun" info --task cr3bp > "$work/info" && grep -q "solver slsqp, time limit 60 s" "$work/info" \
+  && "$dsrun" --task cr3bp --raw-only --samples 1 -q --json "$work/cr.json" \
+  && "$py" -c "import json,sys; s=json.load(open(sys.argv[1])); assert s['solver'] == 'slsqp' and s['provenance']['time_limit_s'] == 60, (s['solver'], s['provenance'].get('time_limit_s'))" "$work/cr.json" \
+  && "$dsrun" --task cr3bp --solver ipopt --time-limit 5 --raw-only --samples 1 -q --json "$work/cr.json" \
+  && "$py" -c "import json,sys; s=json.load(open(sys.argv[1])); assert s['solver'] == 'ipopt' and s['provenance']['time_limit_s'] == 5" "$work/cr.json" \
+  && ok "protocol solver and time limit, flags take precedence" || bad "protocol solver defaults"
+
 "$dsrun" list > "$work/list" && grep -q two_car "$work/list" && grep -q ipopt "$work/list" && grep -q slsqp "$work/list" \
   && grep -q uniform "$work/list" && ok "list" || bad "list"
 "$dsrun" info --task two_car > "$work/info" && grep -q "variables n = 81" "$work/info" && grep -q substeps "$work/info" \

@@ -60,11 +60,34 @@ PY
   --threads 1 --no-progress 2> "$work/cdm.log" && grep -q "violation" "$work/cdm.h5.loss.csv" \
   && ok "cdm trains with the violation term" || { bad "cdm train"; cat "$work/cdm.log"; }
 
+# cdm: the capped violation gradient's weight is a column of the loss curve; a cdm fine-tuned from
+# the dm starts from its weights (epoch 1's validation loss is the dm's, not a fresh network's).
+"$py" - "$work/cdm.h5.loss.csv" <<'PY' && ok "cdm loss curve has the violation weight" || bad "cdm weight column"
+import sys
+head = open(sys.argv[1]).readline().strip().split(",")
+assert head == ["epoch", "train_loss", "diffusion_loss", "violation_loss", "weight", "validation_loss", "elapsed_s"], head
+PY
+"$dsrun" train --task "$task" --generator cdm --data "$work/t.h5" --out "$work/ft.h5" --epochs 1   --threads 1 --no-progress --generator-opt "init=$work/u.h5" 2> "$work/ft.log" || { bad "cdm init"; cat "$work/ft.log"; }
+"$dsrun" train --task "$task" --generator cdm --data "$work/t.h5" --out "$work/fs.h5" --epochs 1   --threads 1 --no-progress 2> /dev/null || bad "cdm from scratch"
+"$py" - "$work/ft.h5.loss.csv" "$work/fs.h5.loss.csv" "$work/u.h5.loss.csv" "$work/ft.h5" <<'PY' && ok "cdm init=dm starts from the dm's weights" || bad "cdm init"
+import sys, h5py, json
+val = lambda p: float(open(p).read().split("\n")[1].split(",")[-2])
+last = lambda p: float(open(p).read().strip().split("\n")[-1].split(",")[-2])
+ft, fs, dm = val(sys.argv[1]), val(sys.argv[2]), last(sys.argv[3])
+assert ft < 0.8 * fs, (ft, fs)
+assert abs(ft - dm) < 0.5 * dm, (ft, dm)
+a = h5py.File(sys.argv[4], "r").attrs
+assert "init_sha256" in json.loads(a["hyperparameters"]), a["hyperparameters"]
+PY
+expect 2 "hidden = 256, this training uses 32" -- "$dsrun" train --task "$task" --generator cdm --data "$work/t.h5" --out "$work/x.h5" --epochs 1 --generator-opt "init=$work/u.h5" --generator-opt hidden=32
+expect 2 "violation_task_options: option nosuch" -- "$dsrun" train --task "$task" --generator cdm --data "$work/t.h5" --out "$work/x.h5" --epochs 1 --generator-opt 'violation_task_options={"nosuch":1}'
+
 "$dsrun" train --task "$task" --generator cvae-lstm --data "$work/t.h5" --out "$work/cv.h5" --epochs 2 \
   --threads 1 --no-progress 2> "$work/cv.log" && grep -q "kl_loss" "$work/cv.h5.loss.csv" \
   && "$dsrun" --task "$task" --generator cvae-lstm --model "$work/cv.h5" --solver slsqp --samples 2 \
      --conditions 1 -q && ok "cvae-lstm trains and samples" || { bad "cvae-lstm"; cat "$work/cv.log"; }
 
+expect 2 "init=$work/cv.h5: a cvae-lstm model, expected a dm or cdm model" -- "$dsrun" train --task "$task" --generator cdm --data "$work/t.h5" --out "$work/x.h5" --epochs 1 --generator-opt "init=$work/cv.h5"
 echo garbage > "$work/bad.h5"
 expect 2 "bad.h5: not an HDF5 file" -- "$dsrun" --task "$task" --generator dm --model "$work/bad.h5" --samples 2
 expect 2 "trained for task 'two_car'" -- "$dsrun" --task "$build/plugins/libquadrotor.so" --generator dm --model "$work/dm.h5" --samples 2

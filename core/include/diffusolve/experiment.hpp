@@ -32,6 +32,9 @@ struct ExperimentRequest {
   VerifyOptions verify;
   PoolOptions pool;
   double distinct_tol = 1e-3;  ///< two solutions are the same when max |x - x'| <= this
+  /// false: the raw samples are only verified (raw violation and feasible ratio, the paper's
+  /// Table 3), nothing is solved; records get status kNotSolved.
+  bool solve = true;
 };
 
 struct ExperimentRecord;
@@ -77,6 +80,7 @@ struct ExperimentSummary {
   std::map<std::string, int> status_counts;  ///< solver status name -> count
   int converged_infeasible = 0;              ///< solver claimed convergence but verification failed
   double wall_time_s = 0.0;                  ///< whole run
+  double sampling_time_s = 0.0;  ///< the generator's wall time for all samples (all conditions)
   std::vector<ConditionSummary> conditions;
 };
 

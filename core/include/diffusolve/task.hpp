@@ -50,6 +50,10 @@ struct TaskSpec {
   int protocol_conditions = 20;              ///< default number of test conditions
   std::uint64_t protocol_seed = 20250101;    ///< seed of the default test conditions
   double objective_threshold = 1e300;        ///< training-data filter (keep J <= threshold)
+  /// The protocol's solver and per-solve time limit [s], used by `dsrun` (run, collect) when
+  /// --solver / --time-limit are not given. Empty / 0: dsrun's defaults (ipopt, no limit).
+  std::string protocol_solver;
+  double protocol_time_limit = 0.0;
   /// Layout of x for sequence models (cvae-lstm): x[0 .. sequence_offset) are the non-control
   /// variables (e.g. t_f), x[sequence_offset + s * sequence_width + j] is control j of step s,
   /// s < sequence_steps. sequence_steps = 0: no such structure.

@@ -40,6 +40,7 @@ enum class SolveStatus : int {
   kError = 6,           ///< any other solver failure (exception in the task, bad options, ...)
   kCrashed = 7,         ///< the worker process died (signal) during the solve
   kTimedOut = 8,        ///< the worker exceeded the hard cut-off and was killed
+  kNotSolved = 9,       ///< not handed to a solver (dsrun --raw-only: raw samples only)
 };
 
 /// Stable lower-case name of a status ("converged", "infeasible", ...), used in records.

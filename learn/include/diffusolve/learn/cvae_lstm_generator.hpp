@@ -27,6 +27,7 @@ class CvaeLstmGenerator : public Generator {
   void prepare(const Task& task) override;
   Mat generate(const Task& task, const Vec& y, int count, std::uint64_t seed) override;
   std::string provenance() const override;
+  StartHint hint() const override;
   bool trainable() const override { return true; }
   void train(const Task& task, const TrainRequest& req, const TrainProgressFn& progress) override;
 

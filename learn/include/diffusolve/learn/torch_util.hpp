@@ -110,6 +110,12 @@ namespace ds::learn {
 ModelFile load_model_for(const OptionSet& options, const std::string& generator, const Task& task,
                          std::string* path);
 
+/// The learned generators' "hint" option (unknown | near_optimal, default `def`) and its value:
+/// what the solver is told about the guesses (near_optimal selects its warm profile under
+/// profile=auto).
+OptionSpec hint_option(const std::string& def);
+StartHint hint_from(const OptionSet& options);
+
 /// Attributes every model file carries: generator, task, n, k, hyper-parameters, dataset and its
 /// hash, task options, git revision, time, command, epochs done.
 std::map<std::string, std::string> model_attrs(const std::string& generator, const Task& task,

@@ -1,0 +1,56 @@
+#!/usr/bin/env bash
+# Regenerates the shipped default models data/<task>/<generator>.h5 (dm, cdm, cvae-lstm for
+# two_car, quadrotor and cr3bp) from the shipped datasets data/<task>/train.h5, with the exact
+# commands we used. Each training checkpoints (MODEL.ckpt) and a rerun resumes where it stopped;
+# MODEL.loss.csv / MODEL.loss.svg are the loss curves.
+# Usage: scripts/train-models.sh [TASK:GENERATOR ...]   (default: all nine)
+#   QUEUES (default 2): trainings run in this many parallel queues, each with
+#   THREADS (default: cores / QUEUES) LibTorch threads.   DSRUN (default build/dsrun)
+#   OUT_DIR (default data): where the models go.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+dsrun=${DSRUN:-build/dsrun}
+out=${OUT_DIR:-data}
+queues=${QUEUES:-2}
+threads=${THREADS:-$(( $(nproc) / queues > 0 ? $(nproc) / queues : 1 ))}
+models=("$@")
+[ ${#models[@]} -gt 0 ] || models=(two_car:dm two_car:cdm quadrotor:dm cr3bp:dm cr3bp:cvae-lstm
+  two_car:cvae-lstm quadrotor:cvae-lstm quadrotor:cdm cr3bp:cdm)
+
+train() {  # TASK GENERATOR: the exact command for one shipped model
+  local task=$1 gen=$2 args=()
+  case $task:$gen in
+    two_car:dm | two_car:cdm | quadrotor:dm | quadrotor:cdm) args=(--epochs 600) ;;
+    two_car:cvae-lstm) args=(--epochs 60) ;;
+    quadrotor:cvae-lstm) args=(--epochs 40) ;;
+    # cr3bp: 147 optima; small batches for enough updates. cdm: V from the fixed-step RK4
+    # rollout with 40 steps per piece (10 is too coarse: V of the training optima is 20x the
+    # adaptive one), whose cost per update (~3 s) allows no from-scratch training here, so the
+    # cdm is the dm fine-tuned with L_vio for 150 full-batch updates (needs cr3bp:dm first).
+    cr3bp:dm) args=(--epochs 400 --batch 32) ;;
+    cr3bp:cdm) args=(--epochs 150 --batch 256 --generator-opt "init=$out/cr3bp/dm.h5"
+      --generator-opt 'violation_task_options={"fixed_steps":40}') ;;
+    cr3bp:cvae-lstm) args=(--epochs 1500 --batch 32) ;;
+    *) echo "train-models.sh: unknown model $task:$gen" >&2; return 2 ;;
+  esac
+  mkdir -p "$out/$task"
+  "$dsrun" train --task "$task" --generator "$gen" --data "data/$task/train.h5" \
+    --out "$out/$task/$gen.h5" --seed 1 --threads "$threads" "${args[@]}"
+}
+
+pids=()
+for ((q = 0; q < queues; ++q)); do
+  (
+    for ((i = q; i < ${#models[@]}; i += queues)); do
+      m=${models[i]}
+      echo "== queue $q: ${m%%:*} ${m##*:} ($(date -u +%H:%M:%S))"
+      start=$(date +%s)
+      train "${m%%:*}" "${m##*:}"
+      echo "== queue $q: ${m%%:*} ${m##*:} done in $(( $(date +%s) - start )) s"
+    done
+  ) &
+  pids+=($!)
+done
+rc=0
+for p in "${pids[@]}"; do wait "$p" || rc=1; done
+exit $rc
