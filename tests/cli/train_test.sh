@@ -88,6 +88,16 @@ expect 2 "violation_task_options: option nosuch" -- "$dsrun" train --task "$task
      --conditions 1 -q && ok "cvae-lstm trains and samples" || { bad "cvae-lstm"; cat "$work/cv.log"; }
 
 expect 2 "init=$work/cv.h5: a cvae-lstm model, expected a dm or cdm model" -- "$dsrun" train --task "$task" --generator cdm --data "$work/t.h5" --out "$work/x.h5" --epochs 1 --generator-opt "init=$work/cv.h5"
+# The shipped default models are found without --model (all nine); a task without one is told
+# the command that trains it.
+for t in two_car quadrotor cr3bp; do
+  for g in dm cdm cvae-lstm; do
+    "$dsrun" --task "$t" --generator "$g" --raw-only --samples 2 -q --json "$work/def.json" 2> "$work/def.err" \
+      && "$py" -c "import json,sys; s=json.load(open(sys.argv[1])); p=s['provenance']['generator_provenance']; assert '$t/$g.h5' in p, p" "$work/def.json" \
+      && ok "default model $t/$g.h5 found" || { bad "default model $t/$g"; cat "$work/def.err"; }
+  done
+done
+expect 2 "no default model toy/dm.h5 for task 'toy'.*dsrun train --task toy --generator dm" -- "$dsrun" --task "$build/tests/plugins/libtoy.so" --solver "$build/tests/plugins/libsolver_toy.so" --generator dm --samples 2
 echo garbage > "$work/bad.h5"
 expect 2 "bad.h5: not an HDF5 file" -- "$dsrun" --task "$task" --generator dm --model "$work/bad.h5" --samples 2
 expect 2 "trained for task 'two_car'" -- "$dsrun" --task "$build/plugins/libquadrotor.so" --generator dm --model "$work/dm.h5" --samples 2
