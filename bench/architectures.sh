@@ -13,7 +13,8 @@ task=${TASK:-cr3bp} gen=${GENERATOR:-dm} archs=${ARCHS:-"128x2 256x3 512x4 1024x
 epochs=${EPOCHS:-400} batch=${BATCH:-32} samples=${SAMPLES:-600} solve=${SOLVE:-0}
 out=${OUT:-$(mktemp -d /tmp/ds_arch_XXXXXX)}
 mkdir -p "$out"
-echo "machine: $(nproc) cores, $(grep -m1 'model name' /proc/cpuinfo | cut -d: -f2 | sed 's/^ //'), git $(git rev-parse --short HEAD 2>/dev/null || echo unknown)"
+source bench/lib.sh
+machine_line
 echo "task $task, generator $gen, $epochs epochs, batch $batch, data data/$task/train.h5"
 printf "%-8s %10s %10s %10s %12s %11s %9s %8s %10s\n" arch params "train [s]" "val loss" \
   "raw V mean" "raw V med" "raw feas" ratio "q25 t [s]"

@@ -12,7 +12,8 @@ out=$(mktemp -d /tmp/ds_cbench_XXXXXX)
 trap 'rm -rf "$out"' EXIT
 export OMPI_ALLOW_RUN_AS_ROOT=1 OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1 OMPI_MCA_btl=self,vader,tcp \
   OMPI_MCA_rmaps_base_oversubscribe=1 OMPI_MCA_btl_vader_single_copy_mechanism=none
-echo "machine: $(nproc) cores, $(grep -m1 'model name' /proc/cpuinfo | cut -d: -f2 | sed 's/^ //')"
+source bench/lib.sh
+machine_line
 echo "collect: task $task, solver $solver, $conds conditions x $guesses guesses, seed $seed, git $(git rev-parse --short HEAD 2>/dev/null || echo unknown)"
 printf "%-22s %8s %10s %10s %10s %10s\n" mode attempts wall_s solves/s per_rank verified
 run() {

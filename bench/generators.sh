@@ -15,7 +15,8 @@ gens=${GENERATORS:-"uniform optimal-uniform cvae-lstm dm cdm"}
 solver=${SOLVER:-} samples=${SAMPLES:-600} seed=${SEED:-1}
 out=${OUT:-$(mktemp -d /tmp/ds_gbench_XXXXXX)}
 mkdir -p "$out"
-echo "machine: $(nproc) cores, $(grep -m1 'model name' /proc/cpuinfo | cut -d: -f2 | sed 's/^ //'), git $(git rev-parse --short HEAD 2>/dev/null || echo unknown)"
+source bench/lib.sh
+machine_line
 for task in $tasks; do
   echo "task $task, solver ${solver:-(protocol)}, $samples samples, seed $seed${EXTRA:+, $EXTRA}"
   for g in $gens; do

@@ -14,7 +14,8 @@ samplers=${SAMPLERS:-"ddpm ddim:100 ddim:50 ddim:20 ddim:10"}
 samples=${SAMPLES:-600} seed=${SEED:-1} solve=${SOLVE:-1}
 out=${OUT:-$(mktemp -d /tmp/ds_samplers_XXXXXX)}
 mkdir -p "$out"
-echo "machine: $(nproc) cores, $(grep -m1 'model name' /proc/cpuinfo | cut -d: -f2 | sed 's/^ //'), git $(git rev-parse --short HEAD 2>/dev/null || echo unknown)"
+source bench/lib.sh
+machine_line
 printf "%-10s %-5s %-9s %11s %12s %11s %9s %8s %10s\n" task gen sampler "sample [s]" "raw V mean" \
   "raw V med" "raw feas" ratio "q25 t [s]"
 for task in $tasks; do

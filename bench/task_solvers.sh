@@ -9,7 +9,8 @@ cd "$(dirname "$0")/.."
 build=${BUILD_DIR:-build}
 out=$(mktemp -d /tmp/ds_tasks_XXXXXX)
 trap 'rm -rf "$out"' EXIT
-echo "machine: $(nproc) cores, $(grep -m1 'model name' /proc/cpuinfo | cut -d: -f2 | sed 's/^ //'), git $(git rev-parse --short HEAD 2>/dev/null || echo unknown)"
+source bench/lib.sh
+machine_line
 printf "%-10s %-6s %8s %10s %12s %12s %10s\n" task solver samples ratio cond_w_opt median_s best_J
 for task in ${TASKS:-two_car quadrotor cr3bp}; do
   var="SAMPLES_$task"; samples=${!var:-}

@@ -10,7 +10,8 @@ seed=${SEED:-1}
 task=${TASK:-two_car}
 out=$(mktemp -d /tmp/ds_bench_XXXXXX)
 trap 'rm -rf "$out"' EXIT
-echo "machine: $(nproc) cores, $(grep -m1 'model name' /proc/cpuinfo | cut -d: -f2 | sed 's/^ //')"
+source bench/lib.sh
+machine_line
 echo "task $task, $samples uniform starts, seed $seed, git $(git rev-parse --short HEAD 2>/dev/null || echo unknown)"
 printf "%-8s %5s %10s %10s %10s %12s %12s\n" solver jobs solves/s wall_s ratio median_s q25_s
 for solver in ipopt slsqp; do

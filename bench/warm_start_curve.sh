@@ -22,7 +22,8 @@ out=${OUT:-$(mktemp -d /tmp/ds_warm_XXXXXX)}
 mkdir -p "$out"
 dsrun="$build/dsrun"
 echo "warm-start curve: task $task, $conds conditions, $samples starts per cell, git $(git rev-parse --short HEAD 2>/dev/null || echo unknown)"
-echo "machine: $(nproc) cores, $(grep -m1 'model name' /proc/cpuinfo | cut -d: -f2 | sed 's/^ //')"
+source bench/lib.sh
+machine_line
 # Reference optima: multi-start from uniform guesses on the same protocol conditions.
 if [ ! -s "$out/ref/records.jsonl" ]; then
   "$dsrun" --task "$task" --solver "${REF_SOLVER:-slsqp}" --samples "$ref_samples" --conditions "$conds" \

@@ -38,8 +38,9 @@ void write_loss_svg(const std::string& csv_path, const std::string& svg_path,
   if (cols.empty() || cols[0].size() < 1) return;
   const double w = 640, h = 360, l = 60, r = 20, t = 40, b = 40;
   double lo = 1e300, hi = -1e300;
-  std::vector<int> show;  // the named terms and the validation loss
-  for (int c = 2; c + 1 < static_cast<int>(names.size()); ++c) show.push_back(c);
+  std::vector<int> show;  // the loss terms and the validation loss (not other figures)
+  for (int c = 2; c < static_cast<int>(names.size()); ++c)
+    if (names[c].ends_with("_loss")) show.push_back(c);
   for (int c : show)
     if (c < static_cast<int>(cols.size()))
       for (double v : cols[c])
@@ -131,7 +132,8 @@ int cmd_train(const Args& a, const std::string& command_line) {
     if (a.quiet || a.no_progress) return;
     const double eta = p.epoch > 0 ? p.elapsed_s / p.epoch * (p.epochs - p.epoch) : 0.0;
     std::string parts;
-    for (const auto& [name, v] : p.parts) {
+    for (auto [name, v] : p.parts) {
+      if (name.ends_with("_loss")) name.resize(name.size() - 5);  // "diffusion 0.25"
       char buf[64];
       std::snprintf(buf, sizeof buf, "%s%s %.4g", parts.empty() ? "" : ", ", name.c_str(), v);
       parts += buf;

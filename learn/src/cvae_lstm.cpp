@@ -206,7 +206,7 @@ void CvaeLstmGenerator::train(const Task& task, const TrainRequest& req,
     return std::array<torch::Tensor, 3>{rec, kl, seq_loss};
   };
   TrainHooks hooks;
-  hooks.parts = {"reconstruction", "kl", "sequence"};
+  hooks.parts = {"reconstruction_loss", "kl_loss", "sequence_loss"};
   hooks.step = [&](const torch::Tensor& x, const torch::Tensor& y, at::Generator& g) {
     net->train();
     auto [rec, kl, seq] = losses(x, y, &g);

@@ -386,8 +386,9 @@ void DiffusionGenerator::train(const Task& task, const TrainRequest& req,
   data.train_y = data.train_y.to(device);
   long long updates = 0, nonfinite_rows = 0, skipped_updates = 0;
   TrainHooks hooks;
-  hooks.parts = constrained_ ? std::vector<std::string>{"diffusion", "violation", "weight"}
-                             : std::vector<std::string>{"diffusion"};
+  hooks.parts = constrained_
+                    ? std::vector<std::string>{"diffusion_loss", "violation_loss", "weight"}
+                    : std::vector<std::string>{"diffusion_loss"};
   // Forward process q(x_t | x_0): a step t in 1..K per row, the noise, alpha_bar_t and x_t.
   struct Noised {
     torch::Tensor t, eps, abt, xt;

@@ -269,9 +269,7 @@ void run_training(const TrainRequest& req, const TrainingData& data, const std::
     for (int l = 0; l <= start && std::getline(in, line); ++l) csv += line + "\n";
   } else {
     csv = "epoch,train_loss";
-    // Loss terms get a "_loss" suffix; other per-epoch figures (cdm's "weight") keep their name.
-    for (const auto& p : hooks.parts)
-      csv.append(",").append(p).append(p == "weight" ? "" : "_loss");
+    for (const auto& p : hooks.parts) csv.append(",").append(p);
     csv += ",validation_loss,elapsed_s\n";
   }
   const auto t0 = std::chrono::steady_clock::now();

@@ -77,7 +77,8 @@ namespace ds::learn {
 
 /// One model's side of the shared training loop (run_training).
 struct TrainHooks {
-  /// Names of the loss terms step() returns after the total (e.g. {"diffusion", "violation"}).
+  /// Names of the per-epoch figures step() returns after the total, as columns of the loss CSV:
+  /// loss terms end in "_loss" (e.g. {"diffusion_loss", "violation_loss", "weight"}).
   std::vector<std::string> parts;
   /// One minibatch (unit-box x and y): forward, backward, optimiser step. Returns
   /// {total, part_1, ..., part_m}.
