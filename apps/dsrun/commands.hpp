@@ -18,4 +18,8 @@ int cmd_data_filter(const Args& a, const std::string& command_line);
 /// `dsrun train`: fits a trainable generator to a dataset.
 int cmd_train(const Args& a, const std::string& command_line);
 
+/// `dsrun bench`: a sweep of tasks x solvers x generators x seeds and its report
+/// (resumable; MPI).
+int cmd_bench(const Args& a, const std::string& command_line);
+
 }  // namespace dsrun

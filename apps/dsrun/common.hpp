@@ -51,6 +51,11 @@ struct Args {
   bool has_max_objective = false, all_attempts = false, no_dedupe = false, float32 = false;
   double dedupe_tol = 1e-4;
   int bins = 20;
+  // dsrun bench
+  std::string sweep;  // sweep file or shipped sweep name (default: "default")
+  std::vector<std::string> bench_tasks, bench_generators, bench_solvers;
+  int bench_seeds = 0;  // 0: the sweep's
+  bool has_samples = false, has_seed = false, no_oracle = false, report_only = false;
   // dsrun train
   std::string model, device = "cpu";
   int epochs = 0, batch = 0, threads = 0;

@@ -24,101 +24,19 @@
 #include "diffusolve/loader.hpp"
 #include "diffusolve/provenance.hpp"
 #include "progress.hpp"
+#include "run_output.hpp"
 #include "svg_plot.hpp"
 
 using dsrun::apply_options;
 using dsrun::Args;
 using dsrun::options_json;
+using dsrun::record_json;
 using dsrun::stats_json;
 using dsrun::vec_json;
+using dsrun::write_trajectories;
 using nlohmann::json;
 
 namespace {
-
-json matrix_json(const ds::Mat& m) {
-  json rows = json::array();
-  for (Eigen::Index r = 0; r < m.rows(); ++r) {
-    json row = json::array();
-    for (Eigen::Index c = 0; c < m.cols(); ++c) row.push_back(m(r, c));
-    rows.push_back(std::move(row));
-  }
-  return rows;
-}
-
-json trajectory_json(const ds::Trajectory& t) {
-  json j = {{"times", vec_json(t.times)}, {"states", matrix_json(t.states)}};
-  if (t.emphasis.size() > 0) j["emphasis"] = vec_json(t.emphasis);
-  return j;
-}
-
-json scene_json(const ds::Scene& s) {
-  json items = json::array();
-  for (const auto& it : s.items) {
-    std::string kind = "point";
-    switch (it.kind) {
-      case ds::SceneItem::Kind::kDisc:
-        kind = "disc";
-        break;
-      case ds::SceneItem::Kind::kSphere:
-        kind = "sphere";
-        break;
-      case ds::SceneItem::Kind::kPolyline:
-        kind = "polyline";
-        break;
-      case ds::SceneItem::Kind::kPoint:
-        break;
-    }
-    json j = {{"kind", kind}, {"label", it.label}, {"role", it.role}};
-    if (it.kind == ds::SceneItem::Kind::kPolyline)
-      j["points"] = matrix_json(it.points);
-    else
-      j["centre"] = vec_json(it.centre), j["radius"] = it.radius;
-    items.push_back(std::move(j));
-  }
-  return {{"dims", s.dims}, {"title", s.title}, {"axis_unit", s.axis_unit}, {"items", items}};
-}
-
-// DIR/trajectories.jsonl: a header line (task, state names, paths, one scene per condition),
-// then one line per solve with the rollouts of its raw sample and of the solver's point.
-void write_trajectories(const std::string& path, const ds::Task& task,
-                        const std::vector<ds::Vec>& conditions,
-                        const std::vector<ds::ExperimentRecord>& records) {
-  std::ofstream out(path + ".tmp", std::ios::trunc);
-  if (!out) throw ds::InvalidInput("cannot write " + path);
-  json scenes = json::array();
-  for (const auto& y : conditions) scenes.push_back(scene_json(task.scene(y)));
-  ds::Trajectory probe;
-  json paths = json::array();
-  std::vector<std::string> names;
-  if (!records.empty()) {
-    probe = task.rollout(records.front().x0, conditions.at(records.front().condition));
-    for (const auto& p : probe.paths) paths.push_back({{"label", p.label}, {"columns", p.columns}});
-    names = probe.state_names;
-  }
-  out << json{{"type", "header"}, {"task", task.name()}, {"state_names", names},
-              {"paths", paths},   {"scenes", scenes},    {"conditions", conditions.size()}}
-             .dump()
-      << "\n";
-  for (const auto& r : records) {
-    json line = {{"type", "solve"},
-                 {"index", r.index},
-                 {"condition", r.condition},
-                 {"success", r.success},
-                 {"objective", r.job.final.objective}};
-    try {
-      const ds::Vec& y = conditions.at(r.condition);
-      line["raw"] = trajectory_json(task.rollout(r.x0, y));
-      if (r.job.result.x.allFinite())
-        line["solution"] = trajectory_json(task.rollout(r.job.result.x, y));
-    } catch (const std::exception& e) {
-      line["error"] = e.what();
-    }
-    out << line.dump() << "\n";
-  }
-  out.close();
-  if (!out) throw ds::InvalidInput("cannot write " + path);
-  ds::replace_file(path + ".tmp", path);
-}
 
 int cmd_plot(const Args& a) {
   if (a.trajectories.empty()) throw ds::InvalidInput("dsrun plot needs --trajectories FILE");
@@ -163,34 +81,6 @@ int cmd_plot(const Args& a) {
   out << svg;
   if (!a.quiet) std::printf("wrote %s\n", a.svg.c_str());
   return 0;
-}
-
-json record_json(const ds::ExperimentRecord& r) {
-  const ds::JobResult& j = r.job;
-  json d = json::object();
-  for (const auto& [k, v] : j.diagnostics) d[k] = v;
-  return {{"index", r.index},
-          {"condition", r.condition},
-          {"sample", r.sample},
-          {"y", vec_json(r.y)},
-          {"status", std::string(ds::to_string(j.result.status))},
-          {"success", r.success},
-          {"feasible", j.final.feasible},
-          {"objective", j.final.objective},
-          {"max_violation", j.final.max_violation},
-          {"violation", j.final.violation},
-          {"raw_violation", j.raw.violation},
-          {"raw_feasible", j.raw.feasible},
-          {"iterations", j.result.iterations},
-          {"evaluations", j.result.evaluations},
-          {"solve_time_s", j.result.wall_time_s},
-          {"sample_time_s", r.sample_time_s},
-          {"solver_code", j.result.solver_code},
-          {"solver_message", j.result.solver_message},
-          {"error", j.error},
-          {"diagnostics", d},
-          {"x0", vec_json(r.x0)},
-          {"x", vec_json(j.result.x)}};
 }
 
 class RecordWriter {
@@ -428,55 +318,20 @@ int cmd_run(const Args& a, const std::string& command_line) {
       {"timestamp_utc", ds::utc_timestamp()},
       {"machine", dsrun::machine_json()},
       {"workers", workers},
-      {"plugins",
-       {{"task", {{"path", td.path}, {"sha256", ds::sha256_file(td.path)}}},
-        {"solver", {{"path", sd.path}, {"sha256", ds::sha256_file(sd.path)}}},
-        {"generator", {{"path", gd.path}, {"sha256", ds::sha256_file(gd.path)}}}}},
-      {"task_options", options_json(task->options())},
-      {"solver_options", options_json(solver->options())},
-      {"generator_options", options_json(generator->options())},
-      {"generator_provenance", generator->provenance()},
       {"time_limit_s", loaded.time_limit},
       {"hard_timeout_s", req.pool.hard_timeout_s},
       {"verify",
        {{"constraint_tol", req.verify.constraint_tol}, {"bound_tol", req.verify.bound_tol}}},
   };
-  json conds = json::array();
-  for (const auto& c : s.conditions)
-    conds.push_back({{"condition", c.condition},
-                     {"y", vec_json(c.y)},
-                     {"samples", c.samples},
-                     {"successes", c.successes},
-                     {"distinct_solutions", c.distinct_solutions},
-                     {"best_objective", c.best_objective},
-                     {"vendi_samples", c.vendi_samples},
-                     {"vendi_solutions", c.vendi_solutions}});
-  json summary = {
-      {"task", task->name()},
-      {"generator", gd.name},
-      {"solver", sd.name},
-      {"samples", s.samples},
-      {"seed", a.seed},
-      {"conditions", static_cast<int>(req.conditions.size())},
-      {"successes", s.successes},
-      {"feasible_optimal_ratio", s.feasible_optimal_ratio},
-      {"time_s", stats_json(s.time_s)},
-      {"solve_time_s", stats_json(s.solve_time_s)},
-      {"iterations", stats_json(s.iterations)},
-      {"best_objective", s.best_objective},
-      {"vendi_samples", s.vendi_samples},
-      {"vendi_solutions", s.vendi_solutions},
-      {"violation_raw", stats_json(s.violation_raw)},
-      {"feasible_ratio_raw", s.feasible_ratio_raw},
-      {"status_counts", s.status_counts},
-      {"converged_but_infeasible", s.converged_infeasible},
-      {"wall_time_s", s.wall_time_s},
-      {"sampling_time_s", s.sampling_time_s},
-      {"raw_only", a.raw_only},
-      {"solves_per_second", s.wall_time_s > 0 ? s.samples / s.wall_time_s : 0.0},
-      {"per_condition", conds},
-      {"provenance", prov},
-  };
+  prov.update(dsrun::plugins_provenance(*task, *solver, *generator, td, sd, gd));
+  json summary = {{"task", task->name()},
+                  {"generator", gd.name},
+                  {"solver", sd.name},
+                  {"seed", a.seed},
+                  {"conditions", static_cast<int>(req.conditions.size())},
+                  {"raw_only", a.raw_only}};
+  summary.update(dsrun::summary_json(s));
+  summary["provenance"] = prov;
   if (!a.quiet) print_summary(s, header);
   const auto write_json = [&](const std::string& path) {
     ds::write_text_atomic(path, summary.dump(2) + "\n");
@@ -518,10 +373,14 @@ int main(int argc, char** argv) {
   auto* gen_opt =
       app.add_option("--generator", a.generator, "Generator plugin: uniform, ..., or a path")
           ->capture_default_str();
-  app.add_option("--samples", a.samples, "Total number of initial guesses over all conditions")
-      ->capture_default_str();
-  app.add_option("--seed", a.seed, "Seed of the generator (per condition: derived from it)")
-      ->capture_default_str();
+  auto* samples_opt =
+      app.add_option("--samples", a.samples,
+                     "Total number of initial guesses over all conditions (bench: per cell)")
+          ->capture_default_str();
+  auto* seed_opt =
+      app.add_option("--seed", a.seed,
+                     "Seed of the generator (per condition: derived from it; bench: the first)")
+          ->capture_default_str();
   app.add_option("--conditions", a.conditions,
                  "Number of the task's protocol test conditions (default: the task's protocol)");
   app.add_option("--condition", a.condition,
@@ -627,6 +486,28 @@ int main(int argc, char** argv) {
   data_filter->add_flag("--float32", a.float32, "Store x as float32 (shipped training sets)");
   data->require_subcommand(1);
 
+  auto* bench = app.add_subcommand(
+      "bench",
+      "Benchmark sweep: tasks x solvers x generators x seeds (+ oracle), with the paper's tables "
+      "and figures in DIR/report.md (resumable; MPI)");
+  bench->add_option("--sweep", a.sweep,
+                    "Sweep file (.toml or .json) or a shipped sweep (default, quick); flags "
+                    "override it (default: default)");
+  bench->add_option("--tasks", a.bench_tasks, "Tasks, comma-separated (names or paths)")
+      ->delimiter(',');
+  bench->add_option("--generators", a.bench_generators, "Generators, comma-separated")
+      ->delimiter(',');
+  bench
+      ->add_option("--solvers", a.bench_solvers,
+                   "Solvers, comma-separated; 'protocol' = each task's protocol solver")
+      ->delimiter(',');
+  bench->add_option("--seeds", a.bench_seeds,
+                    "Number of seeds per cell (--seed, --seed + 1, ...); 95% CIs are over seeds");
+  bench->add_flag("--no-oracle", a.no_oracle,
+                  "No oracle row (warm starts from the verified optima of the uniform cells)");
+  bench->add_flag("--report-only", a.report_only,
+                  "Run nothing: write the report from the cells already in DIR");
+
   app.require_subcommand(0, 1);
   try {
     app.parse(argc, argv);
@@ -637,6 +518,8 @@ int main(int argc, char** argv) {
   a.has_lambda = lambda_opt->count() > 0;
   a.has_solver = solver_opt->count() > 0;
   a.has_time_limit = time_limit_opt->count() > 0;
+  a.has_samples = samples_opt->count() > 0;
+  a.has_seed = seed_opt->count() > 0;
   try {
     if (*list) return cmd_list();
     if (*plot) return cmd_plot(a);
@@ -644,6 +527,7 @@ int main(int argc, char** argv) {
       return cmd_info(a, task_opt->count() > 0, solver_opt->count() > 0, gen_opt->count() > 0);
     if (*collect) return dsrun::cmd_collect(a, command_line);
     if (*train) return dsrun::cmd_train(a, command_line);
+    if (*bench) return dsrun::cmd_bench(a, command_line);
     if (*data_info) return dsrun::cmd_data_info(a);
     if (*data_merge) return dsrun::cmd_data_merge(a, command_line);
     if (*data_filter) return dsrun::cmd_data_filter(a, command_line);

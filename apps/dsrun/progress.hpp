@@ -20,6 +20,13 @@ class ProgressBar {
   /// Work already done before this run (resumed collections): excluded from the rate.
   void set_base(std::size_t base) { base_ = base; }
 
+  /// True when the bar is drawn on a terminal line that other output must first end.
+  bool break_line() {
+    const bool b = enabled_ && tty_ && open_line_;
+    open_line_ = false;
+    return b;
+  }
+
   void update(std::size_t done, std::size_t total, int successes) {
     if (!enabled_ || total == 0) return;
     const double elapsed =
@@ -41,7 +48,8 @@ class ProgressBar {
                  tty_ ? "\r" : "", label_.c_str(), bar.c_str(), pct, done, total, rate, successes,
                  done ? 100.0 * successes / static_cast<double>(done) : 0.0, eta,
                  tty_ ? "\033[K" : "\n");
-    if (tty_ && done == total) std::fputc('\n', stderr);
+    open_line_ = tty_;
+    if (tty_ && done == total) std::fputc('\n', stderr), open_line_ = false;
     std::fflush(stderr);
   }
 
@@ -50,6 +58,7 @@ class ProgressBar {
   bool enabled_;
   bool tty_;
   int last_decile_ = -1;
+  bool open_line_ = false;
   std::size_t base_ = 0;
   std::chrono::steady_clock::time_point start_;
 };

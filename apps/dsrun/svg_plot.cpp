@@ -250,13 +250,18 @@ std::string render_svg(const json& header, const std::vector<json>& solves,
   for (const json* s : sols) {
     bool dup = false;
     for (const json* k : kept)
-      dup = dup || std::abs((*k).value("objective", 0.0) - (*s).value("objective", 0.0)) < 1e-6;
+      dup = dup || (opt.dedupe &&
+                    std::abs((*k).value("objective", 0.0) - (*s).value("objective", 0.0)) < 1e-6);
     if (!dup) kept.push_back(s);
     if (static_cast<int>(kept.size()) >= opt.max_paths) break;
   }
-  if (opt.raw)
+  if (opt.raw && opt.all_raw) {
+    for (const auto& s : solves)
+      if (s.value("condition", -1) == opt.condition && s.contains("raw")) raws.push_back(&s);
+  } else if (opt.raw) {
     for (const json* s : kept)
       if (s->contains("raw")) raws.push_back(s);
+  }
 
   const int dims = scenes[opt.condition].value("dims", 2);
   std::vector<View> views;
@@ -277,7 +282,11 @@ std::string render_svg(const json& header, const std::vector<json>& solves,
      << "' font-family='sans-serif'>\n<rect width='100%' height='100%' fill='#fafafa'/>\n";
   os << "<text x='10' y='18' font-size='14'>" << esc(header.value("task", std::string()))
      << ": condition " << opt.condition << ", " << kept.size() << " distinct verified solution(s)"
-     << (opt.raw ? " (solid) and their raw samples (dashed)" : "") << "</text>\n";
+     << (opt.raw ? (opt.all_raw
+                        ? " (solid) and " + std::to_string(raws.size()) + " raw samples (dashed)"
+                        : std::string(" (solid) and their raw samples (dashed)"))
+                 : std::string())
+     << "</text>\n";
   if (!opt.title.empty())
     os << "<text x='10' y='" << H - 8 << "' font-size='10' fill='#555'>" << esc(opt.title)
        << "</text>\n";

@@ -7,10 +7,13 @@
 namespace dsrun {
 
 struct PlotOptions {
-  int condition = 0;  ///< which condition's solves to draw
-  int max_paths = 8;  ///< at most this many solutions (distinct, best first)
-  bool raw = true;    ///< also draw the raw samples (dashed)
-  std::string title;  ///< extra title text (provenance)
+  int condition = 0;     ///< which condition's solves to draw
+  int max_paths = 8;     ///< at most this many solutions (distinct, best first)
+  bool raw = true;       ///< also draw the raw samples (dashed)
+  bool all_raw = false;  ///< draw the raw sample of every solve of the condition, not only of the
+                         ///< drawn solutions (failed ones too)
+  bool dedupe = true;    ///< draw one solution per objective value (false: every solution given)
+  std::string title;     ///< extra title text (provenance)
 };
 
 /// Renders the header (scene, state names, paths) and solve lines of a trajectories file into

@@ -1,0 +1,572 @@
+// dsrun bench: the paper's tables and figures for every task x solver x generator x seed.
+//
+// Every cell runs the same protocol as `dsrun run` (the task's test conditions, the cell's seed,
+// the same per-solve time limit and the same verification) and leaves DIR/cells/.../records.jsonl
+// and summary.json. A cell is done when its summary.json carries the cell's key (a hash of all
+// that determines its result), so an interrupted sweep resumes where it stopped and a changed
+// sweep reruns only the cells it changed. Plugins and models are loaded once and reused by every
+// cell; each cell keeps every core busy with worker processes. Under mpirun the cells are dealt
+// to the ranks; rank 0 writes the oracle references and the report.
+#include <sys/stat.h>
+
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <fstream>
+#include <map>
+#include <numeric>
+#include <set>
+
+#include "bench.hpp"
+#include "commands.hpp"
+#include "diffusolve/files.hpp"
+#include "diffusolve/pipeline.hpp"
+#include "diffusolve/provenance.hpp"
+#include "mpi_env.hpp"
+#include "progress.hpp"
+#include "run_output.hpp"
+
+using nlohmann::json;
+
+namespace dsrun {
+
+namespace {
+
+void make_dirs(const std::string& path) {
+  std::string p;
+  std::size_t pos = 0;
+  while (pos != std::string::npos) {
+    pos = path.find('/', pos + 1);
+    p = path.substr(0, pos);
+    if (!p.empty()) ::mkdir(p.c_str(), 0755);
+  }
+  struct stat st {};
+  if (::stat(path.c_str(), &st) != 0 || !S_ISDIR(st.st_mode))
+    throw ds::InvalidInput("--out: cannot create the directory " + path);
+}
+
+bool file_exists(const std::string& p) {
+  struct stat st {};
+  return ::stat(p.c_str(), &st) == 0;
+}
+
+/// Flags override the sweep file (or the shipped default sweep).
+Sweep resolve_sweep(const Args& a) {
+  Sweep s = load_sweep(a.sweep.empty() ? "default" : a.sweep);
+  if (!a.bench_tasks.empty()) s.tasks = a.bench_tasks;
+  if (!a.bench_generators.empty()) s.generators = a.bench_generators;
+  if (!a.bench_solvers.empty()) s.solvers = a.bench_solvers;
+  if (a.has_samples) {
+    if (a.samples < 1)
+      throw ds::InvalidInput("--samples " + std::to_string(a.samples) +
+                             ": expected at least 1 guess per cell");
+    s.samples = a.samples;
+    s.task_samples.clear();
+  }
+  if (a.bench_seeds != 0) {
+    if (a.bench_seeds < 1 || a.bench_seeds > 1000)
+      throw ds::InvalidInput("--seeds " + std::to_string(a.bench_seeds) + ": expected 1 .. 1000");
+    s.seeds = a.bench_seeds;
+  }
+  if (a.has_seed) s.first_seed = a.seed;
+  if (a.has_time_limit) {
+    s.time_limit = a.time_limit;
+    s.task_time_limit.clear();
+  }
+  if (a.jobs > 0) s.jobs = a.jobs;
+  if (a.no_oracle) s.oracle = false;
+  for (const auto* list : {&s.tasks, &s.generators, &s.solvers}) {
+    std::set<std::string> seen;
+    for (const auto& n : *list) {
+      if (n.empty())
+        throw ds::InvalidInput("bench: an empty name in --tasks/--generators/--solvers");
+      if (!seen.insert(n).second) throw ds::InvalidInput("bench: '" + n + "' is named twice");
+    }
+  }
+  for (const auto& g : s.generators)
+    if (g == kOracle)
+      throw ds::InvalidInput(
+          "--generators: 'oracle' is not a generator; the oracle row is on by default (--no-oracle "
+          "turns it off)");
+  return s;
+}
+
+/// Sweep options for a plugin: "NAME" applies to every task, "NAME@TASK" to one.
+void apply_table(ds::Configurable& c, const OptionTable& table, const std::string& plugin,
+                 const std::string& task, const std::string& what) {
+  for (const std::string& key : {plugin, plugin + "@" + task}) {
+    const auto it = table.find(key);
+    if (it == table.end()) continue;
+    for (const auto& [name, value] : it->second) {
+      try {
+        c.set_option(name, value);
+      } catch (const ds::InvalidInput& e) {
+        throw ds::InvalidInput("sweep " + what + "." + key + "." + name + ": " + e.what());
+      }
+    }
+  }
+}
+
+/// --solver-opt / --generator-opt NAME=VALUE in a sweep: applied to every plugin that has NAME.
+void apply_flag_options(const std::vector<ds::Configurable*>& targets,
+                        const std::vector<std::string>& assignments, const std::string& flag) {
+  for (const auto& as : assignments) {
+    const auto eq = as.find('=');
+    if (eq == std::string::npos || eq == 0)
+      throw ds::InvalidInput(flag + " " + as + ": expected NAME=VALUE");
+    const std::string name = as.substr(0, eq);
+    int applied = 0;
+    for (auto* t : targets)
+      if (t->options().has(name)) {
+        apply_options(*t, {as}, flag);
+        ++applied;
+      }
+    if (applied == 0)
+      throw ds::InvalidInput(flag + " " + as + ": no plugin of the sweep has an option '" + name +
+                             "'");
+  }
+}
+
+std::string cell_dir(const std::string& out, const BenchCell& c) {
+  return out + "/cells/" + c.task + "/" + c.solver + "/" + c.generator + "/seed-" +
+         std::to_string(c.seed);
+}
+
+/// The cell is done when DIR/.../summary.json holds its key; its records are read back.
+bool load_done_cell(BenchCell& c) {
+  const std::string sp = c.dir + "/summary.json";
+  if (!file_exists(sp)) return false;
+  json s;
+  try {
+    std::ifstream in(sp);
+    s = json::parse(in);
+  } catch (const std::exception&) {
+    return false;  // unreadable: the cell is run again
+  }
+  if (s.value("cell_key", std::string()) != c.key) return false;
+  c.summary = s;
+  c.skipped = s.value("skipped", std::string());
+  if (c.skipped.empty()) {
+    if (!file_exists(c.dir + "/records.jsonl")) return false;
+    c.records = read_records(c.dir + "/records.jsonl");
+  }
+  c.done = true;
+  return true;
+}
+
+/// A generator prepared once for its task (model loaded) and reused by every cell of the sweep:
+/// run_experiment's prepare() is then free.
+class Prepared final : public ds::Generator {
+ public:
+  explicit Prepared(ds::Generator& g) : g_(g) { options_ = g.options(); }
+  std::string name() const override { return g_.name(); }
+  void prepare(const ds::Task&) override {}
+  ds::Mat generate(const ds::Task& t, const ds::Vec& y, int count, std::uint64_t seed) override {
+    return g_.generate(t, y, count, seed);
+  }
+  ds::StartHint hint() const override { return g_.hint(); }
+  std::string provenance() const override { return g_.provenance(); }
+
+ private:
+  ds::Generator& g_;
+};
+
+struct Plugins {
+  std::map<std::string, std::shared_ptr<ds::Solver>> solvers;
+  std::map<std::string, ds::PluginDescription> solver_info;
+  // (task, generator) -> loaded and prepared generator
+  std::map<std::pair<std::string, std::string>, std::shared_ptr<ds::Generator>> generators;
+  std::map<std::pair<std::string, std::string>, ds::PluginDescription> generator_info;
+};
+
+json cell_key_json(const BenchCell& c, const BenchTask& t, const ds::Solver& solver,
+                   const ds::Generator& gen, double feas_tol) {
+  json conds = json::array();
+  for (const auto& y : t.conditions) conds.push_back(vec_json(y));
+  return {{"task", c.task},
+          {"solver", c.solver},
+          {"generator", c.generator},
+          {"seed", c.seed},
+          {"samples", c.samples},
+          {"time_limit", c.time_limit},
+          {"conditions", conds},
+          {"task_options", options_json(t.task->options())},
+          {"solver_options", options_json(solver.options())},
+          {"generator_options", options_json(gen.options())},
+          {"generator_provenance", gen.provenance()},
+          {"feas_tol", feas_tol},
+          {"protocol", 1}};
+}
+
+/// Runs one cell: records streamed to records.jsonl.part, renamed when complete, then
+/// summary.json (with the key) written atomically: the marker that the cell is done.
+void run_cell(BenchCell& c, const BenchTask& t, const ds::Solver& solver,
+              const ds::PluginDescription& sd, ds::Generator& gen, const ds::PluginDescription& gd,
+              const std::vector<int>& condition_map, const Args& a, int workers,
+              const std::function<void(std::size_t, int)>& progress) {
+  make_dirs(c.dir);
+  ds::ExperimentRequest req;
+  for (int ci : condition_map) req.conditions.push_back(t.conditions.at(ci));
+  req.samples = c.samples;
+  req.seed = c.seed;
+  req.context.time_limit_s = c.time_limit;
+  req.verify.constraint_tol = a.feas_tol;
+  req.pool.workers = workers;
+  req.pool.hard_timeout_s = hard_timeout(a, c.time_limit);
+  const std::string part = c.dir + "/records.jsonl.part";
+  std::ofstream rec(part, std::ios::trunc);
+  if (!rec) throw ds::InvalidInput("--out: cannot write " + part);
+  std::vector<ds::ExperimentRecord> mapped;
+  ds::ExperimentResult res = ds::run_experiment(
+      *t.task, gen, solver, req, [&](std::size_t done, std::size_t, int ok) { progress(done, ok); },
+      [&](const ds::ExperimentRecord& r) {
+        ds::ExperimentRecord m = r;
+        m.condition = condition_map.at(static_cast<std::size_t>(r.condition));
+        rec << record_json(m).dump() << '\n';
+        rec.flush();
+      });
+  rec.close();
+  if (!rec) throw ds::InvalidInput("--out: cannot write " + part);
+  for (auto r : res.records) {
+    r.condition = condition_map.at(static_cast<std::size_t>(r.condition));
+    mapped.push_back(std::move(r));
+  }
+  std::sort(mapped.begin(), mapped.end(),
+            [](const auto& x, const auto& y) { return x.index < y.index; });
+  ds::ExperimentSummary s = ds::summarise(mapped, t.conditions, req.distinct_tol);
+  s.wall_time_s = res.summary.wall_time_s;
+  ds::replace_file(part, c.dir + "/records.jsonl");
+  json summary = {{"task", c.task},
+                  {"generator", c.generator},
+                  {"solver", c.solver},
+                  {"seed", c.seed},
+                  {"conditions", static_cast<int>(condition_map.size())},
+                  {"cell_key", c.key}};
+  summary.update(summary_json(s));
+  json prov = {
+      {"git_revision", ds::git_revision()},
+      {"timestamp_utc", ds::utc_timestamp()},
+      {"machine", machine_json()},
+      {"workers", workers},
+      {"time_limit_s", c.time_limit},
+      {"hard_timeout_s", req.pool.hard_timeout_s},
+      {"verify",
+       {{"constraint_tol", req.verify.constraint_tol}, {"bound_tol", req.verify.bound_tol}}}};
+  prov.update(plugins_provenance(*t.task, solver, gen, t.info, sd, gd));
+  summary["provenance"] = prov;
+  ds::write_text_atomic(c.dir + "/summary.json", summary.dump(2) + "\n");
+  c.summary = std::move(summary);
+  c.records = std::move(mapped);
+  c.done = true;
+}
+
+void write_skipped(BenchCell& c, const std::string& why) {
+  make_dirs(c.dir);
+  json summary = {
+      {"task", c.task},    {"generator", c.generator}, {"solver", c.solver}, {"seed", c.seed},
+      {"cell_key", c.key}, {"skipped", why},           {"samples", 0},       {"successes", 0}};
+  ds::write_text_atomic(c.dir + "/summary.json", summary.dump(2) + "\n");
+  c.summary = std::move(summary);
+  c.skipped = why;
+  c.done = true;
+}
+
+/// The oracle's reference optima of a task: the verified solutions of its uniform cells (the
+/// reference multi-start; every cell of the task when the sweep has no uniform row), copied
+/// line by line from their records.jsonl (so the file, and the oracle cells' keys, are the same
+/// whether the cells ran now or earlier).
+void write_oracle_reference(const std::string& out, const std::string& task,
+                            const std::vector<BenchCell>& cells) {
+  bool any_uniform = false;
+  for (const auto& c : cells)
+    any_uniform = any_uniform || (c.task == task && c.generator == "uniform");
+  std::string text;
+  for (const auto& c : cells) {
+    if (c.task != task || c.generator == kOracle || !c.done || !c.skipped.empty()) continue;
+    if (any_uniform && c.generator != "uniform") continue;
+    std::ifstream in(c.dir + "/records.jsonl");
+    std::string line;
+    while (std::getline(in, line)) {
+      if (line.empty()) continue;
+      try {
+        if (json::parse(line).value("success", false)) text += line + "\n";
+      } catch (const std::exception&) {
+        // read_records already refused unreadable files when the cell was loaded
+      }
+    }
+  }
+  make_dirs(out + "/oracle");
+  ds::write_text_atomic(out + "/oracle/" + task + ".reference.jsonl", text);
+}
+
+}  // namespace
+
+int cmd_bench(const Args& a, const std::string& command_line) {
+  const auto t_start = std::chrono::steady_clock::now();
+  check_run_flags(a);
+  Sweep sweep = resolve_sweep(a);
+  struct MpiGuard {
+    Mpi m;
+    ~MpiGuard() { mpi_stop(m); }
+  } mg;
+  mg.m = mpi_start();
+  const Mpi& mpi = mg.m;
+  const bool root = mpi.rank == 0;
+  const bool show = root && !a.quiet;
+  const std::string out = a.out.empty() ? "bench-report" : a.out;
+  if (root) make_dirs(out);
+  mpi_barrier(mpi);
+
+  // Load every plugin and model once, before any cell runs: a missing model or a bad option is
+  // refused here, not after hours of solving.
+  std::vector<BenchTask> tasks;
+  Plugins pl;
+  std::vector<ds::Configurable*> solver_targets, generator_targets;
+  for (const auto& name : sweep.tasks) {
+    BenchTask t;
+    t.name = name;
+    t.task = ds::load_task(name, &t.info);
+    t.name = t.task->name();
+    apply_table(*t.task, sweep.task_options, name, name, "task_options");
+    apply_options(*t.task, a.task_opts, "--task-opt");
+    t.conditions = t.task->test_conditions(0);
+    const ds::TaskSpec& spec = t.task->spec();
+    for (const auto& s : sweep.solvers) {
+      const std::string resolved =
+          s == "protocol" ? (spec.protocol_solver.empty() ? "ipopt" : spec.protocol_solver) : s;
+      if (std::find(t.solvers.begin(), t.solvers.end(), resolved) == t.solvers.end())
+        t.solvers.push_back(resolved);
+      if (!pl.solvers.count(resolved)) {
+        ds::PluginDescription d;
+        auto solver = ds::load_solver(resolved, &d);
+        apply_table(*solver, sweep.solver_options, resolved, name, "solver_options");
+        pl.solvers[resolved] = solver;
+        pl.solver_info[resolved] = d;
+        solver_targets.push_back(solver.get());
+      }
+    }
+    std::vector<std::string> gens = sweep.generators;
+    if (sweep.oracle) gens.push_back(kOracle);
+    for (const auto& g : gens) {
+      ds::PluginDescription d;
+      auto gen = ds::load_generator(g == kOracle ? "perturbed" : g, &d);
+      if (g == kOracle) {
+        gen->set_option("sigma", "0");
+        gen->set_option("hint", "near_optimal");
+      } else {
+        apply_table(*gen, sweep.generator_options, g, name, "generator_options");
+        generator_targets.push_back(gen.get());
+      }
+      pl.generators[{t.name, g}] = gen;
+      pl.generator_info[{t.name, g}] = d;
+    }
+    tasks.push_back(std::move(t));
+  }
+  apply_flag_options(solver_targets, a.solver_opts, "--solver-opt");
+  apply_flag_options(generator_targets, a.generator_opts, "--generator-opt");
+  for (const auto& t : tasks)
+    for (const auto& g : sweep.generators) {
+      auto& gen = pl.generators.at({t.name, g});
+      try {
+        gen->prepare(*t.task);
+      } catch (const ds::InvalidInput& e) {
+        throw ds::InvalidInput("bench: generator '" + g + "' for task '" + t.name +
+                               "': " + e.what());
+      }
+    }
+
+  const int workers = a.in_process ? 1 : (sweep.jobs > 0 ? sweep.jobs : ds::available_cores());
+  std::vector<BenchCell> cells;
+  for (const auto& t : tasks) {
+    const double spec_limit = t.task->spec().protocol_time_limit;
+    const double limit =
+        sweep.time_limit_for(t.name) >= 0 ? sweep.time_limit_for(t.name) : spec_limit;
+    std::vector<std::string> gens = sweep.generators;
+    if (sweep.oracle) gens.push_back(kOracle);
+    for (const auto& s : t.solvers)
+      for (const auto& g : gens)
+        for (auto seed : sweep.seed_list()) {
+          BenchCell c;
+          c.task = t.name;
+          c.solver = s;
+          c.generator = g;
+          c.seed = seed;
+          c.samples = sweep.samples_for(t.name);
+          c.time_limit = limit;
+          c.dir = cell_dir(out, c);
+          if (g != kOracle)
+            c.key = ds::sha256_hex(
+                cell_key_json(c, t, *pl.solvers.at(s), *pl.generators.at({t.name, g}), a.feas_tol)
+                    .dump());
+          cells.push_back(std::move(c));
+        }
+  }
+  const auto task_of = [&](const std::string& name) -> const BenchTask& {
+    for (const auto& t : tasks)
+      if (t.name == name) return t;
+    throw std::logic_error("bench: unknown task " + name);
+  };
+
+  std::size_t total = 0, base = 0;
+  int resumed = 0, run_count = 0;
+  for (std::size_t i = 0; i < cells.size(); ++i) {
+    if (static_cast<int>(i % static_cast<std::size_t>(mpi.size)) != mpi.rank) continue;
+    total += static_cast<std::size_t>(cells[i].samples);
+  }
+  if (show)
+    std::fprintf(
+        stderr,
+        "dsrun bench: %zu cells (%zu tasks, %zu generators%s, seeds %llu..%llu), sweep "
+        "%s, %d worker(s)%s, out %s\n",
+        cells.size(), tasks.size(), sweep.generators.size(), sweep.oracle ? " + oracle" : "",
+        static_cast<unsigned long long>(sweep.first_seed),
+        static_cast<unsigned long long>(sweep.first_seed + sweep.seeds - 1), sweep.source.c_str(),
+        workers,
+        mpi.active ? (" per rank, " + std::to_string(mpi.size) + " MPI ranks").c_str() : "",
+        out.c_str());
+  ProgressBar bar(mpi.active ? "rank 0 bench" : "bench", show && !a.no_progress);
+  std::size_t done_so_far = 0;
+  int ok_so_far = 0;
+  std::map<std::size_t, std::vector<int>> oracle_map;  // cell index -> covered conditions
+
+  const auto run_phase = [&](bool oracle_phase) {
+    for (std::size_t i = 0; i < cells.size(); ++i) {
+      BenchCell& c = cells[i];
+      if ((c.generator == kOracle) != oracle_phase) continue;
+      if (static_cast<int>(i % static_cast<std::size_t>(mpi.size)) != mpi.rank) continue;
+      const BenchTask& t = task_of(c.task);
+      std::vector<int> cmap(t.conditions.size());
+      std::iota(cmap.begin(), cmap.end(), 0);
+      auto& gen = *pl.generators.at({c.task, c.generator});
+      if (oracle_phase) cmap = oracle_map.at(i);
+      if (load_done_cell(c)) {
+        base += static_cast<std::size_t>(c.samples);
+        done_so_far += static_cast<std::size_t>(c.samples);
+        ++resumed;
+        continue;
+      }
+      if (a.report_only) continue;
+      if (oracle_phase && cmap.empty()) {
+        write_skipped(c,
+                      "no verified reference optimum for any condition (the uniform cells found "
+                      "none)");
+        continue;
+      }
+      if (oracle_phase) {
+        gen.set_option("reference", out + "/oracle/" + c.task + ".reference.jsonl");
+        gen.prepare(*t.task);
+      }
+      if (show)
+        std::fprintf(
+            stderr, "%s[cell %zu/%zu] %s %s %s seed %llu: %d guesses%s\n",
+            bar.break_line() ? "\n" : "", i + 1, cells.size(), c.task.c_str(), c.solver.c_str(),
+            c.generator.c_str(), static_cast<unsigned long long>(c.seed), c.samples,
+            c.time_limit > 0
+                ? (", limit " + std::to_string(static_cast<int>(c.time_limit)) + " s").c_str()
+                : "");
+      Prepared prepared(gen);
+      const std::size_t before = done_so_far;
+      const int ok_before = ok_so_far;
+      run_cell(c, t, *pl.solvers.at(c.solver), pl.solver_info.at(c.solver), prepared,
+               pl.generator_info.at({c.task, c.generator}), cmap, a, workers,
+               [&](std::size_t d, int ok) { bar.update(before + d, total, ok_before + ok); });
+      done_so_far = before + static_cast<std::size_t>(c.samples);
+      ok_so_far = ok_before + c.summary.value("successes", 0);
+      ++run_count;
+    }
+  };
+  bar.set_base(base);
+  std::string failure;
+  try {
+    run_phase(false);
+  } catch (const std::exception& e) {
+    failure = e.what();
+  }
+  if (!mpi_all(mpi, failure.empty()))
+    throw ds::InvalidInput(failure.empty() ? "bench: another MPI rank failed" : failure);
+  if (sweep.oracle) {
+    if (root) {
+      // Every rank's cells of phase 1 are on disk: read the ones rank 0 did not run.
+      for (auto& c : cells)
+        if (c.generator != kOracle && !c.done) load_done_cell(c);
+      for (const auto& t : tasks) write_oracle_reference(out, t.name, cells);
+    }
+    mpi_barrier(mpi);
+    // Every rank (and the report) needs the oracle cells' conditions, sizes and keys.
+    for (std::size_t i = 0; i < cells.size(); ++i) {
+      BenchCell& c = cells[i];
+      if (c.generator != kOracle) continue;
+      const BenchTask& t = task_of(c.task);
+      const std::string ref = out + "/oracle/" + c.task + ".reference.jsonl";
+      std::set<int> covered;
+      if (file_exists(ref))
+        for (const auto& r : read_records(ref)) covered.insert(r.condition);
+      oracle_map[i].assign(covered.begin(), covered.end());
+      const int nc = static_cast<int>(t.conditions.size());
+      if (static_cast<int>(i % static_cast<std::size_t>(mpi.size)) == mpi.rank)
+        total -= static_cast<std::size_t>(c.samples);
+      // As many guesses per covered condition as the other cells gave it.
+      const int per = sweep.samples_for(c.task);
+      c.samples = 0;
+      for (int ci : covered) c.samples += per / nc + (ci < per % nc ? 1 : 0);
+      if (static_cast<int>(i % static_cast<std::size_t>(mpi.size)) == mpi.rank)
+        total += static_cast<std::size_t>(c.samples);
+      json kj = cell_key_json(c, t, *pl.solvers.at(c.solver),
+                              *pl.generators.at({c.task, c.generator}), a.feas_tol);
+      kj["reference_sha256"] = file_exists(ref) ? ds::sha256_file(ref) : "";
+      kj["covered_conditions"] = oracle_map[i];
+      c.key = ds::sha256_hex(kj.dump());
+    }
+    try {
+      run_phase(true);
+    } catch (const std::exception& e) {
+      failure = e.what();
+    }
+    if (!mpi_all(mpi, failure.empty()))
+      throw ds::InvalidInput(failure.empty() ? "bench: another MPI rank failed" : failure);
+  }
+  if (!root) return 0;
+  for (auto& c : cells)
+    if (!c.done) load_done_cell(c);
+
+  ReportInput in;
+  in.sweep = sweep;
+  in.out = out;
+  in.tasks = tasks;
+  in.cells = cells;
+  in.workers = workers;
+  in.cells_run = run_count;
+  in.cells_resumed = resumed;
+  json plugin_hashes = json::object();
+  for (const auto& t : tasks) {
+    plugin_hashes["tasks"][t.name] = {{"path", t.info.path},
+                                      {"sha256", ds::sha256_file(t.info.path)}};
+    for (const auto& g : sweep.generators)
+      plugin_hashes["generator_provenance"][t.name][g] =
+          pl.generators.at({t.name, g})->provenance();
+  }
+  for (const auto& [n, d] : pl.solver_info)
+    plugin_hashes["solvers"][n] = {{"path", d.path}, {"sha256", ds::sha256_file(d.path)}};
+  in.provenance = {{"git_revision", ds::git_revision()},
+                   {"diffusolve_version", ds::version()},
+                   {"command", command_line},
+                   {"timestamp_utc", ds::utc_timestamp()},
+                   {"machine", machine_json()},
+                   {"mpi_ranks", mpi.size},
+                   {"plugins", plugin_hashes},
+                   {"feas_tol", a.feas_tol}};
+  ds::write_text_atomic(out + "/sweep.json", sweep.to_json().dump(2) + "\n");
+  in.invocation_wall_s =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start).count();
+  write_report(in);
+  int missing = 0;
+  for (const auto& c : cells) missing += c.done ? 0 : 1;
+  if (show) {
+    std::fprintf(stderr, "bench: %d cells run, %d resumed, %d missing; %.1f s\n", run_count,
+                 resumed, missing, in.invocation_wall_s);
+    std::printf("report: %s/report.md\n", out.c_str());
+  }
+  return 0;
+}
+
+}  // namespace dsrun

@@ -1,0 +1,728 @@
+// The report of `dsrun bench`: the paper's Tables 1-3 on our cells, 95% confidence intervals
+// over seeds, the paper's numbers side by side, and the figures (SVG): time-to-solution
+// histograms (paper Fig. 4), raw samples vs refined solutions (Fig. 3), four diverse solutions
+// (Fig. 5) and the cut-off-time curve.
+#include <sys/stat.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <fstream>
+#include <limits>
+#include <map>
+#include <regex>
+#include <set>
+#include <sstream>
+
+#include "bench.hpp"
+#include "common.hpp"
+#include "diffusolve/files.hpp"
+#include "diffusolve/loader.hpp"
+#include "diffusolve/metrics.hpp"
+#include "run_output.hpp"
+#include "svg_chart.hpp"
+#include "svg_plot.hpp"
+
+using nlohmann::json;
+
+namespace dsrun {
+
+double t95(int df) {
+  static const double t[] = {0,     12.706, 4.303, 3.182, 2.776, 2.571, 2.447, 2.365,
+                             2.306, 2.262,  2.228, 2.201, 2.179, 2.160, 2.145, 2.131,
+                             2.120, 2.110,  2.101, 2.093, 2.086, 2.080, 2.074, 2.069,
+                             2.064, 2.060,  2.056, 2.052, 2.048, 2.045, 2.042};
+  if (df < 1) return std::numeric_limits<double>::quiet_NaN();
+  return df <= 30 ? t[df] : 1.96;
+}
+
+namespace {
+
+const double kNaN = std::numeric_limits<double>::quiet_NaN();
+
+/// Mean and 95% CI half-width over seeds (NaN half-width with fewer than two finite values).
+struct Ci {
+  double mean = kNaN, half = kNaN;
+  int n = 0;
+};
+Ci ci_of(const std::vector<double>& v) {
+  std::vector<double> f;
+  for (double x : v)
+    if (std::isfinite(x)) f.push_back(x);
+  Ci c;
+  c.n = static_cast<int>(f.size());
+  if (f.empty()) return c;
+  double m = 0;
+  for (double x : f) m += x;
+  m /= static_cast<double>(f.size());
+  c.mean = m;
+  if (f.size() < 2) return c;
+  double ss = 0;
+  for (double x : f) ss += (x - m) * (x - m);
+  const double sd = std::sqrt(ss / static_cast<double>(f.size() - 1));
+  c.half = t95(c.n - 1) * sd / std::sqrt(static_cast<double>(f.size()));
+  return c;
+}
+
+std::string fmt(double v, const char* f = "%.4g") {
+  if (!std::isfinite(v)) return "—";
+  char b[64];
+  std::snprintf(b, sizeof b, f, v);
+  return b;
+}
+std::string pm(double v, double half, const char* f = "%.4g") {
+  if (!std::isfinite(v)) return "—";
+  if (!std::isfinite(half)) return fmt(v, f);
+  return fmt(v, f) + " ± " + fmt(half, "%.2g");
+}
+json jnum(double v) {
+  return std::isfinite(v) ? json(v) : json(nullptr);
+}
+std::string csv_num(double v) {
+  if (!std::isfinite(v)) return "";
+  char b[64];
+  std::snprintf(b, sizeof b, "%.10g", v);
+  return b;
+}
+
+/// One row of Table 2 (and the inputs of Tables 1 and 3): a task x solver x method, pooled over
+/// its seeds, with the per-seed values behind the CIs.
+struct Row {
+  std::string task, solver, method;
+  int seeds = 0, samples = 0, successes = 0;
+  std::string skipped;
+  ds::ExperimentSummary pooled;
+  std::vector<double> ratio_s, q25_s, median_s, mean_s, vendi_samples_s, vendi_solutions_s,
+      vraw_mean_s, speedup_s;
+  double speedup = kNaN;
+  std::vector<double> times;  ///< time to solution of every success (pooled)
+  std::vector<const ds::ExperimentRecord*> records;
+  double wall_s = 0;  ///< sum of the cells' wall times
+};
+
+std::string short_hash(const std::string& provenance) {
+  static const std::regex re("sha256 ([0-9a-f]{12})");
+  std::smatch m;
+  return std::regex_search(provenance, m, re) ? m[1].str() : "";
+}
+
+const json* paper_value(const json& paper, const char* table, const std::string& task,
+                        const std::string& method) {
+  if (!paper.contains(table) || !paper[table].contains(task) ||
+      !paper[table][task].contains(method))
+    return nullptr;
+  return &paper[table][task][method];
+}
+
+struct Figures {
+  std::vector<std::pair<std::string, std::string>> items;  ///< (file name, caption)
+};
+
+void write_figure(const std::string& out, Figures& figs, const std::string& name,
+                  const std::string& svg, const std::string& caption) {
+  ds::write_text_atomic(out + "/figures/" + name, svg);
+  figs.items.emplace_back(name, caption);
+}
+
+/// Greedy farthest-point choice of k distinct solutions (normalised distance > 1e-3), starting
+/// from the best; x normalised by the variable box.
+std::vector<const ds::ExperimentRecord*> diverse(std::vector<const ds::ExperimentRecord*> sols,
+                                                 const ds::TaskSpec& spec, int k) {
+  std::sort(sols.begin(), sols.end(), [](const auto* a, const auto* b) {
+    return a->job.final.objective < b->job.final.objective;
+  });
+  std::vector<const ds::ExperimentRecord*> out;
+  if (sols.empty()) return out;
+  const ds::Vec range = (spec.upper - spec.lower).cwiseMax(1e-12);
+  const auto dist = [&](const auto* a, const auto* b) {
+    return ((a->job.result.x - b->job.result.x).cwiseQuotient(range)).norm();
+  };
+  out.push_back(sols.front());
+  while (static_cast<int>(out.size()) < k) {
+    const ds::ExperimentRecord* best = nullptr;
+    double best_d = -1;
+    for (const auto* s : sols) {
+      double dmin = std::numeric_limits<double>::infinity();
+      for (const auto* o : out) dmin = std::min(dmin, dist(s, o));
+      if (dmin > 1e-3 && dmin > best_d) best_d = dmin, best = s;
+    }
+    if (best == nullptr) break;
+    out.push_back(best);
+  }
+  return out;
+}
+
+}  // namespace
+
+void write_report(const ReportInput& in) {
+  const std::string& out = in.out;
+  ::mkdir((out + "/figures").c_str(), 0755);
+  json paper;
+  if (const std::string pp = ds::find_data_file("paper/diffusolve-paper.json"); !pp.empty()) {
+    try {
+      std::ifstream f(pp);
+      paper = json::parse(f);
+    } catch (const std::exception&) {
+      paper = json();
+    }
+  }
+  std::vector<std::string> methods = in.sweep.generators;
+  if (in.sweep.oracle) methods.push_back(kOracle);
+
+  // ---- rows: task x solver x method, pooled over seeds
+  std::vector<Row> rows;
+  std::map<std::string, const BenchTask*> task_by_name;
+  for (const auto& t : in.tasks) task_by_name[t.name] = &t;
+  int missing_cells = 0;
+  for (const auto& t : in.tasks)
+    for (const auto& s : t.solvers)
+      for (const auto& m : methods) {
+        Row r;
+        r.task = t.name, r.solver = s, r.method = m;
+        std::vector<ds::ExperimentRecord> pooled;
+        for (const auto& c : in.cells) {
+          if (c.task != t.name || c.solver != s || c.generator != m) continue;
+          if (!c.done) {
+            ++missing_cells;
+            continue;
+          }
+          if (!c.skipped.empty()) {
+            r.skipped = c.skipped;
+            continue;
+          }
+          ++r.seeds;
+          r.wall_s += c.summary.value("wall_time_s", 0.0);
+          const ds::ExperimentSummary cs = ds::summarise(c.records, t.conditions, 1e-3);
+          r.ratio_s.push_back(cs.feasible_optimal_ratio);
+          r.q25_s.push_back(cs.time_s.count ? cs.time_s.q25 : kNaN);
+          r.median_s.push_back(cs.time_s.count ? cs.time_s.median : kNaN);
+          r.mean_s.push_back(cs.time_s.count ? cs.time_s.mean : kNaN);
+          r.vendi_samples_s.push_back(cs.vendi_samples);
+          r.vendi_solutions_s.push_back(cs.vendi_solutions);
+          r.vraw_mean_s.push_back(cs.violation_raw.count ? cs.violation_raw.mean : kNaN);
+          for (const auto& rec : c.records) {
+            pooled.push_back(rec);
+            r.records.push_back(&rec);
+            if (rec.success) r.times.push_back(rec.sample_time_s + rec.job.result.wall_time_s);
+          }
+        }
+        r.pooled = ds::summarise(pooled, t.conditions, 1e-3);
+        r.samples = r.pooled.samples;
+        r.successes = r.pooled.successes;
+        rows.push_back(std::move(r));
+      }
+  // Speedup of each method's q25 over uniform's (same task and solver; per seed for the CI).
+  for (auto& r : rows) {
+    for (const auto& u : rows) {
+      if (u.task != r.task || u.solver != r.solver || u.method != "uniform") continue;
+      if (u.pooled.time_s.count && r.pooled.time_s.count)
+        r.speedup = u.pooled.time_s.q25 / r.pooled.time_s.q25;
+      for (std::size_t k = 0; k < std::min(u.q25_s.size(), r.q25_s.size()); ++k)
+        r.speedup_s.push_back(u.q25_s[k] / r.q25_s[k]);
+    }
+  }
+
+  // ---- provenance lines
+  const json& prov = in.provenance;
+  const json& mach = prov.value("machine", json::object());
+  const std::string machine = mach.value("cpu", std::string("?")) + ", " +
+                              std::to_string(mach.value("cores", 0)) + " cores, " +
+                              fmt(mach.value("memory_gib", 0.0), "%.0f") + " GiB, " +
+                              mach.value("os", std::string("?"));
+  const auto seeds = in.sweep.seed_list();
+  const std::string seed_text =
+      seeds.size() == 1 ? std::to_string(seeds.front())
+                        : std::to_string(seeds.front()) + ".." + std::to_string(seeds.back());
+  std::string hash_text;
+  if (prov.contains("plugins") && prov["plugins"].contains("generator_provenance"))
+    for (const auto& [task, gens] : prov["plugins"]["generator_provenance"].items()) {
+      std::string part;
+      for (const auto& [g, p] : gens.items()) {
+        const std::string h = short_hash(p.get<std::string>());
+        if (!h.empty()) part += (part.empty() ? "" : ", ") + g + " " + h;
+      }
+      if (!part.empty()) hash_text += (hash_text.empty() ? "" : "; ") + task + ": " + part;
+    }
+  const std::string stamp =
+      "Machine: " + machine + ". Revision " + prov.value("git_revision", std::string("?")) +
+      ", seeds " + seed_text +
+      ". Dataset/model SHA-256 (first 12): " + (hash_text.empty() ? "none" : hash_text) + ".";
+
+  std::ostringstream md;
+  md << "# diffusolve benchmark report\n\n"
+     << "Written by `" << prov.value("command", std::string("dsrun bench")) << "` at "
+     << prov.value("timestamp_utc", std::string()) << " (revision "
+     << prov.value("git_revision", std::string("?")) << ").\n\n"
+     << "- **Machine**: " << machine << "; " << in.workers << " worker process(es) per cell"
+     << (prov.value("mpi_ranks", 1) > 1
+             ? ", " + std::to_string(prov.value("mpi_ranks", 1)) + " MPI ranks"
+             : "")
+     << ".\n"
+     << "- **Sweep**: " << in.sweep.source << "; tasks ";
+  for (const auto& t : in.tasks)
+    md << t.name << " (" << in.sweep.samples_for(t.name) << " guesses per cell over "
+       << t.conditions.size() << " conditions) ";
+  md << "; methods";
+  for (const auto& m : methods) md << " " << m;
+  md << "; seeds " << seed_text << " (" << seeds.size() << " per method, so "
+     << "each method's pooled figures come from seeds x guesses per cell).\n";
+  double cells_wall = 0;
+  std::map<std::string, double> task_wall;
+  for (const auto& r : rows) cells_wall += r.wall_s, task_wall[r.task] += r.wall_s;
+  md << "- **Wall time**: the cells took " << fmt(cells_wall, "%.0f") << " s together (";
+  bool first = true;
+  for (const auto& [t, w] : task_wall)
+    md << (first ? "" : ", ") << t << " " << fmt(w, "%.0f") << " s", first = false;
+  md << "); this invocation " << fmt(in.invocation_wall_s, "%.0f") << " s, " << in.cells_run
+     << " cells run, " << in.cells_resumed << " found done";
+  if (missing_cells > 0) md << ", **" << missing_cells << " missing** (rerun to complete)";
+  md << ".\n"
+     << "- **Protocol** (DESIGN.md section 5): a solve counts when the solver reports convergence "
+        "AND core's independent check passes (max violation <= "
+     << fmt(prov.value("feas_tol", 1e-5))
+     << ", bounds respected). Time to solution = the "
+        "generator's time per guess + the solve's wall time, over the successful solves. The "
+        "oracle starts from verified optima of the same condition found by the uniform cells "
+        "(the reference multi-start): the practical lower bound of any generator.\n"
+     << "- **Confidence intervals**: ± is the 95% Student-t interval of the mean over seeds "
+        "(per-seed values); pooled figures are over all seeds' guesses.\n\n";
+
+  // ---- Table 1
+  std::ostringstream t1csv;
+  t1csv << "task,solver,method,seeds,samples,successes,ratio,ratio_ci95,paper_ratio\n";
+  md << "## Table 1: feasible-optimal ratio (%)\n\n" << stamp << "\n\n| task | solver |";
+  for (const auto& m : methods) md << " " << m << " |";
+  md << "\n|---|---|";
+  for (std::size_t i = 0; i < methods.size(); ++i) md << "---|";
+  md << "\n";
+  for (const auto& t : in.tasks) {
+    for (const auto& s : t.solvers) {
+      md << "| " << t.name << " | " << s << " |";
+      for (const auto& r : rows) {
+        if (r.task != t.name || r.solver != s) continue;
+        const Ci c = ci_of(r.ratio_s);
+        const double ratio = r.samples ? 100.0 * r.successes / r.samples : kNaN;
+        md << " " << (r.skipped.empty() ? pm(ratio, 100 * c.half, "%.1f") : "skipped") << " |";
+        const json* p = paper_value(paper, "table1_ratio_percent", t.name, r.method);
+        t1csv << r.task << ',' << r.solver << ',' << r.method << ',' << r.seeds << ',' << r.samples
+              << ',' << r.successes << ',' << csv_num(ratio / 100) << ',' << csv_num(c.half) << ','
+              << (p ? csv_num(p->get<double>() / 100) : "") << '\n';
+      }
+      md << "\n";
+    }
+    if (paper.contains("table1_ratio_percent") && paper["table1_ratio_percent"].contains(t.name)) {
+      md << "| " << t.name << " | *paper (" << paper.value("solver", std::string("SNOPT"))
+         << ")* |";
+      for (const auto& m : methods) {
+        const json* p = paper_value(paper, "table1_ratio_percent", t.name, m);
+        md << " " << (p ? "*" + fmt(p->get<double>(), "%.2f") + "*" : "") << " |";
+      }
+      md << "\n";
+    }
+  }
+  md << "\n";
+
+  // ---- Table 2
+  std::ostringstream t2csv;
+  t2csv << "task,solver,method,seeds,samples,successes,time_mean_s,time_std_s,time_q25_s,"
+           "time_q25_ci95_s,time_median_s,time_median_ci95_s,speedup_q25,speedup_ci95,"
+           "vendi_samples,vendi_samples_ci95,vendi_solutions,vendi_solutions_ci95,"
+           "best_objective,median_iterations,wall_time_s,paper_time_mean_s,paper_time_q25_s,"
+           "paper_time_median_s,paper_speedup_q25,paper_vendi\n";
+  md << "## Table 2: time to solution (sampling + solving) and diversity\n\n"
+     << stamp
+     << " Speedup = uniform's q25 / the method's q25 (same task and solver). Vendi: the mean over "
+        "conditions of the Vendi score (kernel exp(-||x - x'||)) of the raw samples and of the "
+        "distinct verified solutions of one seed, averaged over seeds.\n\n"
+     << "| task | solver | method | ok / guesses | mean ± std [s] | q25 [s] | median [s] | "
+        "speedup (q25) | Vendi samples | Vendi solutions | best J | paper q25 [s] | paper "
+        "speedup | paper Vendi |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n";
+  json rows_json = json::array();
+  for (const auto& r : rows) {
+    const ds::Stats& ts = r.pooled.time_s;
+    const Ci q = ci_of(r.q25_s), med = ci_of(r.median_s), sp = ci_of(r.speedup_s),
+             vs = ci_of(r.vendi_samples_s), vsol = ci_of(r.vendi_solutions_s);
+    const json* p = paper_value(paper, "table2_time_s", r.task, r.method);
+    const json* pu = paper_value(paper, "table2_time_s", r.task, "uniform");
+    const double p_speed = p && pu ? (*pu)["q25"].get<double>() / (*p)["q25"].get<double>() : kNaN;
+    if (!r.skipped.empty()) {
+      md << "| " << r.task << " | " << r.solver << " | " << r.method << " | skipped: " << r.skipped
+         << " |||||||||||\n";
+    } else {
+      md << "| " << r.task << " | " << r.solver << " | " << r.method << " | " << r.successes
+         << " / " << r.samples << " | "
+         << (ts.count ? fmt(ts.mean) + " ± " + fmt(ts.std, "%.3g") : "—") << " | "
+         << (ts.count ? pm(ts.q25, q.half) : "—") << " | "
+         << (ts.count ? pm(ts.median, med.half) : "—") << " | "
+         << (r.method == "uniform" ? "1" : pm(r.speedup, sp.half, "%.3g")) << " | "
+         << pm(vs.mean, vs.half, "%.3g") << " | " << pm(vsol.mean, vsol.half, "%.3g") << " | "
+         << fmt(r.pooled.best_objective, "%.6g") << " | "
+         << (p ? fmt((*p)["q25"].get<double>()) : "") << " | " << (p ? fmt(p_speed, "%.3g") : "")
+         << " | " << (p ? fmt((*p)["vendi"].get<double>(), "%.0f") : "") << " |\n";
+    }
+    t2csv << r.task << ',' << r.solver << ',' << r.method << ',' << r.seeds << ',' << r.samples
+          << ',' << r.successes << ',' << csv_num(ts.count ? ts.mean : kNaN) << ','
+          << csv_num(ts.count ? ts.std : kNaN) << ',' << csv_num(ts.count ? ts.q25 : kNaN) << ','
+          << csv_num(q.half) << ',' << csv_num(ts.count ? ts.median : kNaN) << ','
+          << csv_num(med.half) << ',' << csv_num(r.speedup) << ',' << csv_num(sp.half) << ','
+          << csv_num(vs.mean) << ',' << csv_num(vs.half) << ',' << csv_num(vsol.mean) << ','
+          << csv_num(vsol.half) << ',' << csv_num(r.pooled.best_objective) << ','
+          << csv_num(r.pooled.iterations.count ? r.pooled.iterations.median : kNaN) << ','
+          << csv_num(r.wall_s) << ',' << (p ? csv_num((*p)["mean"].get<double>()) : "") << ','
+          << (p ? csv_num((*p)["q25"].get<double>()) : "") << ','
+          << (p ? csv_num((*p)["median"].get<double>()) : "") << ',' << csv_num(p_speed) << ','
+          << (p ? csv_num((*p)["vendi"].get<double>()) : "") << '\n';
+    rows_json.push_back(
+        {{"task", r.task},
+         {"solver", r.solver},
+         {"method", r.method},
+         {"seeds", r.seeds},
+         {"samples", r.samples},
+         {"successes", r.successes},
+         {"skipped", r.skipped},
+         {"feasible_optimal_ratio", jnum(r.samples ? double(r.successes) / r.samples : kNaN)},
+         {"feasible_optimal_ratio_ci95", jnum(ci_of(r.ratio_s).half)},
+         {"time_s", stats_json(ts)},
+         {"time_q25_ci95_s", jnum(q.half)},
+         {"time_median_ci95_s", jnum(med.half)},
+         {"speedup_q25", jnum(r.speedup)},
+         {"speedup_q25_ci95", jnum(sp.half)},
+         {"vendi_samples", jnum(vs.mean)},
+         {"vendi_samples_ci95", jnum(vs.half)},
+         {"vendi_solutions", jnum(vsol.mean)},
+         {"vendi_solutions_ci95", jnum(vsol.half)},
+         {"best_objective", jnum(r.pooled.best_objective)},
+         {"iterations", stats_json(r.pooled.iterations)},
+         {"violation_raw", stats_json(r.pooled.violation_raw)},
+         {"violation_raw_mean_ci95", jnum(ci_of(r.vraw_mean_s).half)},
+         {"feasible_ratio_raw", r.pooled.feasible_ratio_raw},
+         {"status_counts", r.pooled.status_counts},
+         {"converged_but_infeasible", r.pooled.converged_infeasible},
+         {"wall_time_s", r.wall_s},
+         {"per_seed",
+          {{"feasible_optimal_ratio", r.ratio_s},
+           {"time_q25_s", r.q25_s},
+           {"time_median_s", r.median_s},
+           {"speedup_q25", r.speedup_s}}},
+         {"paper", p ? *p : json(nullptr)}});
+  }
+  md << "\n";
+
+  // ---- Table 3: raw samples (identical across solvers: the first solver's cells)
+  std::ostringstream t3csv;
+  t3csv << "task,method,samples,violation_mean,violation_std,violation_mean_ci95,violation_q25,"
+           "violation_median,raw_feasible_permille,vendi_samples,paper_violation_mean,"
+           "paper_violation_std,paper_violation_q25,paper_violation_median,"
+           "paper_feasible_permille\n";
+  md << "## Table 3: raw samples, no solver\n\n"
+     << stamp
+     << " V = sum of max(g, 0) + sum of |h| in task units, on the raw guesses (the same guesses "
+        "for every solver; from the first solver's cells).\n\n"
+     << "| task | method | V mean ± std | V q25 | V median | raw feasible (‰) | paper V mean ± std "
+        "| paper q25 | paper median | paper ‰ |\n|---|---|---|---|---|---|---|---|---|---|\n";
+  for (const auto& t : in.tasks) {
+    if (t.solvers.empty()) continue;
+    for (const auto& r : rows) {
+      if (r.task != t.name || r.solver != t.solvers.front() || !r.skipped.empty()) continue;
+      const ds::Stats& v = r.pooled.violation_raw;
+      const json* p = paper_value(paper, "table3_raw", r.task, r.method);
+      const Ci vc = ci_of(r.vraw_mean_s);
+      md << "| " << r.task << " | " << r.method << " | "
+         << (v.count ? fmt(v.mean) + " ± " + fmt(v.std, "%.3g") : "—")
+         << (std::isfinite(vc.half) ? " (CI ± " + fmt(vc.half, "%.2g") + ")" : "") << " | "
+         << (v.count ? fmt(v.q25) : "—") << " | " << (v.count ? fmt(v.median) : "—") << " | "
+         << fmt(1000 * r.pooled.feasible_ratio_raw, "%.1f") << " | "
+         << (p ? fmt((*p)["mean"].get<double>()) + " ± " + fmt((*p)["std"].get<double>()) : "")
+         << " | " << (p ? fmt((*p)["q25"].get<double>()) : "") << " | "
+         << (p ? fmt((*p)["median"].get<double>()) : "") << " | "
+         << (p ? fmt((*p)["feasible_permille"].get<double>(), "%.1f") : "") << " |\n";
+      t3csv << r.task << ',' << r.method << ',' << r.samples << ','
+            << csv_num(v.count ? v.mean : kNaN) << ',' << csv_num(v.count ? v.std : kNaN) << ','
+            << csv_num(vc.half) << ',' << csv_num(v.count ? v.q25 : kNaN) << ','
+            << csv_num(v.count ? v.median : kNaN) << ','
+            << csv_num(1000 * r.pooled.feasible_ratio_raw) << ','
+            << csv_num(ci_of(r.vendi_samples_s).mean) << ','
+            << (p ? csv_num((*p)["mean"].get<double>()) : "") << ','
+            << (p ? csv_num((*p)["std"].get<double>()) : "") << ','
+            << (p ? csv_num((*p)["q25"].get<double>()) : "") << ','
+            << (p ? csv_num((*p)["median"].get<double>()) : "") << ','
+            << (p ? csv_num((*p)["feasible_permille"].get<double>()) : "") << '\n';
+    }
+  }
+  md << "\n";
+
+  // ---- Targets of the learned generators (issue 5)
+  if (paper.contains("targets")) {
+    const json& tg = paper["targets"];
+    md << "## Against the targets\n\nTargets: " << tg.value("source", std::string()) << ".\n\n"
+       << "| task | solver | method | ratio | target | speedup (q25) | target |\n"
+       << "|---|---|---|---|---|---|---|\n";
+    for (const auto& r : rows) {
+      if ((r.method != "dm" && r.method != "cdm") || !r.skipped.empty()) continue;
+      const double ratio = r.samples ? double(r.successes) / r.samples : kNaN;
+      const double rt = tg["ratio"].value(r.task, kNaN), st = tg["speedup"].value(r.task, kNaN);
+      md << "| " << r.task << " | " << r.solver << " | " << r.method << " | "
+         << fmt(100 * ratio, "%.1f") << "% | >= " << fmt(100 * rt, "%.0f") << "% "
+         << (ratio >= rt - 1e-12 ? "met" : "missed") << " | " << fmt(r.speedup, "%.3g")
+         << "x | >= " << fmt(st, "%.0f") << "x " << (r.speedup >= st ? "met" : "missed") << " |\n";
+    }
+    md << "\n";
+  }
+
+  // ---- Figures
+  Figures figs;
+  json cutoff_json = json::array();
+  for (const auto& t : in.tasks) {
+    for (const auto& s : t.solvers) {
+      // Fig. 4: histogram of time to solution per method (log-spaced bins shared by all).
+      double lo = std::numeric_limits<double>::infinity(), hi = 0;
+      for (const auto& r : rows)
+        if (r.task == t.name && r.solver == s)
+          for (double v : r.times)
+            if (v > 0) lo = std::min(lo, v), hi = std::max(hi, v);
+      std::vector<ChartSeries> hist, cut;
+      if (std::isfinite(lo) && hi > 0) {
+        if (hi <= lo) hi = lo * 1.5;
+        const int nb = 24;
+        std::vector<double> edges(nb + 1);
+        for (int k = 0; k <= nb; ++k)
+          edges[k] = std::exp(std::log(lo) + (std::log(hi * 1.0001) - std::log(lo)) * k / nb);
+        int mi = 0;
+        for (const auto& r : rows) {
+          if (r.task != t.name || r.solver != s) continue;
+          ChartSeries cs;
+          cs.label = r.method + " (" + std::to_string(r.successes) + ")";
+          cs.colour = chart_colour(mi++);
+          cs.step = true;
+          cs.x = edges;
+          cs.y.assign(nb, 0.0);
+          for (double v : r.times) {
+            int k = static_cast<int>(std::floor(nb * (std::log(v) - std::log(lo)) /
+                                                (std::log(hi * 1.0001) - std::log(lo))));
+            cs.y[std::clamp(k, 0, nb - 1)] += 1;
+          }
+          cs.dashed = r.method == kOracle;
+          hist.push_back(std::move(cs));
+        }
+        ChartOptions o;
+        o.title = t.name + " (" + s + "): time to solution of the verified solutions, per method";
+        o.xlabel = "time to solution, sampling + solving [s]";
+        o.ylabel = "verified solutions per bin";
+        o.logx = true;
+        o.note = "diffusolve " + prov.value("git_revision", std::string()) + ", seeds " +
+                 seed_text + ", " + mach.value("cpu", std::string()) +
+                 "; legend: (verified solutions)";
+        const std::string name = "time-hist-" + t.name + "-" + s + ".svg";
+        write_figure(out, figs, name, line_chart(hist, o),
+                     "Time to solution per method, " + t.name + " with " + s +
+                         " (paper Fig. 4): a method to the left solves faster.");
+
+        // Cut-off curve: with a cut-off T every guess costs min(t, T); solutions found per
+        // second of wall time with the sweep's workers = workers * found(T) / sum min(t, T).
+        double tmin = std::numeric_limits<double>::infinity(), tmax = 0;
+        for (const auto& r : rows)
+          if (r.task == t.name && r.solver == s)
+            for (const auto* rec : r.records) {
+              const double v = rec->sample_time_s + rec->job.result.wall_time_s;
+              if (v > 0 && std::isfinite(v)) tmin = std::min(tmin, v), tmax = std::max(tmax, v);
+            }
+        const int ng = 48;
+        mi = 0;
+        for (const auto& r : rows) {
+          if (r.task != t.name || r.solver != s) continue;
+          ChartSeries cs;
+          cs.label = r.method;
+          cs.colour = chart_colour(mi++);
+          cs.dashed = r.method == kOracle;
+          double best_rate = 0, best_t = kNaN, full_rate = kNaN;
+          for (int k = 0; k <= ng; ++k) {
+            const double T = std::exp(std::log(tmin) + (std::log(tmax) - std::log(tmin)) * k / ng);
+            double cost = 0;
+            int found = 0;
+            for (const auto* rec : r.records) {
+              const double v = rec->sample_time_s + rec->job.result.wall_time_s;
+              if (!std::isfinite(v)) continue;
+              cost += std::min(v, T);
+              if (rec->success && v <= T) ++found;
+            }
+            const double rate = cost > 0 ? in.workers * found / cost : 0.0;
+            cs.x.push_back(T);
+            cs.y.push_back(rate);
+            if (rate > best_rate) best_rate = rate, best_t = T;
+            if (k == ng) full_rate = rate;
+          }
+          cut.push_back(std::move(cs));
+          cutoff_json.push_back({{"task", t.name},
+                                 {"solver", s},
+                                 {"method", r.method},
+                                 {"best_cutoff_s", jnum(best_t)},
+                                 {"solutions_per_s_at_best", best_rate},
+                                 {"solutions_per_s_without_cutoff", jnum(full_rate)}});
+        }
+        ChartOptions oc;
+        oc.title = t.name + " (" + s + "): verified solutions per second of wall time vs cut-off";
+        oc.xlabel = "cut-off time per guess T [s] (a solve still running at T is abandoned)";
+        oc.ylabel = "solutions / s (" + std::to_string(in.workers) + " workers)";
+        oc.logx = true;
+        oc.note = o.note;
+        const std::string cname = "cutoff-" + t.name + "-" + s + ".svg";
+        write_figure(out, figs, cname, line_chart(cut, oc),
+                     "Cut-off-time curve, " + t.name + " with " + s +
+                         ": throughput of verified solutions if every solve were stopped at T "
+                         "(computed from the recorded times).");
+      }
+    }
+
+    // Fig. 3: raw samples and their refined solutions for condition 0 of the showcase method.
+    std::string show;
+    for (const char* m : {"cdm", "dm", "cvae-lstm", "optimal-uniform", "uniform"})
+      if (show.empty() && std::find(methods.begin(), methods.end(), m) != methods.end()) show = m;
+    if (show.empty() && !methods.empty()) show = methods.front();
+    const BenchCell* cell = nullptr;
+    for (const auto& c : in.cells)
+      if (!cell && c.task == t.name && c.generator == show && c.done && c.skipped.empty() &&
+          !t.solvers.empty() && c.solver == t.solvers.front())
+        cell = &c;
+    if (cell && !cell->records.empty()) {
+      try {
+        std::vector<ds::ExperimentRecord> recs;
+        for (const auto& r : cell->records)
+          if (r.condition == 0) recs.push_back(r);
+        if (!recs.empty()) {
+          const json header = trajectories_header(*t.task, t.conditions, recs);
+          std::vector<json> lines;
+          for (const auto& r : recs) lines.push_back(trajectory_line(*t.task, t.conditions, r));
+          PlotOptions po;
+          po.condition = 0;
+          po.max_paths = static_cast<int>(recs.size());
+          po.raw = true;
+          po.all_raw = true;
+          po.title = show + ", " + cell->solver + ", seed " + std::to_string(cell->seed) +
+                     ": every raw sample of the condition (dashed) and the distinct verified "
+                     "solutions (solid); "
+                     "diffusolve " +
+                     prov.value("git_revision", std::string());
+          const std::string name = "raw-refined-" + t.name + ".svg";
+          write_figure(out, figs, name, render_svg(header, lines, po),
+                       "Raw samples of " + show + " and their refined solutions, " + t.name +
+                           ", condition 0 (paper Fig. 3).");
+        }
+      } catch (const std::exception& e) {
+        md << "(figure raw-refined-" << t.name << " not drawn: " << e.what() << ")\n\n";
+      }
+    }
+
+    // Fig. 5: four diverse verified solutions of condition 0 (all methods pooled).
+    std::vector<const ds::ExperimentRecord*> sols;
+    std::map<const ds::ExperimentRecord*, std::string> found_by;
+    for (const auto& c : in.cells)
+      if (c.task == t.name && c.done)
+        for (const auto& r : c.records)
+          if (r.success && r.condition == 0 && r.job.result.x.size() == t.task->num_variables()) {
+            sols.push_back(&r);
+            found_by[&r] = c.generator;
+          }
+    const auto four = diverse(sols, t.task->spec(), 4);
+    if (!four.empty()) {
+      try {
+        std::vector<ds::ExperimentRecord> recs;
+        std::string who;
+        for (const auto* r : four) {
+          recs.push_back(*r);
+          who += (who.empty() ? "" : ", ") + found_by[r] + " (J " +
+                 fmt(r->job.final.objective, "%.5g") + ")";
+        }
+        const json header = trajectories_header(*t.task, t.conditions, recs);
+        std::vector<json> lines;
+        for (const auto& r : recs) lines.push_back(trajectory_line(*t.task, t.conditions, r));
+        PlotOptions po;
+        po.condition = 0;
+        po.max_paths = 4;
+        po.raw = false;
+        po.dedupe = false;
+        po.title = "the most spread-out verified solutions found by any method; diffusolve " +
+                   prov.value("git_revision", std::string());
+        const std::string name = "diverse-" + t.name + ".svg";
+        write_figure(out, figs, name, render_svg(header, lines, po),
+                     std::to_string(four.size()) + " diverse verified solutions, " + t.name +
+                         ", condition 0 (paper Fig. 5), found by: " + who + ".");
+      } catch (const std::exception& e) {
+        md << "(figure diverse-" << t.name << " not drawn: " << e.what() << ")\n\n";
+      }
+    }
+  }
+
+  md << "## Cut-off time\n\nWith a cut-off T, a guess costs min(t, T) and counts only when its "
+        "verified solution came by T. The best T maximises verified solutions per second of "
+        "wall time ("
+     << in.workers << " workers).\n\n"
+     << "| task | solver | method | best cut-off [s] | solutions/s at best | solutions/s without "
+        "cut-off |\n|---|---|---|---|---|---|\n";
+  for (const auto& c : cutoff_json)
+    md << "| " << c["task"].get<std::string>() << " | " << c["solver"].get<std::string>() << " | "
+       << c["method"].get<std::string>() << " | "
+       << (c["best_cutoff_s"].is_null() ? "—" : fmt(c["best_cutoff_s"].get<double>())) << " | "
+       << fmt(c["solutions_per_s_at_best"].get<double>(), "%.3g") << " | "
+       << (c["solutions_per_s_without_cutoff"].is_null()
+               ? "—"
+               : fmt(c["solutions_per_s_without_cutoff"].get<double>(), "%.3g"))
+       << " |\n";
+  md << "\n## Figures\n\n";
+  for (const auto& [name, caption] : figs.items)
+    md << "**" << caption << "**\n\n![" << name << "](figures/" << name << ")\n\n";
+
+  // ---- The paper side by side
+  md << "## Against the paper\n\n"
+     << "The paper's numbers (" << paper.value("source", std::string("not found"))
+     << ") are in "
+        "the *paper* rows and columns above. What differs in scale:\n\n"
+     << "- **Solver**: the paper refines with SNOPT (an SQP that exploits warm starts); we use "
+        "Ipopt (interior point; exact Hessian where the sweep sets it) and NLopt SLSQP, with "
+        "the per-solve limit of the task's protocol. Absolute times are not comparable; the "
+        "speedup over uniform and the ratios are.\n"
+     << "- **Machine**: " << machine
+     << ", CPU only; the paper's times include Python overhead "
+        "and its machine is not stated in the tables.\n"
+     << "- **Guesses**: the paper uses 600 per method (20 conditions x 3 seeds x 10, cr3bp 600 at "
+        "one thrust); this sweep uses ";
+  for (const auto& t : in.tasks)
+    md << t.name << " " << in.sweep.samples_for(t.name) * static_cast<int>(seeds.size()) << " ";
+  md << "per method (seeds x guesses per cell).\n"
+     << "- **Vendi score**: the paper's values (hundreds to 6000) are not on the scale of ours "
+        "(the mean over conditions of one seed's Vendi score, at most the guesses per "
+        "condition); compare the order of the methods, not the values.\n"
+     << "- **Models and data**: our shipped models are small MLP denoisers (about 1 M "
+        "parameters) trained on CPU on the shipped solution banks (data/README.md), far fewer "
+        "optima than the paper's datasets (cr3bp: about 12 per thrust against 25k).\n\n";
+
+  // ---- Provenance
+  md << "## Provenance\n\n```json\n"
+     << prov.dump(2) << "\n```\n\nSweep:\n\n```json\n"
+     << in.sweep.to_json().dump(2)
+     << "\n```\n\nEvery cell's records, summary and options are in "
+        "`cells/<task>/<solver>/<method>/seed-<seed>/`. Regenerate: `"
+     << prov.value("command", std::string("dsrun bench")) << "` (finished cells are kept).\n";
+
+  ds::write_text_atomic(out + "/report.md", md.str());
+  ds::write_text_atomic(out + "/table1.csv", t1csv.str());
+  ds::write_text_atomic(out + "/table2.csv", t2csv.str());
+  ds::write_text_atomic(out + "/table3.csv", t3csv.str());
+  json fig_json = json::array();
+  for (const auto& [name, caption] : figs.items)
+    fig_json.push_back({{"file", "figures/" + name}, {"caption", caption}});
+  json report = {{"provenance", prov},
+                 {"sweep", in.sweep.to_json()},
+                 {"workers", in.workers},
+                 {"cells_wall_time_s", cells_wall},
+                 {"invocation_wall_time_s", in.invocation_wall_s},
+                 {"cells_run", in.cells_run},
+                 {"cells_resumed", in.cells_resumed},
+                 {"cells_missing", missing_cells},
+                 {"rows", rows_json},
+                 {"cutoff", cutoff_json},
+                 {"figures", fig_json},
+                 {"paper", paper}};
+  ds::write_text_atomic(out + "/report.json", report.dump(2) + "\n");
+}
+
+}  // namespace dsrun

@@ -1,0 +1,259 @@
+#include "run_output.hpp"
+
+#include <fstream>
+#include <limits>
+
+#include "common.hpp"
+#include "diffusolve/files.hpp"
+#include "diffusolve/provenance.hpp"
+
+using nlohmann::json;
+
+namespace dsrun {
+
+namespace {
+
+json matrix_json(const ds::Mat& m) {
+  json rows = json::array();
+  for (Eigen::Index r = 0; r < m.rows(); ++r) {
+    json row = json::array();
+    for (Eigen::Index c = 0; c < m.cols(); ++c) row.push_back(m(r, c));
+    rows.push_back(std::move(row));
+  }
+  return rows;
+}
+
+json trajectory_json(const ds::Trajectory& t) {
+  json j = {{"times", vec_json(t.times)}, {"states", matrix_json(t.states)}};
+  if (t.emphasis.size() > 0) j["emphasis"] = vec_json(t.emphasis);
+  return j;
+}
+
+json scene_json(const ds::Scene& s) {
+  json items = json::array();
+  for (const auto& it : s.items) {
+    std::string kind = "point";
+    switch (it.kind) {
+      case ds::SceneItem::Kind::kDisc:
+        kind = "disc";
+        break;
+      case ds::SceneItem::Kind::kSphere:
+        kind = "sphere";
+        break;
+      case ds::SceneItem::Kind::kPolyline:
+        kind = "polyline";
+        break;
+      case ds::SceneItem::Kind::kPoint:
+        break;
+    }
+    json j = {{"kind", kind}, {"label", it.label}, {"role", it.role}};
+    if (it.kind == ds::SceneItem::Kind::kPolyline)
+      j["points"] = matrix_json(it.points);
+    else
+      j["centre"] = vec_json(it.centre), j["radius"] = it.radius;
+    items.push_back(std::move(j));
+  }
+  return {{"dims", s.dims}, {"title", s.title}, {"axis_unit", s.axis_unit}, {"items", items}};
+}
+
+}  // namespace
+
+json trajectories_header(const ds::Task& task, const std::vector<ds::Vec>& conditions,
+                         const std::vector<ds::ExperimentRecord>& records) {
+  json scenes = json::array();
+  for (const auto& y : conditions) scenes.push_back(scene_json(task.scene(y)));
+  json paths = json::array();
+  std::vector<std::string> names;
+  if (!records.empty()) {
+    const ds::Trajectory probe =
+        task.rollout(records.front().x0, conditions.at(records.front().condition));
+    for (const auto& p : probe.paths) paths.push_back({{"label", p.label}, {"columns", p.columns}});
+    names = probe.state_names;
+  }
+  return {{"type", "header"}, {"task", task.name()}, {"state_names", names},
+          {"paths", paths},   {"scenes", scenes},    {"conditions", conditions.size()}};
+}
+
+json trajectory_line(const ds::Task& task, const std::vector<ds::Vec>& conditions,
+                     const ds::ExperimentRecord& r) {
+  json line = {{"type", "solve"},
+               {"index", r.index},
+               {"condition", r.condition},
+               {"success", r.success},
+               {"objective", r.job.final.objective}};
+  try {
+    const ds::Vec& y = conditions.at(r.condition);
+    line["raw"] = trajectory_json(task.rollout(r.x0, y));
+    if (r.job.result.x.allFinite())
+      line["solution"] = trajectory_json(task.rollout(r.job.result.x, y));
+  } catch (const std::exception& e) {
+    line["error"] = e.what();
+  }
+  return line;
+}
+
+void write_trajectories(const std::string& path, const ds::Task& task,
+                        const std::vector<ds::Vec>& conditions,
+                        const std::vector<ds::ExperimentRecord>& records) {
+  std::ofstream out(path + ".tmp", std::ios::trunc);
+  if (!out) throw ds::InvalidInput("cannot write " + path);
+  out << trajectories_header(task, conditions, records).dump() << "\n";
+  for (const auto& r : records) out << trajectory_line(task, conditions, r).dump() << "\n";
+  out.close();
+  if (!out) throw ds::InvalidInput("cannot write " + path);
+  ds::replace_file(path + ".tmp", path);
+}
+
+json record_json(const ds::ExperimentRecord& r) {
+  const ds::JobResult& j = r.job;
+  json d = json::object();
+  for (const auto& [k, v] : j.diagnostics) d[k] = v;
+  return {{"index", r.index},
+          {"condition", r.condition},
+          {"sample", r.sample},
+          {"y", vec_json(r.y)},
+          {"status", std::string(ds::to_string(j.result.status))},
+          {"success", r.success},
+          {"feasible", j.final.feasible},
+          {"objective", j.final.objective},
+          {"max_violation", j.final.max_violation},
+          {"violation", j.final.violation},
+          {"raw_violation", j.raw.violation},
+          {"raw_feasible", j.raw.feasible},
+          {"iterations", j.result.iterations},
+          {"evaluations", j.result.evaluations},
+          {"solve_time_s", j.result.wall_time_s},
+          {"sample_time_s", r.sample_time_s},
+          {"solver_code", j.result.solver_code},
+          {"solver_message", j.result.solver_message},
+          {"error", j.error},
+          {"diagnostics", d},
+          {"x0", vec_json(r.x0)},
+          {"x", vec_json(j.result.x)}};
+}
+
+namespace {
+double number_or_nan(const json& j, const char* key, const std::string& where) {
+  if (!j.contains(key)) throw ds::InvalidInput(where + ": the record has no '" + key + "'");
+  const json& v = j[key];
+  if (v.is_null()) return std::numeric_limits<double>::quiet_NaN();
+  if (!v.is_number()) throw ds::InvalidInput(where + ": '" + key + "' is not a number");
+  return v.get<double>();
+}
+ds::Vec vector_or_empty(const json& j, const char* key, const std::string& where) {
+  if (!j.contains(key) || j[key].is_null()) return {};
+  if (!j[key].is_array()) throw ds::InvalidInput(where + ": '" + key + "' is not an array");
+  ds::Vec v(static_cast<Eigen::Index>(j[key].size()));
+  for (std::size_t i = 0; i < j[key].size(); ++i) {
+    const json& e = j[key][i];
+    if (!e.is_null() && !e.is_number())
+      throw ds::InvalidInput(where + ": '" + key + "' holds a non-number");
+    v[static_cast<Eigen::Index>(i)] =
+        e.is_null() ? std::numeric_limits<double>::quiet_NaN() : e.get<double>();
+  }
+  return v;
+}
+}  // namespace
+
+ds::ExperimentRecord record_from_json(const json& j, const std::string& where) {
+  if (!j.is_object()) throw ds::InvalidInput(where + ": expected a JSON object (one record)");
+  ds::ExperimentRecord r;
+  try {
+    r.index = j.at("index").get<int>();
+    r.condition = j.at("condition").get<int>();
+    r.sample = j.value("sample", 0);
+    r.success = j.at("success").get<bool>();
+    r.job.index = r.index;
+    r.job.result.status = ds::solve_status_from_string(j.at("status").get<std::string>());
+    r.job.final.feasible = j.value("feasible", false);
+    r.job.raw.feasible = j.value("raw_feasible", false);
+    r.job.result.iterations = j.value("iterations", 0);
+    r.job.result.evaluations = j.value("evaluations", 0);
+    r.job.result.solver_code = j.value("solver_code", 0);
+    r.job.result.solver_message = j.value("solver_message", std::string());
+    r.job.error = j.value("error", std::string());
+  } catch (const ds::InvalidInput& e) {
+    throw ds::InvalidInput(where + ": " + e.what());
+  } catch (const std::exception& e) {
+    throw ds::InvalidInput(where + ": not a dsrun record (" + e.what() + ")");
+  }
+  r.job.final.objective = number_or_nan(j, "objective", where);
+  r.job.final.max_violation = number_or_nan(j, "max_violation", where);
+  r.job.final.violation = number_or_nan(j, "violation", where);
+  r.job.raw.violation = number_or_nan(j, "raw_violation", where);
+  r.job.result.wall_time_s = number_or_nan(j, "solve_time_s", where);
+  r.sample_time_s = number_or_nan(j, "sample_time_s", where);
+  r.y = vector_or_empty(j, "y", where);
+  r.x0 = vector_or_empty(j, "x0", where);
+  r.job.result.x = vector_or_empty(j, "x", where);
+  r.job.result.objective = r.job.final.objective;
+  return r;
+}
+
+std::vector<ds::ExperimentRecord> read_records(const std::string& path) {
+  std::ifstream in(path);
+  if (!in) throw ds::InvalidInput(path + ": cannot read the records file");
+  std::vector<ds::ExperimentRecord> out;
+  std::string line;
+  int lineno = 0;
+  while (std::getline(in, line)) {
+    ++lineno;
+    if (line.empty()) continue;
+    const std::string where = path + " line " + std::to_string(lineno);
+    json j;
+    try {
+      j = json::parse(line);
+    } catch (const std::exception& e) {
+      throw ds::InvalidInput(where + " is not valid JSON (" + e.what() + ")");
+    }
+    out.push_back(record_from_json(j, where));
+  }
+  return out;
+}
+
+json plugins_provenance(const ds::Task& task, const ds::Solver& solver,
+                        const ds::Generator& generator, const ds::PluginDescription& td,
+                        const ds::PluginDescription& sd, const ds::PluginDescription& gd) {
+  return {{"plugins",
+           {{"task", {{"path", td.path}, {"sha256", ds::sha256_file(td.path)}}},
+            {"solver", {{"path", sd.path}, {"sha256", ds::sha256_file(sd.path)}}},
+            {"generator", {{"path", gd.path}, {"sha256", ds::sha256_file(gd.path)}}}}},
+          {"task_options", options_json(task.options())},
+          {"solver_options", options_json(solver.options())},
+          {"generator_options", options_json(generator.options())},
+          {"generator_provenance", generator.provenance()}};
+}
+
+json summary_json(const ds::ExperimentSummary& s) {
+  json conds = json::array();
+  for (const auto& c : s.conditions)
+    conds.push_back({{"condition", c.condition},
+                     {"y", vec_json(c.y)},
+                     {"samples", c.samples},
+                     {"successes", c.successes},
+                     {"distinct_solutions", c.distinct_solutions},
+                     {"best_objective", c.best_objective},
+                     {"vendi_samples", c.vendi_samples},
+                     {"vendi_solutions", c.vendi_solutions}});
+  return {
+      {"samples", s.samples},
+      {"successes", s.successes},
+      {"feasible_optimal_ratio", s.feasible_optimal_ratio},
+      {"time_s", stats_json(s.time_s)},
+      {"solve_time_s", stats_json(s.solve_time_s)},
+      {"iterations", stats_json(s.iterations)},
+      {"best_objective", s.best_objective},
+      {"vendi_samples", s.vendi_samples},
+      {"vendi_solutions", s.vendi_solutions},
+      {"violation_raw", stats_json(s.violation_raw)},
+      {"feasible_ratio_raw", s.feasible_ratio_raw},
+      {"status_counts", s.status_counts},
+      {"converged_but_infeasible", s.converged_infeasible},
+      {"wall_time_s", s.wall_time_s},
+      {"sampling_time_s", s.sampling_time_s},
+      {"solves_per_second", s.wall_time_s > 0 ? s.samples / s.wall_time_s : 0.0},
+      {"per_condition", conds},
+  };
+}
+
+}  // namespace dsrun
