@@ -14,6 +14,7 @@
 #include <cstdio>
 #include <fstream>
 #include <map>
+#include <memory>
 #include <numeric>
 #include <set>
 
@@ -63,7 +64,7 @@ Sweep resolve_sweep(const Args& a) {
     s.samples = a.samples;
     s.task_samples.clear();
   }
-  if (a.bench_seeds != 0) {
+  if (a.has_seeds) {
     if (a.bench_seeds < 1 || a.bench_seeds > 1000)
       throw ds::InvalidInput("--seeds " + std::to_string(a.bench_seeds) + ": expected 1 .. 1000");
     s.seeds = a.bench_seeds;
@@ -172,7 +173,8 @@ class Prepared final : public ds::Generator {
 };
 
 struct Plugins {
-  std::map<std::string, std::shared_ptr<ds::Solver>> solvers;
+  // (task, solver) -> loaded solver with the sweep's options
+  std::map<std::pair<std::string, std::string>, std::shared_ptr<ds::Solver>> solvers;
   std::map<std::string, ds::PluginDescription> solver_info;
   // (task, generator) -> loaded and prepared generator
   std::map<std::pair<std::string, std::string>, std::shared_ptr<ds::Generator>> generators;
@@ -198,49 +200,39 @@ json cell_key_json(const BenchCell& c, const BenchTask& t, const ds::Solver& sol
           {"protocol", 1}};
 }
 
-/// Runs one cell: records streamed to records.jsonl.part, renamed when complete, then
-/// summary.json (with the key) written atomically: the marker that the cell is done.
-void run_cell(BenchCell& c, const BenchTask& t, const ds::Solver& solver,
-              const ds::PluginDescription& sd, ds::Generator& gen, const ds::PluginDescription& gd,
-              const std::vector<int>& condition_map, const Args& a, int workers,
-              const std::function<void(std::size_t, int)>& progress) {
-  make_dirs(c.dir);
+/// A cell to run: its guesses (planned in this process) and where its results go.
+struct Pending {
+  BenchCell* cell = nullptr;
+  const BenchTask* task = nullptr;
+  const ds::Solver* solver = nullptr;
+  const ds::PluginDescription *solver_info = nullptr, *generator_info = nullptr;
+  ds::Generator* generator = nullptr;
+  std::vector<int> condition_map;  ///< the request's condition index -> the task's
   ds::ExperimentRequest req;
-  for (int ci : condition_map) req.conditions.push_back(t.conditions.at(ci));
-  req.samples = c.samples;
-  req.seed = c.seed;
-  req.context.time_limit_s = c.time_limit;
-  req.verify.constraint_tol = a.feas_tol;
-  req.pool.workers = workers;
-  req.pool.hard_timeout_s = hard_timeout(a, c.time_limit);
+  ds::ExperimentPlan plan;
+  std::size_t offset = 0;  ///< index of its first job in the group's pool
+  std::size_t done = 0;
+  int successes = 0;
+  std::ofstream part;
+};
+
+/// Finishes a cell whose last result arrived: records.jsonl.part renamed to records.jsonl, then
+/// summary.json (with the key) written atomically, the marker that the cell is done.
+void finish_cell(Pending& p, int workers, double wall_s) {
+  BenchCell& c = *p.cell;
   const std::string part = c.dir + "/records.jsonl.part";
-  std::ofstream rec(part, std::ios::trunc);
-  if (!rec) throw ds::InvalidInput("--out: cannot write " + part);
-  std::vector<ds::ExperimentRecord> mapped;
-  ds::ExperimentResult res = ds::run_experiment(
-      *t.task, gen, solver, req, [&](std::size_t done, std::size_t, int ok) { progress(done, ok); },
-      [&](const ds::ExperimentRecord& r) {
-        ds::ExperimentRecord m = r;
-        m.condition = condition_map.at(static_cast<std::size_t>(r.condition));
-        rec << record_json(m).dump() << '\n';
-        rec.flush();
-      });
-  rec.close();
-  if (!rec) throw ds::InvalidInput("--out: cannot write " + part);
-  for (auto r : res.records) {
-    r.condition = condition_map.at(static_cast<std::size_t>(r.condition));
-    mapped.push_back(std::move(r));
-  }
-  std::sort(mapped.begin(), mapped.end(),
-            [](const auto& x, const auto& y) { return x.index < y.index; });
-  ds::ExperimentSummary s = ds::summarise(mapped, t.conditions, req.distinct_tol);
-  s.wall_time_s = res.summary.wall_time_s;
+  p.part.close();
+  if (!p.part) throw ds::InvalidInput("--out: cannot write " + part);
+  std::vector<ds::ExperimentRecord> mapped = std::move(p.plan.records);
+  for (auto& r : mapped) r.condition = p.condition_map.at(static_cast<std::size_t>(r.condition));
+  ds::ExperimentSummary s = ds::summarise(mapped, p.task->conditions, p.req.distinct_tol);
+  s.wall_time_s = wall_s;
   ds::replace_file(part, c.dir + "/records.jsonl");
   json summary = {{"task", c.task},
                   {"generator", c.generator},
                   {"solver", c.solver},
                   {"seed", c.seed},
-                  {"conditions", static_cast<int>(condition_map.size())},
+                  {"conditions", static_cast<int>(p.condition_map.size())},
                   {"cell_key", c.key}};
   summary.update(summary_json(s));
   json prov = {
@@ -249,15 +241,78 @@ void run_cell(BenchCell& c, const BenchTask& t, const ds::Solver& solver,
       {"machine", machine_json()},
       {"workers", workers},
       {"time_limit_s", c.time_limit},
-      {"hard_timeout_s", req.pool.hard_timeout_s},
+      {"hard_timeout_s", p.req.pool.hard_timeout_s},
       {"verify",
-       {{"constraint_tol", req.verify.constraint_tol}, {"bound_tol", req.verify.bound_tol}}}};
-  prov.update(plugins_provenance(*t.task, solver, gen, t.info, sd, gd));
+       {{"constraint_tol", p.req.verify.constraint_tol}, {"bound_tol", p.req.verify.bound_tol}}}};
+  prov.update(plugins_provenance(*p.task->task, *p.solver, *p.generator, p.task->info,
+                                 *p.solver_info, *p.generator_info));
   summary["provenance"] = prov;
   ds::write_text_atomic(c.dir + "/summary.json", summary.dump(2) + "\n");
   c.summary = std::move(summary);
   c.records = std::move(mapped);
   c.done = true;
+}
+
+/// Runs the cells of one task in one pool of worker processes: the next cell's solves start
+/// while the last ones of the previous cell are still running, so no core idles between cells.
+/// Each cell's records stream to its records.jsonl.part as they arrive.
+void run_group(std::vector<std::unique_ptr<Pending>>& group, int workers, double hard_timeout_s,
+               const std::function<void(const Pending&)>& on_done,
+               const std::function<void(int)>& on_result) {
+  if (group.empty()) return;
+  std::vector<ds::Job> jobs;
+  for (auto& p : group) {
+    p->offset = jobs.size();
+    for (ds::Job j : p->plan.jobs) {
+      j.index += static_cast<int>(p->offset);
+      jobs.push_back(std::move(j));
+    }
+  }
+  const auto owner = [&](int global) -> Pending& {
+    std::size_t k = group.size() - 1;
+    while (group[k]->offset > static_cast<std::size_t>(global)) --k;
+    return *group[k];
+  };
+  ds::PoolOptions po;
+  po.workers = workers;
+  po.hard_timeout_s = hard_timeout_s;
+  ds::WorkerPool pool(
+      [&](const ds::Job& gj) {
+        Pending& p = owner(gj.index);
+        ds::Job j = gj;
+        j.index -= static_cast<int>(p.offset);
+        ds::JobResult r = ds::run_job(*p.task->task, *p.solver, j, p.plan.context, p.req);
+        r.index = gj.index;
+        return r;
+      },
+      po);
+  auto last = std::chrono::steady_clock::now();
+  pool.run(jobs, [&](const ds::JobResult& gr, std::size_t) {
+    Pending& p = owner(gr.index);
+    ds::ExperimentRecord& rec = p.plan.records.at(static_cast<std::size_t>(gr.index) - p.offset);
+    rec.job = gr;
+    rec.job.index = rec.index;
+    rec.success = ds::is_success(gr.result.status, gr.final);
+    if (rec.success) ++p.successes;
+    if (!p.part.is_open()) {
+      make_dirs(p.cell->dir);
+      p.part.open(p.cell->dir + "/records.jsonl.part", std::ios::trunc);
+      if (!p.part)
+        throw ds::InvalidInput("--out: cannot write " + p.cell->dir + "/records.jsonl.part");
+    }
+    ds::ExperimentRecord m = rec;
+    m.condition = p.condition_map.at(static_cast<std::size_t>(rec.condition));
+    p.part << record_json(m).dump() << '\n';
+    p.part.flush();
+    on_result(rec.success ? 1 : 0);
+    if (++p.done == p.plan.jobs.size()) {
+      // The cell's wall time: since the previous cell of the group finished (or the start).
+      const auto now = std::chrono::steady_clock::now();
+      finish_cell(p, workers, std::chrono::duration<double>(now - last).count());
+      last = now;
+      on_done(p);
+    }
+  });
 }
 
 void write_skipped(BenchCell& c, const std::string& why) {
@@ -299,6 +354,12 @@ void write_oracle_reference(const std::string& out, const std::string& task,
   ds::write_text_atomic(out + "/oracle/" + task + ".reference.jsonl", text);
 }
 
+std::string fmt_seconds(double s) {
+  char b[32];
+  std::snprintf(b, sizeof b, "%.3g s", s);
+  return b;
+}
+
 }  // namespace
 
 int cmd_bench(const Args& a, const std::string& command_line) {
@@ -327,7 +388,7 @@ int cmd_bench(const Args& a, const std::string& command_line) {
     t.name = name;
     t.task = ds::load_task(name, &t.info);
     t.name = t.task->name();
-    apply_table(*t.task, sweep.task_options, name, name, "task_options");
+    apply_table(*t.task, sweep.task_options, t.name, t.name, "task_options");
     apply_options(*t.task, a.task_opts, "--task-opt");
     t.conditions = t.task->test_conditions(0);
     const ds::TaskSpec& spec = t.task->spec();
@@ -336,11 +397,11 @@ int cmd_bench(const Args& a, const std::string& command_line) {
           s == "protocol" ? (spec.protocol_solver.empty() ? "ipopt" : spec.protocol_solver) : s;
       if (std::find(t.solvers.begin(), t.solvers.end(), resolved) == t.solvers.end())
         t.solvers.push_back(resolved);
-      if (!pl.solvers.count(resolved)) {
+      if (!pl.solvers.count({t.name, resolved})) {  // one instance per task: NAME@TASK options
         ds::PluginDescription d;
         auto solver = ds::load_solver(resolved, &d);
-        apply_table(*solver, sweep.solver_options, resolved, name, "solver_options");
-        pl.solvers[resolved] = solver;
+        apply_table(*solver, sweep.solver_options, resolved, t.name, "solver_options");
+        pl.solvers[{t.name, resolved}] = solver;
         pl.solver_info[resolved] = d;
         solver_targets.push_back(solver.get());
       }
@@ -354,7 +415,7 @@ int cmd_bench(const Args& a, const std::string& command_line) {
         gen->set_option("sigma", "0");
         gen->set_option("hint", "near_optimal");
       } else {
-        apply_table(*gen, sweep.generator_options, g, name, "generator_options");
+        apply_table(*gen, sweep.generator_options, g, t.name, "generator_options");
         generator_targets.push_back(gen.get());
       }
       pl.generators[{t.name, g}] = gen;
@@ -395,9 +456,9 @@ int cmd_bench(const Args& a, const std::string& command_line) {
           c.time_limit = limit;
           c.dir = cell_dir(out, c);
           if (g != kOracle)
-            c.key = ds::sha256_hex(
-                cell_key_json(c, t, *pl.solvers.at(s), *pl.generators.at({t.name, g}), a.feas_tol)
-                    .dump());
+            c.key = ds::sha256_hex(cell_key_json(c, t, *pl.solvers.at({t.name, s}),
+                                                 *pl.generators.at({t.name, g}), a.feas_tol)
+                                       .dump());
           cells.push_back(std::move(c));
         }
   }
@@ -430,49 +491,80 @@ int cmd_bench(const Args& a, const std::string& command_line) {
   std::map<std::size_t, std::vector<int>> oracle_map;  // cell index -> covered conditions
 
   const auto run_phase = [&](bool oracle_phase) {
-    for (std::size_t i = 0; i < cells.size(); ++i) {
-      BenchCell& c = cells[i];
-      if ((c.generator == kOracle) != oracle_phase) continue;
-      if (static_cast<int>(i % static_cast<std::size_t>(mpi.size)) != mpi.rank) continue;
-      const BenchTask& t = task_of(c.task);
-      std::vector<int> cmap(t.conditions.size());
-      std::iota(cmap.begin(), cmap.end(), 0);
-      auto& gen = *pl.generators.at({c.task, c.generator});
-      if (oracle_phase) cmap = oracle_map.at(i);
-      if (load_done_cell(c)) {
-        base += static_cast<std::size_t>(c.samples);
-        done_so_far += static_cast<std::size_t>(c.samples);
-        ++resumed;
-        continue;
+    for (const auto& t : tasks) {
+      std::vector<std::unique_ptr<Pending>> group;
+      double hard = 0;
+      for (std::size_t i = 0; i < cells.size(); ++i) {
+        BenchCell& c = cells[i];
+        if (c.task != t.name || (c.generator == kOracle) != oracle_phase) continue;
+        if (static_cast<int>(i % static_cast<std::size_t>(mpi.size)) != mpi.rank) continue;
+        std::vector<int> cmap(t.conditions.size());
+        std::iota(cmap.begin(), cmap.end(), 0);
+        if (oracle_phase) cmap = oracle_map.at(i);
+        if (load_done_cell(c)) {
+          base += static_cast<std::size_t>(c.samples);
+          done_so_far += static_cast<std::size_t>(c.samples);
+          ++resumed;
+          continue;
+        }
+        if (a.report_only) continue;
+        if (oracle_phase && cmap.empty()) {
+          write_skipped(c,
+                        "no verified reference optimum for any condition (the uniform cells "
+                        "found none)");
+          continue;
+        }
+        auto& gen = *pl.generators.at({c.task, c.generator});
+        if (oracle_phase && group.empty()) {
+          gen.set_option("reference", out + "/oracle/" + c.task + ".reference.jsonl");
+          gen.prepare(*t.task);
+        }
+        auto p = std::make_unique<Pending>();
+        p->cell = &c;
+        p->task = &t;
+        p->solver = pl.solvers.at({c.task, c.solver}).get();
+        p->solver_info = &pl.solver_info.at(c.solver);
+        p->generator_info = &pl.generator_info.at({c.task, c.generator});
+        p->generator = &gen;
+        p->condition_map = cmap;
+        for (int ci : cmap) p->req.conditions.push_back(t.conditions.at(ci));
+        p->req.samples = c.samples;
+        p->req.seed = c.seed;
+        p->req.context.time_limit_s = c.time_limit;
+        p->req.verify.constraint_tol = a.feas_tol;
+        p->req.pool.workers = workers;
+        p->req.pool.hard_timeout_s = hard_timeout(a, c.time_limit);
+        hard = std::max(hard, p->req.pool.hard_timeout_s);
+        Prepared prepared(gen);  // the model was loaded once, up front
+        p->plan = ds::plan_experiment(*t.task, prepared, p->req);
+        group.push_back(std::move(p));
       }
-      if (a.report_only) continue;
-      if (oracle_phase && cmap.empty()) {
-        write_skipped(c,
-                      "no verified reference optimum for any condition (the uniform cells found "
-                      "none)");
-        continue;
+      if (group.empty()) continue;
+      if (show) {
+        std::size_t guesses = 0;
+        for (const auto& p : group) guesses += p->plan.jobs.size();
+        std::fprintf(stderr, "%s%s: %zu cells, %zu guesses%s\n", bar.break_line() ? "\n" : "",
+                     t.name.c_str(), group.size(), guesses,
+                     hard > 0 ? (", hard cut-off " + fmt_seconds(hard)).c_str() : "");
       }
-      if (oracle_phase) {
-        gen.set_option("reference", out + "/oracle/" + c.task + ".reference.jsonl");
-        gen.prepare(*t.task);
-      }
-      if (show)
-        std::fprintf(
-            stderr, "%s[cell %zu/%zu] %s %s %s seed %llu: %d guesses%s\n",
-            bar.break_line() ? "\n" : "", i + 1, cells.size(), c.task.c_str(), c.solver.c_str(),
-            c.generator.c_str(), static_cast<unsigned long long>(c.seed), c.samples,
-            c.time_limit > 0
-                ? (", limit " + std::to_string(static_cast<int>(c.time_limit)) + " s").c_str()
-                : "");
-      Prepared prepared(gen);
-      const std::size_t before = done_so_far;
-      const int ok_before = ok_so_far;
-      run_cell(c, t, *pl.solvers.at(c.solver), pl.solver_info.at(c.solver), prepared,
-               pl.generator_info.at({c.task, c.generator}), cmap, a, workers,
-               [&](std::size_t d, int ok) { bar.update(before + d, total, ok_before + ok); });
-      done_so_far = before + static_cast<std::size_t>(c.samples);
-      ok_so_far = ok_before + c.summary.value("successes", 0);
-      ++run_count;
+      run_group(
+          group, workers, hard,
+          [&](const Pending& p) {
+            ++run_count;
+            if (!show) return;
+            const BenchCell& c = *p.cell;
+            const json& ts = c.summary["time_s"];
+            std::fprintf(
+                stderr, "%s  done %s %s %s seed %llu: %d / %zu verified, q25 %s\n",
+                bar.break_line() ? "\n" : "", c.task.c_str(), c.solver.c_str(), c.generator.c_str(),
+                static_cast<unsigned long long>(c.seed), p.successes, p.plan.jobs.size(),
+                ts.value("count", 0) > 0 ? fmt_seconds(ts.value("q25", 0.0)).c_str() : "-");
+          },
+          [&](int ok) {
+            ++done_so_far;
+            ok_so_far += ok;
+            bar.update(done_so_far, total, ok_so_far);
+          });
     }
   };
   bar.set_base(base);
@@ -511,7 +603,7 @@ int cmd_bench(const Args& a, const std::string& command_line) {
       for (int ci : covered) c.samples += per / nc + (ci < per % nc ? 1 : 0);
       if (static_cast<int>(i % static_cast<std::size_t>(mpi.size)) == mpi.rank)
         total += static_cast<std::size_t>(c.samples);
-      json kj = cell_key_json(c, t, *pl.solvers.at(c.solver),
+      json kj = cell_key_json(c, t, *pl.solvers.at({c.task, c.solver}),
                               *pl.generators.at({c.task, c.generator}), a.feas_tol);
       kj["reference_sha256"] = file_exists(ref) ? ds::sha256_file(ref) : "";
       kj["covered_conditions"] = oracle_map[i];

@@ -243,9 +243,16 @@ void write_report(const ReportInput& in) {
       }
       if (!part.empty()) hash_text += (hash_text.empty() ? "" : "; ") + task + ": " + part;
     }
+  // The revisions the cells were computed at (a resumed sweep may span several).
+  std::set<std::string> revs;
+  for (const auto& c : in.cells)
+    if (c.done && c.summary.contains("provenance"))
+      revs.insert(c.summary["provenance"].value("git_revision", std::string("?")));
+  std::string rev_text;
+  for (const auto& r : revs) rev_text += (rev_text.empty() ? "" : ", ") + r;
+  if (rev_text.empty()) rev_text = prov.value("git_revision", std::string("?"));
   const std::string stamp =
-      "Machine: " + machine + ". Revision " + prov.value("git_revision", std::string("?")) +
-      ", seeds " + seed_text +
+      "Machine: " + machine + ". Cells computed at revision " + rev_text + ", seeds " + seed_text +
       ". Dataset/model SHA-256 (first 12): " + (hash_text.empty() ? "none" : hash_text) + ".";
 
   std::ostringstream md;
@@ -267,12 +274,20 @@ void write_report(const ReportInput& in) {
   md << "; seeds " << seed_text << " (" << seeds.size() << " per method, so "
      << "each method's pooled figures come from seeds x guesses per cell).\n";
   double cells_wall = 0;
-  std::map<std::string, double> task_wall;
-  for (const auto& r : rows) cells_wall += r.wall_s, task_wall[r.task] += r.wall_s;
+  std::map<std::string, double> task_wall, task_busy;
+  for (const auto& r : rows) {
+    cells_wall += r.wall_s, task_wall[r.task] += r.wall_s;
+    for (const auto* rec : r.records)
+      if (std::isfinite(rec->job.result.wall_time_s))
+        task_busy[r.task] += rec->job.result.wall_time_s;
+  }
   md << "- **Wall time**: the cells took " << fmt(cells_wall, "%.0f") << " s together (";
   bool first = true;
-  for (const auto& [t, w] : task_wall)
-    md << (first ? "" : ", ") << t << " " << fmt(w, "%.0f") << " s", first = false;
+  for (const auto& [t, w] : task_wall) {
+    md << (first ? "" : ", ") << t << " " << fmt(w, "%.0f") << " s";
+    if (w > 0) md << " at " << fmt(100 * task_busy[t] / (in.workers * w), "%.0f") << "% worker use";
+    first = false;
+  }
   md << "); this invocation " << fmt(in.invocation_wall_s, "%.0f") << " s, " << in.cells_run
      << " cells run, " << in.cells_resumed << " found done";
   if (missing_cells > 0) md << ", **" << missing_cells << " missing** (rerun to complete)";
@@ -509,9 +524,8 @@ void write_report(const ReportInput& in) {
         o.xlabel = "time to solution, sampling + solving [s]";
         o.ylabel = "verified solutions per bin";
         o.logx = true;
-        o.note = "diffusolve " + prov.value("git_revision", std::string()) + ", seeds " +
-                 seed_text + ", " + mach.value("cpu", std::string()) +
-                 "; legend: (verified solutions)";
+        o.note = "diffusolve " + rev_text + ", seeds " + seed_text + ", " +
+                 mach.value("cpu", std::string()) + "; legend: (verified solutions)";
         const std::string name = "time-hist-" + t.name + "-" + s + ".svg";
         write_figure(out, figs, name, line_chart(hist, o),
                      "Time to solution per method, " + t.name + " with " + s +
@@ -601,7 +615,7 @@ void write_report(const ReportInput& in) {
                      ": every raw sample of the condition (dashed) and the distinct verified "
                      "solutions (solid); "
                      "diffusolve " +
-                     prov.value("git_revision", std::string());
+                     rev_text;
           const std::string name = "raw-refined-" + t.name + ".svg";
           write_figure(out, figs, name, render_svg(header, lines, po),
                        "Raw samples of " + show + " and their refined solutions, " + t.name +
@@ -640,8 +654,8 @@ void write_report(const ReportInput& in) {
         po.max_paths = 4;
         po.raw = false;
         po.dedupe = false;
-        po.title = "the most spread-out verified solutions found by any method; diffusolve " +
-                   prov.value("git_revision", std::string());
+        po.title =
+            "the most spread-out verified solutions found by any method; diffusolve " + rev_text;
         const std::string name = "diverse-" + t.name + ".svg";
         write_figure(out, figs, name, render_svg(header, lines, po),
                      std::to_string(four.size()) + " diverse verified solutions, " + t.name +

@@ -54,7 +54,8 @@ struct Args {
   // dsrun bench
   std::string sweep;  // sweep file or shipped sweep name (default: "default")
   std::vector<std::string> bench_tasks, bench_generators, bench_solvers;
-  int bench_seeds = 0;  // 0: the sweep's
+  int bench_seeds = 0;
+  bool has_seeds = false;  // --seeds given
   bool has_samples = false, has_seed = false, no_oracle = false, report_only = false;
   // dsrun train
   std::string model, device = "cpu";

@@ -393,7 +393,8 @@ int main(int argc, char** argv) {
                "solver runs");
   app.add_option(
       "--out", a.out,
-      "run: directory for records and summary.json; collect, data: the output dataset file");
+      "run: directory for records and summary.json; bench: the report directory (default "
+      "bench-report); collect, data: the output dataset file");
   app.add_option("--records-format", a.records_format, "Records format: jsonl or csv")
       ->capture_default_str();
   app.add_option("--json", a.json_file, "Write the summary as one JSON object to this file");
@@ -501,8 +502,9 @@ int main(int argc, char** argv) {
       ->add_option("--solvers", a.bench_solvers,
                    "Solvers, comma-separated; 'protocol' = each task's protocol solver")
       ->delimiter(',');
-  bench->add_option("--seeds", a.bench_seeds,
-                    "Number of seeds per cell (--seed, --seed + 1, ...); 95% CIs are over seeds");
+  auto* seeds_opt = bench->add_option(
+      "--seeds", a.bench_seeds,
+      "Number of seeds per cell (--seed, --seed + 1, ...); 95% CIs are over seeds");
   bench->add_flag("--no-oracle", a.no_oracle,
                   "No oracle row (warm starts from the verified optima of the uniform cells)");
   bench->add_flag("--report-only", a.report_only,
@@ -520,6 +522,7 @@ int main(int argc, char** argv) {
   a.has_time_limit = time_limit_opt->count() > 0;
   a.has_samples = samples_opt->count() > 0;
   a.has_seed = seed_opt->count() > 0;
+  a.has_seeds = seeds_opt->count() > 0;
   try {
     if (*list) return cmd_list();
     if (*plot) return cmd_plot(a);

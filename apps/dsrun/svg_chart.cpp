@@ -95,7 +95,7 @@ std::string chart_colour(int i) {
 }
 
 std::string line_chart(const std::vector<ChartSeries>& series, const ChartOptions& o) {
-  const double W = o.width, H = o.height, L = 72, R = 170, T = 36, B = o.note.empty() ? 48 : 62;
+  const double W = o.width, H = o.height, L = 72, R = 200, T = 36, B = o.note.empty() ? 48 : 62;
   std::vector<double> xs, ys;
   for (const auto& s : series) {
     xs.insert(xs.end(), s.x.begin(), s.x.end());

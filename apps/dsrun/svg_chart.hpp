@@ -26,7 +26,7 @@ struct ChartOptions {
   std::string title, xlabel, ylabel;
   std::string note;  ///< small print under the chart (provenance)
   bool logx = false, logy = false;
-  double width = 760, height = 440;
+  double width = 800, height = 440;
   bool y_from_zero = true;  ///< linear y axes start at 0
 };
 

@@ -12,11 +12,12 @@
 #include "diffusolve/files.hpp"
 #include "diffusolve/loader.hpp"
 #include "diffusolve/provenance.hpp"
+#include "svg_chart.hpp"
 
 namespace dsrun {
 namespace {
 
-// A small SVG of the loss columns of MODEL.loss.csv (log scale).
+// The loss columns of MODEL.loss.csv as an SVG line chart (log scale).
 void write_loss_svg(const std::string& csv_path, const std::string& svg_path,
                     const std::string& title) {
   std::ifstream in(csv_path);
@@ -36,58 +37,16 @@ void write_loss_svg(const std::string& csv_path, const std::string& svg_path,
       cols[i].push_back(std::strtod(c.c_str(), nullptr));
   }
   if (cols.empty() || cols[0].size() < 1) return;
-  const double w = 640, h = 360, l = 60, r = 20, t = 40, b = 40;
-  double lo = 1e300, hi = -1e300;
-  std::vector<int> show;  // the loss terms and the validation loss (not other figures)
-  for (int c = 2; c < static_cast<int>(names.size()); ++c)
-    if (names[c].ends_with("_loss")) show.push_back(c);
-  for (int c : show)
-    if (c < static_cast<int>(cols.size()))
-      for (double v : cols[c])
-        if (v > 0) lo = std::min(lo, std::log10(v)), hi = std::max(hi, std::log10(v));
-  if (!(hi > lo)) hi = lo + 1;
-  const double e0 = cols[0].front(), e1 = std::max(cols[0].back(), e0 + 1);
-  std::ostringstream s;
-  s << "<svg xmlns='http://www.w3.org/2000/svg' width='" << w << "' height='" << h
-    << "' font-family='sans-serif' font-size='12'>\n<rect width='100%' height='100%' "
-       "fill='white'/>\n<text x='"
-    << l << "' y='20'>" << title << "</text>\n";
-  s << "<rect x='" << l << "' y='" << t << "' width='" << w - l - r << "' height='" << h - t - b
-    << "' fill='none' stroke='#888'/>\n";
-  for (int k = static_cast<int>(std::floor(lo)); k <= static_cast<int>(std::ceil(hi)); ++k) {
-    const double y = t + (h - t - b) * (1 - (k - lo) / (hi - lo));
-    if (y < t || y > h - b) continue;
-    s << "<text x='5' y='" << y + 4 << "'>1e" << k << "</text><line x1='" << l << "' x2='" << w - r
-      << "' y1='" << y << "' y2='" << y << "' stroke='#eee'/>\n";
-  }
-  // The ends of the axis, labelled with their values (the range is often within one decade).
-  for (const double v : {lo, hi}) {
-    const double y = t + (h - t - b) * (1 - (v - lo) / (hi - lo));
-    char lab[32];
-    std::snprintf(lab, sizeof lab, "%.3g", std::pow(10.0, v));
-    s << "<text x='5' y='" << y + 4 << "'>" << lab << "</text>\n";
-  }
-  s << "<text x='" << w / 2 << "' y='" << h - 8 << "'>epoch (" << e0 << " .. " << e1
-    << ")</text>\n";
-  const char* colours[] = {"#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#ff7f0e", "#8c564b"};
-  int legend = 0;
-  for (std::size_t q = 0; q < show.size(); ++q) {
-    const int c = show[q];
-    if (c >= static_cast<int>(cols.size())) continue;
-    std::string pts;
-    for (std::size_t i = 0; i < cols[c].size(); ++i) {
-      if (!(cols[c][i] > 0)) continue;
-      const double x = l + (w - l - r) * (cols[0][i] - e0) / (e1 - e0);
-      const double y = t + (h - t - b) * (1 - (std::log10(cols[c][i]) - lo) / (hi - lo));
-      pts += std::to_string(x) + "," + std::to_string(y) + " ";
-    }
-    if (pts.empty()) continue;
-    s << "<polyline fill='none' stroke='" << colours[q % 6] << "' stroke-width='1.5' points='"
-      << pts << "'/>\n<text x='" << w - r - 150 << "' y='" << t + 16 + 14 * legend++ << "' fill='"
-      << colours[q % 6] << "'>" << names[c] << "</text>\n";
-  }
-  s << "</svg>\n";
-  ds::write_text_atomic(svg_path, s.str());
+  std::vector<ChartSeries> series;
+  for (int c = 2; c < static_cast<int>(names.size()) && c < static_cast<int>(cols.size()); ++c)
+    if (names[c].ends_with("_loss"))  // the loss terms and the validation loss
+      series.push_back({names[c], cols[0], cols[c]});
+  ChartOptions o;
+  o.title = title;
+  o.xlabel = "epoch";
+  o.ylabel = "loss";
+  o.logy = true;
+  ds::write_text_atomic(svg_path, line_chart(series, o));
 }
 
 }  // namespace

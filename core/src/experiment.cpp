@@ -6,19 +6,16 @@
 
 namespace ds {
 
-ExperimentResult run_experiment(const Task& task, Generator& generator, const Solver& solver,
-                                const ExperimentRequest& req, const ProgressFn& progress,
-                                const RecordFn& on_record) {
+ExperimentPlan plan_experiment(const Task& task, Generator& generator,
+                               const ExperimentRequest& req) {
   if (req.conditions.empty()) throw InvalidInput("no conditions to run (expected at least one)");
   if (req.samples < 1)
     throw InvalidInput("samples is " + std::to_string(req.samples) + ", expected at least 1");
   for (const Vec& y : req.conditions) task.check_condition(y);
-  const auto t_start = std::chrono::steady_clock::now();
   generator.prepare(task);
 
   const int nc = static_cast<int>(req.conditions.size());
-  ExperimentResult out;
-  std::vector<Job> jobs;
+  ExperimentPlan plan;
   for (int c = 0; c < nc; ++c) {
     const int count = req.samples / nc + (c < req.samples % nc ? 1 : 0);
     if (count == 0) continue;
@@ -33,7 +30,7 @@ ExperimentResult run_experiment(const Task& task, Generator& generator, const So
                          std::to_string(task.num_variables()));
     for (int s = 0; s < count; ++s) {
       Job j;
-      j.index = static_cast<int>(jobs.size());
+      j.index = static_cast<int>(plan.jobs.size());
       j.condition = c;
       j.y = req.conditions[c];
       j.x0 = guesses.row(s).transpose();
@@ -44,40 +41,49 @@ ExperimentResult run_experiment(const Task& task, Generator& generator, const So
       rec.sample_time_s = per_sample;
       rec.y = j.y;
       rec.x0 = j.x0;
-      out.records.push_back(std::move(rec));
-      jobs.push_back(std::move(j));
+      plan.records.push_back(std::move(rec));
+      plan.jobs.push_back(std::move(j));
     }
   }
+  plan.context = req.context;
+  plan.context.hint = generator.hint();
+  return plan;
+}
 
-  SolveContext ctx = req.context;
-  ctx.hint = generator.hint();
-  const auto verify_only = [&](const Job& j) {
-    JobResult r;
-    r.index = j.index;
-    r.result.status = SolveStatus::kNotSolved;
-    r.result.x = j.x0;
-    try {
-      r.raw = verify(task, j.y, j.x0, req.verify);
-    } catch (const std::exception& e) {
-      r.raw.max_violation = r.raw.violation = std::numeric_limits<double>::quiet_NaN();
-      r.error = std::string("verifying the initial guess: ") + e.what();
-    }
-    r.final = r.raw;
-    return r;
-  };
-  WorkerPool pool(
-      [&](const Job& j) {
-        return req.solve ? solve_job(task, solver, j, ctx, req.verify) : verify_only(j);
-      },
-      req.pool);
+JobResult run_job(const Task& task, const Solver& solver, const Job& j, const SolveContext& ctx,
+                  const ExperimentRequest& req) {
+  if (req.solve) return solve_job(task, solver, j, ctx, req.verify);
+  JobResult r;
+  r.index = j.index;
+  r.result.status = SolveStatus::kNotSolved;
+  r.result.x = j.x0;
+  try {
+    r.raw = verify(task, j.y, j.x0, req.verify);
+  } catch (const std::exception& e) {
+    r.raw.max_violation = r.raw.violation = std::numeric_limits<double>::quiet_NaN();
+    r.error = std::string("verifying the initial guess: ") + e.what();
+  }
+  r.final = r.raw;
+  return r;
+}
+
+ExperimentResult run_experiment(const Task& task, Generator& generator, const Solver& solver,
+                                const ExperimentRequest& req, const ProgressFn& progress,
+                                const RecordFn& on_record) {
+  const auto t_start = std::chrono::steady_clock::now();
+  ExperimentPlan plan = plan_experiment(task, generator, req);
+  ExperimentResult out;
+  out.records = std::move(plan.records);
+  WorkerPool pool([&](const Job& j) { return run_job(task, solver, j, plan.context, req); },
+                  req.pool);
   int successes = 0;
-  pool.run(jobs, [&](const JobResult& r, std::size_t done) {
+  pool.run(plan.jobs, [&](const JobResult& r, std::size_t done) {
     ExperimentRecord& rec = out.records.at(static_cast<std::size_t>(r.index));
     rec.job = r;
     rec.success = is_success(r.result.status, r.final);
     if (rec.success) ++successes;
     if (on_record) on_record(rec);
-    if (progress) progress(done, jobs.size(), successes);
+    if (progress) progress(done, plan.jobs.size(), successes);
   });
   out.summary = summarise(out.records, req.conditions, req.distinct_tol);
   out.summary.wall_time_s =

@@ -22,3 +22,10 @@ set_tests_properties(Cli.CollectMpiTwoRanksEqualsOneProcess PROPERTIES TIMEOUT 3
 add_test(NAME Cli.TrainResumeModelsAndErrors
   COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/train_test.sh ${CMAKE_BINARY_DIR} ${DS_DEBIAN_PYTHON})
 set_tests_properties(Cli.TrainResumeModelsAndErrors PROPERTIES TIMEOUT 600 SKIP_RETURN_CODE 77)
+add_test(NAME Cli.BenchReportResumeMpiAndErrors
+  COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/bench_test.sh ${CMAKE_BINARY_DIR} ${DS_DEBIAN_PYTHON})
+set_tests_properties(Cli.BenchReportResumeMpiAndErrors PROPERTIES TIMEOUT 600)
+# The quick sweep (data/sweeps/quick.toml): every task, generator and the oracle, end to end.
+add_test(NAME Cli.BenchQuickSweep
+  COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/bench_quick_test.sh ${CMAKE_BINARY_DIR} ${DS_DEBIAN_PYTHON})
+set_tests_properties(Cli.BenchQuickSweep PROPERTIES TIMEOUT 900)

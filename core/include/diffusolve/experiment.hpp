@@ -95,6 +95,23 @@ ExperimentResult run_experiment(const Task& task, Generator& generator, const So
                                 const ExperimentRequest& request, const ProgressFn& progress,
                                 const RecordFn& on_record = nullptr);
 
+/// The first half of run_experiment: the guesses, generated in the calling process (the
+/// generator is prepared first), as one Job and one record (not solved yet) per guess, in job
+/// order. `dsrun bench` plans many cells and runs their jobs in one WorkerPool, so that no core
+/// idles while a cell's last solves finish.
+struct ExperimentPlan {
+  std::vector<Job> jobs;
+  std::vector<ExperimentRecord> records;
+  SolveContext context;  ///< request.context with the generator's start hint
+};
+ExperimentPlan plan_experiment(const Task& task, Generator& generator,
+                               const ExperimentRequest& request);
+
+/// What run_experiment's workers do with one job: solve and verify it, or (request.solve false)
+/// only verify the guess.
+JobResult run_job(const Task& task, const Solver& solver, const Job& job, const SolveContext& ctx,
+                  const ExperimentRequest& request);
+
 /// Summary statistics from records (also used to re-summarise saved records).
 ExperimentSummary summarise(const std::vector<ExperimentRecord>& records,
                             const std::vector<Vec>& conditions, double distinct_tol);

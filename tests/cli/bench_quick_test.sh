@@ -1,0 +1,29 @@
+#!/usr/bin/env bash
+# The quick sweep end to end: `dsrun bench --sweep quick` over all three tasks, every generator
+# and the oracle; the report has a row and figures for each task. Arguments: BUILD_DIR PYTHON.
+set -uo pipefail
+build=$1 py=$2
+work=$(mktemp -d /tmp/ds_benchq_XXXXXX)
+trap 'rm -rf "$work"' EXIT
+start=$(date +%s)
+"$build/dsrun" bench --sweep quick --no-progress --out "$work/q" 2> "$work/q.log" ||
+  { cat "$work/q.log"; echo "FAIL: quick sweep"; exit 1; }
+tail -2 "$work/q.log"
+echo "quick sweep: $(( $(date +%s) - start )) s"
+"$py" - "$work/q" <<'PY' || exit 1
+import json, os, sys
+d = sys.argv[1]
+rep = json.load(open(os.path.join(d, "report.json")))
+assert rep["cells_missing"] == 0, rep["cells_missing"]
+methods = {"uniform", "optimal-uniform", "cvae-lstm", "dm", "cdm", "oracle"}
+for task in ("two_car", "quadrotor", "cr3bp"):
+    got = {r["method"] for r in rep["rows"] if r["task"] == task}
+    assert got == methods, (task, got)
+    for r in rep["rows"]:
+        if r["task"] == task and r["method"] != "oracle":
+            assert r["samples"] > 0, r
+    for f in ("raw-refined-%s.svg" % task, "diverse-%s.svg" % task):
+        assert os.path.getsize(os.path.join(d, "figures", f)) > 1000, f
+assert len(rep["figures"]) == 12, [f["file"] for f in rep["figures"]]
+print("ok: quick sweep report with all tasks, methods and 12 figures")
+PY

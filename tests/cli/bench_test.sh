@@ -1,0 +1,136 @@
+#!/usr/bin/env bash
+# dsrun bench: a small sweep end to end (report, tables, figures), resume by cell, a changed
+# sweep reruns only what changed, kill -9 and resume, TOML and JSON sweeps alike, MPI, bad input.
+# Arguments: BUILD_DIR PYTHON.
+set -uo pipefail
+build=$1 py=$2
+work=$(mktemp -d /tmp/ds_bench_XXXXXX)
+trap 'rm -rf "$work"' EXIT
+. "$(dirname "$0")/lib.sh"
+ds=$build/dsrun
+small=(bench --sweep quick --tasks two_car --generators uniform,dm --no-progress)
+
+# 1. The report: three tables, the paper side by side, figures, CSV and JSON.
+"$ds" "${small[@]}" --samples 4 --jobs 2 --seeds 2 --out "$work/b" 2> "$work/b.log" || { cat "$work/b.log"; bad "bench failed"; }
+grep -q "6 cells run, 0 resumed" "$work/b.log" && ok "6 cells (uniform, dm, oracle x 2 seeds)" ||
+  { bad "cell count"; cat "$work/b.log"; }
+for h in "## Table 1" "## Table 2" "## Table 3" "paper (SNOPT)" "## Cut-off time" \
+         "## Against the paper" "## Provenance" "computed at revision"; do
+  grep -q "$h" "$work/b/report.md" && ok "report has '$h'" || bad "report lacks '$h'"
+done
+for f in time-hist-two_car-ipopt cutoff-two_car-ipopt raw-refined-two_car diverse-two_car; do
+  if [ -s "$work/b/figures/$f.svg" ] && grep -q "figures/$f.svg" "$work/b/report.md" &&
+     grep -q "<polyline" "$work/b/figures/$f.svg"; then ok "figure $f drawn and embedded"
+  else bad "figure $f"; fi
+done
+"$py" - "$work/b" <<'PY' && ok "report.json and CSVs agree with the cells" || bad "report.json / CSV check"
+import csv, json, sys, glob, os
+d = sys.argv[1]
+rep = json.load(open(os.path.join(d, "report.json")))
+rows = {(r["task"], r["solver"], r["method"]): r for r in rep["rows"]}
+assert set(m for _, _, m in rows) == {"uniform", "dm", "oracle"}, rows.keys()
+total = 0
+for (t, s, m), r in rows.items():
+    n = ok = 0
+    for f in glob.glob(os.path.join(d, "cells", t, s, m, "seed-*", "records.jsonl")):
+        for line in open(f):
+            rec = json.loads(line); n += 1; ok += rec["success"]
+    assert (n, ok) == (r["samples"], r["successes"]), (m, n, ok, r["samples"], r["successes"])
+    total += n
+    assert r["seeds"] == 2 and len(r["per_seed"]["feasible_optimal_ratio"]) == 2
+assert rows[("two_car", "ipopt", "uniform")]["speedup_q25"] == 1.0
+t1 = list(csv.DictReader(open(os.path.join(d, "table1.csv"))))
+assert len(t1) == 3 and all(0 <= float(x["ratio"]) <= 1 for x in t1)
+t1p = {x["method"]: x["paper_ratio"] for x in t1}
+assert abs(float(t1p["dm"]) - 0.945) < 1e-9, t1p       # the paper's Table 1 beside ours
+t2 = list(csv.DictReader(open(os.path.join(d, "table2.csv"))))
+assert {"time_q25_s", "time_q25_ci95_s", "speedup_q25", "vendi_solutions"} <= set(t2[0])
+t3 = list(csv.DictReader(open(os.path.join(d, "table3.csv"))))
+orc = [x for x in t3 if x["method"] == "oracle"][0]
+assert float(orc["raw_feasible_permille"]) > 900, orc  # the oracle starts at verified optima
+assert len(rep["figures"]) == 4
+PY
+
+# 2. Resume: a rerun runs nothing; a lost cell is the only one run again.
+"$ds" "${small[@]}" --samples 4 --jobs 2 --seeds 2 --out "$work/b" 2> "$work/r.log"
+grep -q "0 cells run, 6 resumed" "$work/r.log" && ok "rerun resumes every cell" || { bad "resume"; cat "$work/r.log"; }
+rm "$work/b/cells/two_car/ipopt/dm/seed-2/summary.json"
+"$ds" "${small[@]}" --samples 4 --jobs 2 --seeds 2 --out "$work/b" 2> "$work/r.log"
+grep -q "1 cells run, 5 resumed" "$work/r.log" && ok "only the lost cell reruns" || { bad "partial resume"; cat "$work/r.log"; }
+# A changed axis reruns only the cells it changes (the seeds 1, 2 cells of --seeds 3 are kept).
+"$ds" "${small[@]}" --samples 4 --jobs 2 --seeds 3 --out "$work/b" 2> "$work/r.log"
+grep -q "5 cells run, 4 resumed" "$work/r.log" && ok "--seeds 3 adds the seed-3 cells and redoes the oracle" ||
+  { bad "changed sweep"; cat "$work/r.log"; }
+
+# 3. kill -9 in the middle of a cell, then resume: complete, nothing duplicated.
+"$ds" "${small[@]}" --seeds 2 --samples 8 --jobs 1 --out "$work/k" 2> /dev/null &
+pid=$!
+sleep 3
+kill -9 "$pid"; wait "$pid" 2> /dev/null
+"$ds" "${small[@]}" --seeds 2 --samples 8 --jobs 1 --out "$work/k" 2> "$work/k.log" || { bad "resume after kill -9"; cat "$work/k.log"; }
+"$py" - "$work/k" <<'PY' && ok "after kill -9: every cell complete once" || bad "records after kill -9"
+import glob, json, sys
+for f in glob.glob(sys.argv[1] + "/cells/*/*/*/seed-*/records.jsonl"):
+    idx = [json.loads(l)["index"] for l in open(f)]
+    want = 8 if "/oracle/" not in f else len(idx)
+    assert sorted(idx) == list(range(want)), (f, idx)
+assert not glob.glob(sys.argv[1] + "/cells/*/*/*/seed-*/*.part"), "a .part file left over"
+PY
+
+# 4. The same sweep as JSON is the same sweep (every cell resumes).
+cat > "$work/s.json" <<'J'
+{"tasks": ["two_car"], "generators": ["uniform", "dm"], "solvers": ["protocol"],
+ "samples": 4, "seeds": 3, "oracle": true,
+ "per_task": {"quadrotor": {"samples": 4}, "cr3bp": {"samples": 2, "time_limit": 20}},
+ "solver_options": {"ipopt": {"hessian_approximation": "exact"}}}
+J
+"$ds" bench --sweep "$work/s.json" --jobs 2 --no-progress --out "$work/b" 2> "$work/j.log"
+grep -q "0 cells run, 9 resumed" "$work/j.log" && ok "JSON sweep = TOML sweep" || { bad "JSON sweep"; cat "$work/j.log"; }
+
+# 5. MPI: two ranks give the same solves as one process.
+if command -v mpirun > /dev/null; then
+  export OMPI_ALLOW_RUN_AS_ROOT=1 OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1 OMPI_MCA_btl=self,vader,tcp \
+    OMPI_MCA_rmaps_base_oversubscribe=1 OMPI_MCA_btl_vader_single_copy_mechanism=none
+  mpirun -np 2 "$ds" "${small[@]}" --samples 4 --seeds 2 --jobs 1 --out "$work/m" 2> "$work/m.log" || { bad "mpirun bench"; cat "$work/m.log"; }
+  "$py" - "$work/b" "$work/m" <<'PY' && ok "2 MPI ranks = 1 process (statuses of every solve)" || bad "MPI bench differs"
+import glob, json, sys
+def cells(d):
+    out = {}
+    for f in glob.glob(d + "/cells/*/*/*/seed-[12]/records.jsonl"):
+        key = f[len(d):]
+        out[key] = sorted((r["index"], r["success"], r["status"]) for r in map(json.loads, open(f)))
+    return out
+a, b = cells(sys.argv[1]), cells(sys.argv[2])
+assert a.keys() == b.keys() and len(a) == 6, (a.keys(), b.keys())
+for k in a:
+    assert a[k] == b[k], k
+PY
+  grep -q "2 MPI ranks" "$work/m/report.md" && ok "report names the MPI ranks" || bad "MPI ranks in the report"
+else
+  echo "mpirun not installed: MPI part skipped"
+fi
+
+# 6. Bad input: one clear message naming the input, exit 2 (3 for plugins), no crash.
+expect 2 "no such shipped sweep" -- "$ds" bench --sweep nosuch --out "$work/x"
+expect 2 "expected a .toml or .json" -- "$ds" bench --sweep "$work/s.txt" --out "$work/x"
+echo 'tasks = ["two_car"]' > "$work/bad.toml"; echo 'sampels = 3' >> "$work/bad.toml"
+expect 2 "'sampels' is not a sweep key" -- "$ds" bench --sweep "$work/bad.toml" --out "$work/x"
+printf 'tasks = ["two_car"\nsamples = 3\n' > "$work/syntax.toml"
+expect 2 "syntax.toml: not valid TOML at line" -- "$ds" bench --sweep "$work/syntax.toml" --out "$work/x"
+echo '{"samples": -3}' > "$work/neg.json"
+expect 2 "'samples' is -3, expected 1" -- "$ds" bench --sweep "$work/neg.json" --out "$work/x"
+echo '{"tasks": "two_car"}' > "$work/type.json"
+expect 2 "'tasks' must be a non-empty list" -- "$ds" bench --sweep "$work/type.json" --out "$work/x"
+echo '{"tasks": ["two_car"' > "$work/trunc.json"
+expect 2 "trunc.json: not valid JSON" -- "$ds" bench --sweep "$work/trunc.json" --out "$work/x"
+echo '{"solver_options": {"ipopt": {"no_such_option": 1}}}' > "$work/opt.json"
+expect 2 "solver_options.ipopt.no_such_option" -- "$ds" bench --sweep "$work/opt.json" --tasks two_car --out "$work/x"
+expect 2 "'oracle' is not a generator" -- "$ds" bench --generators uniform,oracle --out "$work/x"
+expect 2 "--seeds 0: expected 1 .. 1000" -- "$ds" bench --seeds 0 --out "$work/x"
+expect 2 "--samples 0: expected at least 1" -- "$ds" bench --samples 0 --out "$work/x"
+expect 2 "'dm' is named twice" -- "$ds" bench --generators dm,dm --out "$work/x"
+expect 3 "nosuchtask" -- "$ds" bench --tasks nosuchtask --out "$work/x"
+expect 2 "no plugin of the sweep has an option 'bogus'" -- "$ds" bench --tasks two_car --solver-opt bogus=1 --out "$work/x"
+echo "not json" > "$work/b/cells/two_car/ipopt/uniform/seed-1/records.jsonl"
+expect 2 "records.jsonl line 1 is not valid JSON" -- "$ds" "${small[@]}" --samples 4 --jobs 2 --seeds 3 --out "$work/b"
+exit $fail
