@@ -508,7 +508,7 @@ int cmd_bench(const Args& a, const std::string& command_line) {
           continue;
         }
         if (a.report_only) continue;
-        if (oracle_phase && cmap.empty()) {
+        if (oracle_phase && (cmap.empty() || c.samples == 0)) {
           write_skipped(c,
                         "no verified reference optimum for any condition (the uniform cells "
                         "found none)");
