@@ -568,14 +568,18 @@ int cmd_bench(const Args& a, const std::string& command_line) {
     }
   };
   bar.set_base(base);
-  std::string failure;
-  try {
-    run_phase(false);
-  } catch (const std::exception& e) {
-    failure = e.what();
-  }
-  if (!mpi_all(mpi, failure.empty()))
-    throw ds::InvalidInput(failure.empty() ? "bench: another MPI rank failed" : failure);
+  // A phase runs on every rank; a failure on any rank stops all of them (no rank left waiting).
+  const auto run_on_all_ranks = [&](bool oracle_phase) {
+    std::string failure;
+    try {
+      run_phase(oracle_phase);
+    } catch (const std::exception& e) {
+      failure = e.what();
+    }
+    if (!mpi_all(mpi, failure.empty()))
+      throw ds::InvalidInput(failure.empty() ? "bench: another MPI rank failed" : failure);
+  };
+  run_on_all_ranks(false);
   if (sweep.oracle) {
     if (root) {
       // Every rank's cells of phase 1 are on disk: read the ones rank 0 did not run.
@@ -584,15 +588,21 @@ int cmd_bench(const Args& a, const std::string& command_line) {
       for (const auto& t : tasks) write_oracle_reference(out, t.name, cells);
     }
     mpi_barrier(mpi);
-    // Every rank (and the report) needs the oracle cells' conditions, sizes and keys.
+    // Every rank (and the report) needs the oracle cells' conditions, sizes and keys; each
+    // task's reference is read and hashed once.
+    std::map<std::string, std::pair<std::set<int>, std::string>> refs;  // covered, sha256
+    for (const auto& t : tasks) {
+      const std::string ref = out + "/oracle/" + t.name + ".reference.jsonl";
+      auto& [covered, sha] = refs[t.name];
+      if (!file_exists(ref)) continue;
+      for (const auto& r : read_records(ref)) covered.insert(r.condition);
+      sha = ds::sha256_file(ref);
+    }
     for (std::size_t i = 0; i < cells.size(); ++i) {
       BenchCell& c = cells[i];
       if (c.generator != kOracle) continue;
       const BenchTask& t = task_of(c.task);
-      const std::string ref = out + "/oracle/" + c.task + ".reference.jsonl";
-      std::set<int> covered;
-      if (file_exists(ref))
-        for (const auto& r : read_records(ref)) covered.insert(r.condition);
+      const auto& [covered, ref_sha] = refs.at(c.task);
       oracle_map[i].assign(covered.begin(), covered.end());
       const int nc = static_cast<int>(t.conditions.size());
       if (static_cast<int>(i % static_cast<std::size_t>(mpi.size)) == mpi.rank)
@@ -605,17 +615,11 @@ int cmd_bench(const Args& a, const std::string& command_line) {
         total += static_cast<std::size_t>(c.samples);
       json kj = cell_key_json(c, t, *pl.solvers.at({c.task, c.solver}),
                               *pl.generators.at({c.task, c.generator}), a.feas_tol);
-      kj["reference_sha256"] = file_exists(ref) ? ds::sha256_file(ref) : "";
+      kj["reference_sha256"] = ref_sha;
       kj["covered_conditions"] = oracle_map[i];
       c.key = ds::sha256_hex(kj.dump());
     }
-    try {
-      run_phase(true);
-    } catch (const std::exception& e) {
-      failure = e.what();
-    }
-    if (!mpi_all(mpi, failure.empty()))
-      throw ds::InvalidInput(failure.empty() ? "bench: another MPI rank failed" : failure);
+    run_on_all_ranks(true);
   }
   if (!root) return 0;
   for (auto& c : cells)

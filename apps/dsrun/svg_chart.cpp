@@ -10,23 +10,6 @@ namespace dsrun {
 
 namespace {
 
-std::string esc(const std::string& s) {
-  std::string o;
-  for (char c : s) {
-    if (c == '<')
-      o += "&lt;";
-    else if (c == '>')
-      o += "&gt;";
-    else if (c == '&')
-      o += "&amp;";
-    else if (c == '\'')
-      o += "&#39;";
-    else
-      o += c;
-  }
-  return o;
-}
-
 std::string num(double v) {
   char b[32];
   std::snprintf(b, sizeof b, "%.4g", v);
@@ -88,6 +71,23 @@ Axis make_axis(std::vector<double> values, bool log, bool from_zero) {
 
 }  // namespace
 
+std::string svg_escape(const std::string& text) {
+  std::string o;
+  for (char c : text) {
+    if (c == '<')
+      o += "&lt;";
+    else if (c == '>')
+      o += "&gt;";
+    else if (c == '&')
+      o += "&amp;";
+    else if (c == '\'')
+      o += "&#39;";
+    else
+      o += c;
+  }
+  return o;
+}
+
 std::string chart_colour(int i) {
   static const char* palette[] = {"#1f77b4", "#ff7f0e", "#2ca02c", "#d62728",
                                   "#9467bd", "#8c564b", "#e377c2", "#7f7f7f"};
@@ -107,7 +107,7 @@ std::string line_chart(const std::vector<ChartSeries>& series, const ChartOption
   s << "<svg xmlns='http://www.w3.org/2000/svg' width='" << W << "' height='" << H
     << "' viewBox='0 0 " << W << " " << H << "' font-family='sans-serif' font-size='12'>\n"
     << "<rect width='100%' height='100%' fill='white'/>\n"
-    << "<text x='" << L << "' y='22' font-size='14'>" << esc(o.title) << "</text>\n";
+    << "<text x='" << L << "' y='22' font-size='14'>" << svg_escape(o.title) << "</text>\n";
   for (double v : ax.ticks()) {
     const double px = ax.map(v, x0, x1);
     s << "<line x1='" << px << "' x2='" << px << "' y1='" << y1 << "' y2='" << y0
@@ -123,9 +123,9 @@ std::string line_chart(const std::vector<ChartSeries>& series, const ChartOption
   s << "<rect x='" << x0 << "' y='" << y1 << "' width='" << x1 - x0 << "' height='" << y0 - y1
     << "' fill='none' stroke='#888'/>\n"
     << "<text x='" << (x0 + x1) / 2 << "' y='" << y0 + 34 << "' text-anchor='middle'>"
-    << esc(o.xlabel) << (o.logx ? " (log scale)" : "") << "</text>\n"
+    << svg_escape(o.xlabel) << (o.logx ? " (log scale)" : "") << "</text>\n"
     << "<text transform='translate(16," << (y0 + y1) / 2 << ") rotate(-90)' text-anchor='middle'>"
-    << esc(o.ylabel) << (o.logy ? " (log scale)" : "") << "</text>\n";
+    << svg_escape(o.ylabel) << (o.logy ? " (log scale)" : "") << "</text>\n";
   s << "<clipPath id='plot'><rect x='" << x0 << "' y='" << y1 << "' width='" << x1 - x0
     << "' height='" << y0 - y1 << "'/></clipPath>\n<g clip-path='url(#plot)'>\n";
   int legend = 0;
@@ -153,11 +153,11 @@ std::string line_chart(const std::vector<ChartSeries>& series, const ChartOption
     leg << "<line x1='" << x1 + 10 << "' x2='" << x1 + 34 << "' y1='" << ly - 4 << "' y2='"
         << ly - 4 << "' stroke='" << col << "' stroke-width='2.5'"
         << (c.dashed ? " stroke-dasharray='6,4'" : "") << "/><text x='" << x1 + 40 << "' y='" << ly
-        << "'>" << esc(c.label) << "</text>\n";
+        << "'>" << svg_escape(c.label) << "</text>\n";
   }
   s << "</g>\n" << leg.str();
   if (!o.note.empty())
-    s << "<text x='8' y='" << H - 8 << "' font-size='10' fill='#555'>" << esc(o.note)
+    s << "<text x='8' y='" << H - 8 << "' font-size='10' fill='#555'>" << svg_escape(o.note)
       << "</text>\n";
   s << "</svg>\n";
   return s.str();

@@ -30,6 +30,9 @@ struct ChartOptions {
   bool y_from_zero = true;  ///< linear y axes start at 0
 };
 
+/// Text escaped for SVG element content and single-quoted attributes (< > & ').
+std::string svg_escape(const std::string& text);
+
 /// The palette colour of the i-th series (also used for legends elsewhere).
 std::string chart_colour(int i);
 

@@ -1,5 +1,7 @@
 #include "svg_plot.hpp"
 
+#include "svg_chart.hpp"
+
 #include <algorithm>
 #include <array>
 #include <cmath>
@@ -40,21 +42,6 @@ P3 point3(const json& c) {
 
 double dot(const P3& a, const P3& b) {
   return a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
-}
-
-std::string esc(const std::string& s) {
-  std::string o;
-  for (char c : s) {
-    if (c == '<')
-      o += "&lt;";
-    else if (c == '>')
-      o += "&gt;";
-    else if (c == '&')
-      o += "&amp;";
-    else
-      o += c;
-  }
-  return o;
 }
 
 std::string fill_for(const std::string& role) {
@@ -141,7 +128,7 @@ void panel(std::ostringstream& os, const View& view, const json& header,
        << "' font-size='10' text-anchor='end'>" << (std::abs(v) < 1e-9 * sv ? 0.0 : v)
        << "</text>\n";
   os << "<text x='" << x0 + w / 2 << "' y='" << y0 + 14 << "' font-size='12' text-anchor='middle'>"
-     << esc(view.name) << " [" << esc(scene.value("axis_unit", "")) << "]</text>\n";
+     << svg_escape(view.name) << " [" << svg_escape(scene.value("axis_unit", "")) << "]</text>\n";
 
   os << "<g clip-path='url(#clip" << cid << ")'>\n";
   // Scene items.
@@ -154,7 +141,7 @@ void panel(std::ostringstream& os, const View& view, const json& header,
         auto [u, v] = proj(point3(p));
         os << X(u) << "," << Y(v) << " ";
       }
-      os << "'><title>" << esc(it.value("label", "")) << "</title></polyline>\n";
+      os << "'><title>" << svg_escape(it.value("label", "")) << "</title></polyline>\n";
       continue;
     }
     auto [u, v] = proj(point3(it["centre"]));
@@ -162,12 +149,12 @@ void panel(std::ostringstream& os, const View& view, const json& header,
     if (kind == "point" || r < 2.5) {
       os << "<circle cx='" << X(u) << "' cy='" << Y(v) << "' r='3.5' fill='" << fill_for(role)
          << "'/><text x='" << X(u) + 5 << "' y='" << Y(v) - 5 << "' font-size='10'>"
-         << esc(it.value("label", "")) << "</text>\n";
+         << svg_escape(it.value("label", "")) << "</text>\n";
     } else {
       const bool goal = role == "goal";
       os << "<circle cx='" << X(u) << "' cy='" << Y(v) << "' r='" << r << "' fill='"
          << fill_for(role) << "' fill-opacity='" << (goal ? 0.35 : (kind == "sphere" ? 0.45 : 0.6))
-         << "' stroke='#555'><title>" << esc(it.value("label", "")) << "</title></circle>\n";
+         << "' stroke='#555'><title>" << svg_escape(it.value("label", "")) << "</title></circle>\n";
     }
   }
 
@@ -218,8 +205,8 @@ void panel(std::ostringstream& os, const View& view, const json& header,
   for (const auto& path : paths) {
     os << "<line x1='" << x0 + w - 130 << "' y1='" << ly << "' x2='" << x0 + w - 105 << "' y2='"
        << ly << "' stroke='" << kPathColours[pi++ % 8] << "' stroke-width='2'/><text x='"
-       << x0 + w - 100 << "' y='" << ly + 4 << "' font-size='11'>" << esc(path.value("label", ""))
-       << "</text>\n";
+       << x0 + w - 100 << "' y='" << ly + 4 << "' font-size='11'>"
+       << svg_escape(path.value("label", "")) << "</text>\n";
     ly += 15;
   }
 }
@@ -280,7 +267,7 @@ std::string render_svg(const json& header, const std::vector<json>& solves,
   os << "<svg xmlns='http://www.w3.org/2000/svg' width='" << W << "' height='" << H
      << "' viewBox='0 0 " << W << " " << H
      << "' font-family='sans-serif'>\n<rect width='100%' height='100%' fill='#fafafa'/>\n";
-  os << "<text x='10' y='18' font-size='14'>" << esc(header.value("task", std::string()))
+  os << "<text x='10' y='18' font-size='14'>" << svg_escape(header.value("task", std::string()))
      << ": condition " << opt.condition << ", " << kept.size() << " distinct verified solution(s)"
      << (opt.raw ? (opt.all_raw
                         ? " (solid) and " + std::to_string(raws.size()) + " raw samples (dashed)"
@@ -288,7 +275,7 @@ std::string render_svg(const json& header, const std::vector<json>& solves,
                  : std::string())
      << "</text>\n";
   if (!opt.title.empty())
-    os << "<text x='10' y='" << H - 8 << "' font-size='10' fill='#555'>" << esc(opt.title)
+    os << "<text x='10' y='" << H - 8 << "' font-size='10' fill='#555'>" << svg_escape(opt.title)
        << "</text>\n";
   for (std::size_t i = 0; i < views.size(); ++i)
     panel(os, views[i], hdr, kept, raws, pw * i, 24, pw, ph);
