@@ -12,6 +12,12 @@ endif()
 
 option(DS_WERROR "Treat warnings as errors" OFF)
 option(DS_BUILD_TESTS "Build the test suite" ON)
+# Sanitizers for the whole tree, plugins included (scripts/sanitize.sh): e.g. "address,undefined".
+set(DS_SANITIZE "" CACHE STRING "Comma-separated -fsanitize= list for every target (empty = none)")
+if(DS_SANITIZE)
+  add_compile_options(-fsanitize=${DS_SANITIZE} -fno-sanitize-recover=all -fno-omit-frame-pointer)
+  add_link_options(-fsanitize=${DS_SANITIZE})
+endif()
 set(DS_INSTALL_PLUGINDIR "plugins" CACHE STRING
     "Plugin directory, relative to the install prefix (dsrun --task plugins/libtwo_car.so works from the prefix)")
 

@@ -554,11 +554,19 @@ int cmd_bench(const Args& a, const std::string& command_line) {
             if (!show) return;
             const BenchCell& c = *p.cell;
             const json& ts = c.summary["time_s"];
-            std::fprintf(
-                stderr, "%s  done %s %s %s seed %llu: %d / %zu verified, q25 %s\n",
-                bar.break_line() ? "\n" : "", c.task.c_str(), c.solver.c_str(), c.generator.c_str(),
-                static_cast<unsigned long long>(c.seed), p.successes, p.plan.jobs.size(),
-                ts.value("count", 0) > 0 ? fmt_seconds(ts.value("q25", 0.0)).c_str() : "-");
+            std::map<std::string, int> failed;  // by status: crashed, timed_out, error, ...
+            for (const auto& f : c.summary.value("failures", json::array()))
+              failed[f.value("status", std::string())] += f.value("count", 0);
+            std::string failures;
+            for (const auto& [status, n] : failed)
+              failures +=
+                  (failures.empty() ? "; failed: " : ", ") + status + " " + std::to_string(n);
+            std::fprintf(stderr, "%s  done %s %s %s seed %llu: %d / %zu verified, q25 %s%s\n",
+                         bar.break_line() ? "\n" : "", c.task.c_str(), c.solver.c_str(),
+                         c.generator.c_str(), static_cast<unsigned long long>(c.seed), p.successes,
+                         p.plan.jobs.size(),
+                         ts.value("count", 0) > 0 ? fmt_seconds(ts.value("q25", 0.0)).c_str() : "-",
+                         failures.c_str());
           },
           [&](int ok) {
             ++done_so_far;

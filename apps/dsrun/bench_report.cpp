@@ -466,6 +466,37 @@ void write_report(const ReportInput& in) {
   }
   md << "\n";
 
+  // ---- Failures by cause (crashed, timed out, numerical error, solver errors, ...)
+  {
+    std::ostringstream fm;
+    int total = 0;
+    for (const auto& c : in.cells) {
+      if (!c.done || !c.skipped.empty()) continue;
+      for (const auto& f : c.summary.value("failures", json::array())) {
+        const std::string status = f.value("status", std::string());
+        if (status == "infeasible" || status == "iteration_limit" || status == "converged")
+          continue;  // ordinary outcomes of a local solver, counted in Table 1
+        total += f.value("count", 0);
+        std::string cause = f.value("cause", std::string());
+        for (char& ch : cause)
+          if (ch == '|' || ch == '\n') ch = ' ';
+        fm << "| " << c.task << " | " << c.solver << " | " << c.generator << " | " << c.seed
+           << " | " << status << " | " << f.value("count", 0) << " | " << cause << " |\n";
+      }
+    }
+    md << "## Failures\n\n";
+    if (total == 0) {
+      md << "No solve crashed, timed out, hit a numerical error or a solver error.\n\n";
+    } else {
+      md << total
+         << " solves crashed, timed out or failed with an error (each is recorded in its cell's "
+            "records.jsonl with the cause; the other solves of the cell are unaffected):\n\n"
+         << "| task | solver | method | seed | status | solves | cause |\n"
+            "|---|---|---|---|---|---|---|\n"
+         << fm.str() << "\n";
+    }
+  }
+
   // ---- Targets of the learned generators (issue 5)
   if (paper.contains("targets")) {
     const json& tg = paper["targets"];

@@ -327,6 +327,8 @@ int cmd_collect(const Args& a, const std::string& command_line) {
   // Batches of jobs so that memory stays flat; large, because the workers idle at the end of a
   // batch while its slowest solve finishes.
   const std::size_t batch_size = static_cast<std::size_t>(std::max(1024, 64 * workers));
+  // This run's failures by status, with the first cause (the dataset keeps only the status).
+  std::map<std::string, std::pair<int, std::string>> failures;
   std::vector<ds::Job> batch;
   std::vector<std::uint64_t> batch_job;
   std::vector<std::uint64_t> batch_seed;
@@ -349,6 +351,13 @@ int cmd_collect(const Args& a, const std::string& command_line) {
         at.x = r.result.x;
       else
         at.x = ds::Vec::Constant(n, std::numeric_limits<double>::quiet_NaN());
+      if (r.result.status == ds::SolveStatus::kCrashed ||
+          r.result.status == ds::SolveStatus::kTimedOut ||
+          r.result.status == ds::SolveStatus::kNumericalError ||
+          r.result.status == ds::SolveStatus::kError) {
+        auto& f = failures[std::string(ds::to_string(r.result.status))];
+        if (f.first++ == 0) f.second = r.error.empty() ? r.result.solver_message : r.error;
+      }
       journal.append(at);
       dirty = true;
       successes += at.verified ? 1 : 0;
@@ -428,6 +437,9 @@ int cmd_collect(const Args& a, const std::string& command_line) {
                  state.attempts.empty() ? 0.0
                                         : 100.0 * static_cast<double>(total_verified) /
                                               static_cast<double>(state.attempts.size()));
+    for (const auto& [status, f] : failures)
+      std::fprintf(stderr, "  failed: %d %s (first cause: %s)\n", f.first, status.c_str(),
+                   f.second.substr(0, 160).c_str());
   }
 
   // MPI: rank 0 merges the rank files once every rank completed its share.

@@ -12,6 +12,7 @@ namespace dsrun {
 int cmd_collect(const Args& a, const std::string& command_line);
 /// `dsrun data info FILE`, `dsrun data merge OUT IN...`, `dsrun data filter IN OUT`.
 int cmd_data_info(const Args& a);
+int cmd_data_seal(const Args& a);
 int cmd_data_merge(const Args& a, const std::string& command_line);
 int cmd_data_filter(const Args& a, const std::string& command_line);
 

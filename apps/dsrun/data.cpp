@@ -11,6 +11,8 @@
 #include "diffusolve/files.hpp"
 #include "diffusolve/loader.hpp"
 #include "diffusolve/metrics.hpp"
+#include "diffusolve/model_file.hpp"
+#include "diffusolve/seal.hpp"
 #include "diffusolve/provenance.hpp"
 
 using nlohmann::json;
@@ -161,6 +163,37 @@ int cmd_data_info(const Args& a) {
         std::printf("    %4zu %9d %9d  %s\n", c, per_cond_n[c], per_cond_ok[c], y.c_str());
       }
     }
+  }
+  return 0;
+}
+
+int cmd_data_seal(const Args& a) {
+  if (a.inputs.empty()) throw ds::InvalidInput("dsrun data seal needs dataset or model files");
+  for (const std::string& path : a.inputs) {
+    bool sealed = false;
+    for (const char* kind : {"dataset", "model"}) {
+      try {
+        ds::check_seal(path, path, kind, 1);
+        sealed = true;
+      } catch (const ds::InvalidInput&) {
+      }
+    }
+    if (sealed) {
+      if (!a.quiet) std::printf("%s: already sealed\n", path.c_str());
+      continue;
+    }
+    // Unsealed: a trusted file from before seals (or from another writer). Rewritten sealed.
+    try {
+      const ds::Dataset d = ds::read_dataset_unsealed(path);
+      ds::write_dataset(path, d, {.float32 = a.float32});
+      if (!a.quiet) std::printf("%s: dataset sealed (%zu attempts)\n", path.c_str(), d.attempts.size());
+      continue;
+    } catch (const ds::InvalidInput& e) {
+      if (std::string(e.what()).find("not a diffusolve dataset") == std::string::npos) throw;
+    }
+    const ds::ModelFile m = ds::read_model_file_unsealed(path);
+    ds::write_model_file(path, m);
+    if (!a.quiet) std::printf("%s: model sealed (%zu arrays)\n", path.c_str(), m.arrays.size());
   }
   return 0;
 }

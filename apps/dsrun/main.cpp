@@ -245,6 +245,7 @@ void print_summary(const ds::ExperimentSummary& s, const std::string& header) {
   if (s.converged_infeasible > 0)
     std::printf("  %-24s %d (solver claimed convergence, core's check failed)\n",
                 "rejected by verification", s.converged_infeasible);
+  dsrun::print_failures(s);
   std::printf("  %-24s %.2f s (%.2f solves/s)\n", "wall time", s.wall_time_s,
               s.wall_time_s > 0 ? s.samples / s.wall_time_s : 0.0);
   std::printf("\n  %4s %7s %7s %8s %12s\n", "cond", "samples", "success", "distinct", "best J");
@@ -462,7 +463,8 @@ int main(int argc, char** argv) {
   train->add_option("--device", a.device, "cpu or cuda")->capture_default_str();
   train->add_flag("--no-resume", a.no_resume, "Start over even if a checkpoint matches");
 
-  auto* data = app.add_subcommand("data", "Inspect and transform datasets: info, merge, filter");
+  auto* data =
+      app.add_subcommand("data", "Inspect and transform datasets: info, merge, filter, seal");
   auto* data_info = data->add_subcommand("info", "Summarise a dataset");
   data_info->add_option("file", a.inputs, "Dataset (HDF5)")->required();
   data_info->add_option("--bins", a.bins, "Histogram bins")->capture_default_str();
@@ -485,6 +487,10 @@ int main(int argc, char** argv) {
                    "Identical when max |x - x'| / range <= this (per condition)")
       ->capture_default_str();
   data_filter->add_flag("--float32", a.float32, "Store x as float32 (shipped training sets)");
+  auto* data_seal = data->add_subcommand(
+      "seal", "Seal trusted dataset or model files written without an integrity seal (in place)");
+  data_seal->add_option("files", a.inputs, "Dataset or model files (HDF5)")->required();
+  data_seal->add_flag("--float32", a.float32, "Store a dataset's x as float32");
   data->require_subcommand(1);
 
   auto* bench = app.add_subcommand(
@@ -533,6 +539,7 @@ int main(int argc, char** argv) {
     if (*bench) return dsrun::cmd_bench(a, command_line);
     if (*data_info) return dsrun::cmd_data_info(a);
     if (*data_merge) return dsrun::cmd_data_merge(a, command_line);
+    if (*data_seal) return dsrun::cmd_data_seal(a);
     if (*data_filter) return dsrun::cmd_data_filter(a, command_line);
     (void)run;
     return cmd_run(a, command_line);

@@ -224,6 +224,32 @@ json plugins_provenance(const ds::Task& task, const ds::Solver& solver,
           {"generator_provenance", generator.provenance()}};
 }
 
+json failures_json(const std::vector<ds::FailureCause>& failures) {
+  json out = json::array();
+  for (const auto& f : failures)
+    out.push_back({{"status", f.status},
+                   {"cause", f.cause},
+                   {"count", f.count},
+                   {"first_index", f.first_index}});
+  return out;
+}
+
+void print_failures(const ds::ExperimentSummary& s, std::FILE* out) {
+  int failed = 0;
+  for (const auto& f : s.failures) failed += f.count;
+  if (failed == 0) return;
+  std::fprintf(out, "  %-24s %d of %d solves, by cause:\n", "failures", failed, s.samples);
+  const std::size_t shown = std::min<std::size_t>(s.failures.size(), 8);
+  for (std::size_t i = 0; i < shown; ++i) {
+    const auto& f = s.failures[i];
+    std::fprintf(out, "    %6d  %-16s %s (first: record %d)\n", f.count, f.status.c_str(),
+                 f.cause.empty() ? "(no message)" : f.cause.c_str(), f.first_index);
+  }
+  if (s.failures.size() > shown)
+    std::fprintf(out, "    ... %zu more causes in summary.json (\"failures\")\n",
+                 s.failures.size() - shown);
+}
+
 json summary_json(const ds::ExperimentSummary& s) {
   json conds = json::array();
   for (const auto& c : s.conditions)
@@ -249,6 +275,7 @@ json summary_json(const ds::ExperimentSummary& s) {
       {"feasible_ratio_raw", s.feasible_ratio_raw},
       {"status_counts", s.status_counts},
       {"converged_but_infeasible", s.converged_infeasible},
+      {"failures", failures_json(s.failures)},
       {"wall_time_s", s.wall_time_s},
       {"sampling_time_s", s.sampling_time_s},
       {"solves_per_second", s.wall_time_s > 0 ? s.samples / s.wall_time_s : 0.0},

@@ -3,6 +3,7 @@
 // (trajectories.jsonl, drawn by `dsrun plot` and by the bench report's figures).
 #pragma once
 
+#include <cstdio>
 #include <nlohmann/json.hpp>
 #include <string>
 #include <vector>
@@ -23,6 +24,8 @@ std::vector<ds::ExperimentRecord> read_records(const std::string& path);
 
 /// The summary keys of summary.json that come from the experiment itself (no provenance).
 nlohmann::json summary_json(const ds::ExperimentSummary& s);
+/// The failures of a run by cause (status, message, count), for the printed summary.
+void print_failures(const ds::ExperimentSummary& s, std::FILE* out = stdout);
 
 /// Provenance of the loaded plugins: their paths and SHA-256, every option's value, and the
 /// generator's own provenance (model or dataset hash).

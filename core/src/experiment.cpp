@@ -1,5 +1,6 @@
 #include "diffusolve/experiment.hpp"
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <limits>
@@ -112,7 +113,23 @@ ExperimentSummary summarise(const std::vector<ExperimentRecord>& records,
       ++raw_count;
       if (r.job.raw.feasible) ++raw_feasible;
     }
-    if (!r.success) continue;
+    if (!r.success) {
+      if (r.job.result.status != SolveStatus::kNotSolved) {
+        std::string cause = !r.job.error.empty() ? r.job.error : r.job.result.solver_message;
+        if (cause.empty() && r.job.result.status == SolveStatus::kConverged)
+          cause = "converged, but the point failed verification";
+        if (cause.size() > 160) cause = cause.substr(0, 157) + "...";
+        const std::string status(to_string(r.job.result.status));
+        auto it = std::find_if(s.failures.begin(), s.failures.end(), [&](const FailureCause& f) {
+          return f.status == status && f.cause == cause;
+        });
+        if (it == s.failures.end())
+          s.failures.push_back({status, cause, 1, r.index});
+        else
+          ++it->count;
+      }
+      continue;
+    }
     ++s.successes;
     times.push_back(r.sample_time_s + r.job.result.wall_time_s);
     solve_times.push_back(r.job.result.wall_time_s);
@@ -120,6 +137,8 @@ ExperimentSummary summarise(const std::vector<ExperimentRecord>& records,
     if (std::isnan(s.best_objective) || r.job.final.objective < s.best_objective)
       s.best_objective = r.job.final.objective;
   }
+  std::stable_sort(s.failures.begin(), s.failures.end(),
+                   [](const FailureCause& a, const FailureCause& b) { return a.count > b.count; });
   s.feasible_optimal_ratio = s.samples ? static_cast<double>(s.successes) / s.samples : 0.0;
   s.time_s = describe(times);
   s.solve_time_s = describe(solve_times);

@@ -173,10 +173,21 @@ JobResult solve_job(const Task& task, const Solver& solver, const Job& job, cons
     r.error = "solver threw a non-standard exception";
   }
   r.result.wall_time_s = std::chrono::duration<double>(Clock::now() - t0).count();
+  // A solver may only claim kConverged .. kError; anything else (a garbage value, or a status
+  // only the framework assigns) is an error of the solver, recorded as such.
+  const int claimed = static_cast<int>(r.result.status);
+  if (claimed < static_cast<int>(SolveStatus::kConverged) ||
+      claimed > static_cast<int>(SolveStatus::kError)) {
+    r.result.status = SolveStatus::kError;
+    r.error =
+        "solver " + solver.name() + " returned an invalid status (" + std::to_string(claimed) + ")";
+  }
   if (r.result.x.size() != task.num_variables()) {
-    if (r.result.status == SolveStatus::kConverged) {
+    if (r.result.status == SolveStatus::kConverged || r.result.status == SolveStatus::kAcceptable) {
       r.result.status = SolveStatus::kError;
-      r.error = "solver returned a point of size " + std::to_string(r.result.x.size());
+      r.error = "solver " + solver.name() + " returned a point of size " +
+                std::to_string(r.result.x.size()) + ", the task has " +
+                std::to_string(task.num_variables()) + " variables";
     }
     r.result.x = job.x0;
   }
@@ -187,6 +198,16 @@ JobResult solve_job(const Task& task, const Solver& solver, const Job& job, cons
     r.final = Verification{};
     r.final.max_violation = r.final.violation = NAN;
     r.error += (r.error.empty() ? "" : "; ") + std::string("verifying the result: ") + e.what();
+    r.result.status = SolveStatus::kError;  // the task failed: nothing to claim about x
+  }
+  // NaN or Inf at the final point (x itself, or the task's objective or constraints there) is a
+  // numerical error whatever the solver claims, unless a harder failure is already recorded.
+  if (!r.final.finite && r.result.status != SolveStatus::kError) {
+    r.result.status = SolveStatus::kNumericalError;
+    if (r.error.empty())
+      r.error = r.result.x.allFinite() ? "the task's objective or constraints are NaN or Inf at "
+                                         "the final point"
+                                       : "the final point has NaN or Inf entries";
   }
   return r;
 }

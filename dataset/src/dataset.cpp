@@ -7,6 +7,7 @@
 #include <functional>
 
 #include "diffusolve/files.hpp"
+#include "diffusolve/seal.hpp"
 #include "hdf5_util.hpp"
 
 namespace ds {
@@ -87,10 +88,18 @@ struct Reader {
   }
 };
 
-Id open_file(const std::string& path) {
+// The seal is checked before HDF5 reads a byte (seal.hpp); `sealed` = false only for
+// read_dataset_unsealed.
+Id open_file(const std::string& path, bool sealed, const std::string& expected_task = {}) {
   quiet_hdf5();
   if (::access(path.c_str(), R_OK) != 0)
     throw InvalidInput("dataset " + path + ": cannot read the file (" + std::strerror(errno) + ")");
+  if (sealed) {
+    const Seal seal = check_seal(path, "dataset " + path, "dataset", kDatasetSchemaVersion);
+    if (!expected_task.empty() && seal.task != expected_task)
+      throw InvalidInput("dataset " + path + ": dataset of task '" + seal.task +
+                         "', expected task '" + expected_task + "'");
+  }
   if (H5Fis_hdf5(path.c_str()) <= 0)
     throw InvalidInput("dataset " + path + ": not an HDF5 file (corrupt or truncated?)");
   Id f(H5Fopen(path.c_str(), H5F_ACC_RDONLY, H5P_DEFAULT), H5Fclose);
@@ -216,7 +225,7 @@ void check_dataset_dims(const DatasetInfo& d, const std::string& task, int n, in
 
 DatasetInfo read_dataset_info(const std::string& path) {
   try {
-    Id f = open_file(path);
+    Id f = open_file(path, true);
     return read_info(Reader{path, f});
   } catch (const InvalidInput&) {
     throw;
@@ -225,12 +234,12 @@ DatasetInfo read_dataset_info(const std::string& path) {
   }
 }
 
-Dataset read_dataset_unchecked(const std::string& path, const std::string& expected_task);
+Dataset read_dataset_unchecked(const std::string& path, const std::string& expected_task,
+                               bool sealed);
 
-Dataset read_dataset(const std::string& path, const std::string& expected_task) {
-  // Whatever a corrupt file makes go wrong (absurd sizes included) is bad input naming the file.
+Dataset read_dataset_unsealed(const std::string& path) {
   try {
-    return read_dataset_unchecked(path, expected_task);
+    return read_dataset_unchecked(path, {}, false);
   } catch (const InvalidInput&) {
     throw;
   } catch (const std::exception& e) {
@@ -238,8 +247,20 @@ Dataset read_dataset(const std::string& path, const std::string& expected_task) 
   }
 }
 
-Dataset read_dataset_unchecked(const std::string& path, const std::string& expected_task) {
-  Id f = open_file(path);
+Dataset read_dataset(const std::string& path, const std::string& expected_task) {
+  // Whatever a corrupt file makes go wrong (absurd sizes included) is bad input naming the file.
+  try {
+    return read_dataset_unchecked(path, expected_task, true);
+  } catch (const InvalidInput&) {
+    throw;
+  } catch (const std::exception& e) {
+    throw InvalidInput("dataset " + path + ": cannot be read (" + e.what() + "; corrupt?)");
+  }
+}
+
+Dataset read_dataset_unchecked(const std::string& path, const std::string& expected_task,
+                               bool sealed) {
+  Id f = open_file(path, sealed, expected_task);
   Reader r{path, f};
   Dataset d;
   d.info = read_info(r);
@@ -316,7 +337,11 @@ void write_dataset(const std::string& path, const Dataset& d, const WriteOptions
     throw InvalidInput("cannot write dataset " + path + ": bounds do not have n entries");
   const std::string tmp = path + ".tmp-" + std::to_string(::getpid());
   {
-    Id f(H5Fcreate(tmp.c_str(), H5F_ACC_TRUNC, H5P_DEFAULT, H5P_DEFAULT), H5Fclose);
+    Id fcpl(H5Pcreate(H5P_FILE_CREATE), H5Pclose);
+    if (!fcpl.ok() || H5Pset_userblock(fcpl, kSealBytes) < 0)
+      throw InvalidInput("cannot write dataset " + path + ": HDF5 user block (" + hdf5_error() +
+                         ")");
+    Id f(H5Fcreate(tmp.c_str(), H5F_ACC_TRUNC, fcpl, H5P_DEFAULT), H5Fclose);
     if (!f.ok())
       throw InvalidInput("cannot write dataset " + path + ": cannot create " + tmp + " (" +
                          hdf5_error() + ")");
@@ -400,6 +425,12 @@ void write_dataset(const std::string& path, const Dataset& d, const WriteOptions
     }
     w.str_attr("status_names", names);
     if (H5Fflush(f, H5F_SCOPE_GLOBAL) < 0) w.fail("flush");
+  }
+  try {
+    write_seal(tmp, Seal{"dataset", kDatasetSchemaVersion, i.task, "", 0, ""});
+  } catch (...) {
+    ::unlink(tmp.c_str());
+    throw;
   }
   replace_file(tmp, path);  // fsync + atomic rename
 }

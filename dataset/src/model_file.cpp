@@ -7,6 +7,7 @@
 #include <numeric>
 
 #include "diffusolve/files.hpp"
+#include "diffusolve/seal.hpp"
 #include "diffusolve/types.hpp"
 #include "hdf5_util.hpp"
 
@@ -50,7 +51,9 @@ void write_model_file(const std::string& path, const ModelFile& m) {
     throw InvalidInput("cannot write model file " + path + ": " + what);
   };
   {
-    Id f{H5Fcreate(tmp.c_str(), H5F_ACC_TRUNC, H5P_DEFAULT, H5P_DEFAULT), H5Fclose};
+    Id fcpl{H5Pcreate(H5P_FILE_CREATE), H5Pclose};
+    if (fcpl < 0 || H5Pset_userblock(fcpl, kSealBytes) < 0) fail("HDF5 user block");
+    Id f{H5Fcreate(tmp.c_str(), H5F_ACC_TRUNC, fcpl, H5P_DEFAULT), H5Fclose};
     if (f < 0) fail("cannot create " + tmp);
     std::map<std::string, std::string> attrs = m.attrs;
     attrs["schema"] = "diffusolve-model";
@@ -84,18 +87,37 @@ void write_model_file(const std::string& path, const ModelFile& m) {
     }
     if (H5Fflush(f, H5F_SCOPE_GLOBAL) < 0) fail("flush");
   }
+  const auto attr = [&](const char* key) {
+    const auto it = m.attrs.find(key);
+    return it == m.attrs.end() ? std::string() : it->second;
+  };
+  try {
+    write_seal(tmp, Seal{"model", kModelSchemaVersion, attr("task"), attr("generator"), 0, ""});
+  } catch (const InvalidInput& e) {
+    fail(e.what());
+  }
   replace_file(tmp, path);  // fsync + atomic rename
 }
 
 namespace {
 
-ModelFile read_unchecked(const std::string& path) {
+ModelFile read_unchecked(const std::string& path, bool sealed, const std::string& expected_generator,
+                         const std::string& expected_task) {
   hdf5::quiet_hdf5();
   const auto fail = [&](const std::string& what) -> InvalidInput {
     return InvalidInput("model file " + path + ": " + what);
   };
   if (::access(path.c_str(), R_OK) != 0)
     throw fail(std::string("cannot read the file (") + std::strerror(errno) + ")");
+  if (sealed) {  // before HDF5 reads a byte (seal.hpp)
+    const Seal s = check_seal(path, "model file " + path, "model", kModelSchemaVersion);
+    if (!expected_generator.empty() && s.generator != expected_generator)
+      throw InvalidInput("model file " + path + " is a '" + s.generator + "' model, expected a '" +
+                         expected_generator + "' model");
+    if (!expected_task.empty() && s.task != expected_task)
+      throw InvalidInput("model file " + path + " was trained for task '" + s.task +
+                         "', not for task '" + expected_task + "'");
+  }
   if (H5Fis_hdf5(path.c_str()) <= 0) throw fail("not an HDF5 file (corrupt or truncated?)");
   Id f{H5Fopen(path.c_str(), H5F_ACC_RDONLY, H5P_DEFAULT), H5Fclose};
   if (f < 0) throw fail("cannot open as HDF5 (corrupt or truncated?)");
@@ -163,7 +185,7 @@ ModelFile read_model_file(const std::string& path, const std::string& expected_g
                           const std::string& expected_task) {
   ModelFile m;
   try {
-    m = read_unchecked(path);
+    m = read_unchecked(path, true, expected_generator, expected_task);
   } catch (const InvalidInput&) {
     throw;
   } catch (const std::exception& e) {
@@ -176,6 +198,16 @@ ModelFile read_model_file(const std::string& path, const std::string& expected_g
     throw InvalidInput("model file " + path + " was trained for task '" + m.attrs["task"] +
                        "', not for task '" + expected_task + "'");
   return m;
+}
+
+ModelFile read_model_file_unsealed(const std::string& path) {
+  try {
+    return read_unchecked(path, false, {}, {});
+  } catch (const InvalidInput&) {
+    throw;
+  } catch (const std::exception& e) {
+    throw InvalidInput("model file " + path + ": cannot be read (" + e.what() + "; corrupt?)");
+  }
 }
 
 }  // namespace ds

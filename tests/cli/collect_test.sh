@@ -136,8 +136,8 @@ expect 2 "no shipped solution bank" -- env DIFFUSOLVE_DATA_PATH=/nonexistent "$d
 head -c 3000 "$work/ref.h5" > "$work/trunc.h5"
 echo "not a dataset" > "$work/text.h5"
 expect 2 "trunc.h5" -- "$dsrun" data info "$work/trunc.h5"
-expect 2 "text.h5: not an HDF5 file" -- "$dsrun" data info "$work/text.h5"
-expect 2 "text.h5: not an HDF5 file" -- "$dsrun" --task "$build/plugins/libtwo_car.so" --generator optimal-uniform --data "$work/text.h5" --samples 2 -q
+expect 2 "text.h5: not a diffusolve file" -- "$dsrun" data info "$work/text.h5"
+expect 2 "text.h5: not a diffusolve file" -- "$dsrun" --task "$build/plugins/libtwo_car.so" --generator optimal-uniform --data "$work/text.h5" --samples 2 -q
 expect 2 "--guesses 0" -- "$dsrun" collect --task "$build/plugins/libtwo_car.so" --conditions 2 --guesses 0 --out "$work/b.h5"
 expect 2 "--shard 2/2" -- "$dsrun" collect --task "$build/plugins/libtwo_car.so" --conditions 2 --shard 2/2 --out "$work/b.h5"
 expect 2 "--shard x" -- "$dsrun" collect --task "$build/plugins/libtwo_car.so" --conditions 2 --shard x --out "$work/b.h5"

@@ -99,7 +99,7 @@ for t in two_car quadrotor cr3bp; do
 done
 expect 2 "no default model toy/dm.h5 for task 'toy'.*dsrun train --task toy --generator dm" -- "$dsrun" --task "$build/tests/plugins/libtoy.so" --solver "$build/tests/plugins/libsolver_toy.so" --generator dm --samples 2
 echo garbage > "$work/bad.h5"
-expect 2 "bad.h5: not an HDF5 file" -- "$dsrun" --task "$task" --generator dm --model "$work/bad.h5" --samples 2
+expect 2 "bad.h5: not a diffusolve file" -- "$dsrun" --task "$task" --generator dm --model "$work/bad.h5" --samples 2
 expect 2 "trained for task 'two_car'" -- "$dsrun" --task "$build/plugins/libquadrotor.so" --generator dm --model "$work/dm.h5" --samples 2
 expect 2 "'cdm' model, expected a 'dm' model" -- "$dsrun" --task "$task" --generator dm --model "$work/cdm.h5" --samples 2
 expect 2 "has no model" -- "$dsrun" --task "$task" --generator uniform --model "$work/dm.h5" --samples 2

@@ -9,7 +9,9 @@
 #include <limits>
 
 #include "diffusolve/dataset.hpp"
+#include "diffusolve/model_file.hpp"
 #include "diffusolve/rng.hpp"
+#include "diffusolve/seal.hpp"
 
 namespace {
 
@@ -129,7 +131,7 @@ TEST_F(DatasetTest, MissingFileIsNamed) {
 
 TEST_F(DatasetTest, NotHdf5IsRefused) {
   std::ofstream(path("text.h5")) << "hello, this is not HDF5\n";
-  expect_error([&] { ds::read_dataset(path("text.h5")); }, {"text.h5", "not an HDF5 file"});
+  expect_error([&] { ds::read_dataset(path("text.h5")); }, {"text.h5", "not a diffusolve file"});
 }
 
 TEST_F(DatasetTest, TruncatedFileIsRefused) {
@@ -138,8 +140,70 @@ TEST_F(DatasetTest, TruncatedFileIsRefused) {
   for (double frac : {0.1, 0.5, 0.9, 0.99}) {
     fs::copy_file(path("d.h5"), path("t.h5"), fs::copy_options::overwrite_existing);
     fs::resize_file(path("t.h5"), static_cast<std::uintmax_t>(frac * static_cast<double>(size)));
-    expect_error([&] { ds::read_dataset(path("t.h5")); }, {"t.h5"});
+    expect_error([&] { ds::read_dataset(path("t.h5")); }, {"t.h5", "truncated"});
   }
+  fs::resize_file(path("t.h5"), 100);  // shorter than the seal itself
+  expect_error([&] { ds::read_dataset(path("t.h5")); }, {"t.h5", "truncated"});
+}
+
+// A sealed file's bytes from `from` on, written to `to` (an HDF5 file without the seal).
+void strip_seal(const std::string& from, const std::string& to) {
+  std::ifstream in(from, std::ios::binary);
+  in.seekg(static_cast<std::streamoff>(ds::kSealBytes));
+  std::ofstream(to, std::ios::binary) << in.rdbuf();
+}
+
+TEST_F(DatasetTest, SealNamesWhatTheFileIs) {
+  ds::write_dataset(path("d.h5"), sample_dataset());
+  const ds::Seal s = ds::check_seal(path("d.h5"), "d", "dataset", ds::kDatasetSchemaVersion);
+  EXPECT_EQ(s.task, "toy");
+  EXPECT_EQ(s.payload_bytes + ds::kSealBytes, fs::file_size(path("d.h5")));
+  // Another kind, another version, appended bytes, a file without the seal.
+  expect_error([&] { ds::read_model_file(path("d.h5")); },
+               {"d.h5", "is a diffusolve dataset file, not a model file"});
+  {
+    std::fstream f(path("d.h5"), std::ios::in | std::ios::out | std::ios::binary);
+    std::string head(ds::kSealBytes, '\0');
+    f.read(head.data(), static_cast<std::streamsize>(head.size()));
+    const auto at = head.find("schema_version 1\n");
+    ASSERT_NE(at, std::string::npos);
+    f.seekp(static_cast<std::streamoff>(at + 15));
+    f.put('7');
+  }
+  expect_error([&] { ds::read_dataset(path("d.h5")); },
+               {"d.h5", "schema version 7", "reads version 1"});
+  ds::write_dataset(path("d.h5"), sample_dataset());
+  std::ofstream(path("d.h5"), std::ios::app | std::ios::binary) << "tail";
+  expect_error([&] { ds::read_dataset(path("d.h5")); }, {"d.h5", "4 bytes more than its seal"});
+  ds::write_dataset(path("d.h5"), sample_dataset());
+  strip_seal(path("d.h5"), path("legacy.h5"));
+  expect_error([&] { ds::read_dataset(path("legacy.h5")); },
+               {"legacy.h5", "without diffusolve's integrity seal", "dsrun data seal"});
+  expect_error([&] { ds::read_dataset_info(path("legacy.h5")); }, {"legacy.h5", "seal"});
+}
+
+TEST_F(DatasetTest, MalformedSealsAreRefusedByName) {
+  const std::string good =
+      "diffusolve-seal 1\nkind dataset\nschema_version 1\ntask toy\ngenerator -\n"
+      "payload_bytes 10\npayload_sha256 " +
+      std::string(64, 'a') + "\n";
+  EXPECT_EQ(ds::parse_seal(good, "x").task, "toy");
+  for (const std::string& bad :
+       {std::string("diffusolve-seal 1\nkind dataset\n"),  // missing lines
+        good.substr(0, good.size() - 1),                   // cut off
+        good + "extra field\n",                            // unknown line
+        std::string("diffusolve-seal 1\nkind dataset\nkind model\n"),
+        std::string("diffusolve-seal 1\nkind  dataset\n"), good + std::string(3, '\0') + "x"}) {
+    try {
+      ds::parse_seal(bad, "seal of f.h5");
+      ADD_FAILURE() << "accepted: " << bad;
+    } catch (const ds::InvalidInput& e) {
+      EXPECT_NE(std::string(e.what()).find("seal of f.h5"), std::string::npos) << e.what();
+    }
+  }
+  std::string big = good;
+  big.replace(big.find("payload_bytes 10"), 16, "payload_bytes 99999999999999999999999");
+  expect_error([&] { ds::parse_seal(big, "f"); }, {"payload_bytes"});
 }
 
 TEST_F(DatasetTest, CorruptBytesNeverCrash) {
@@ -157,13 +221,14 @@ TEST_F(DatasetTest, CorruptBytesNeverCrash) {
     }
     f.close();
     try {
-      ds::read_dataset(path("c.h5"));  // may still be readable (bytes in unused space / data)
+      ds::read_dataset(path("c.h5"));
     } catch (const ds::InvalidInput& e) {
       ++refused;
       EXPECT_NE(std::string(e.what()).find("c.h5"), std::string::npos) << e.what();
     }
   }
-  SUCCEED() << refused << " of 40 corrupted files refused";
+  // The seal catches every damaged copy before HDF5 parses it.
+  EXPECT_EQ(refused, 40);
 }
 
 TEST_F(DatasetTest, WrongTaskIsRefused) {

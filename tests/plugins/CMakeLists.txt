@@ -11,6 +11,17 @@ ds_test_plugin(test_toy_solver solver_toy toy_solver.cpp)
 ds_test_plugin(test_bad_abi bad_abi bad_abi.cpp)
 ds_test_plugin(test_no_entry no_entry no_entry.cpp)
 ds_test_plugin(test_throwing_ctor throwing_ctor throwing_ctor.cpp)
+# The faulty plugins of the reliability tests (tests/cli/fault_test.sh): toy with a fault on the
+# conditions y0 >= 1, and a solver that returns garbage there.
+set(DS_FAULTY_TASKS "")
+foreach(fault throw nan inf segv hang)
+  ds_test_plugin(test_faulty_${fault} faulty_${fault} toy_task.cpp)
+  target_compile_definitions(test_faulty_${fault} PRIVATE TOY_NAME="faulty_${fault}"
+                             TOY_FAULT="${fault}" TOY_FAULT_ON="condition")
+  list(APPEND DS_FAULTY_TASKS test_faulty_${fault})
+endforeach()
+ds_test_plugin(test_solver_garbage solver_garbage toy_solver.cpp)
+target_compile_definitions(test_solver_garbage PRIVATE TOY_SOLVER_GARBAGE)
 file(WRITE ${TP_DIR}/libnot_a_library.so "this is a text file, not an ELF shared object\n")
 add_custom_target(ds_test_plugins DEPENDS test_toy_task test_toy_solver test_bad_abi test_no_entry
-                  test_throwing_ctor)
+                  test_throwing_ctor ${DS_FAULTY_TASKS} test_solver_garbage)

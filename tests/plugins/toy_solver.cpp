@@ -13,7 +13,15 @@ class ToySolver final : public ds::Solver {
     options_ =
         ds::OptionSet({{"max_iter", ds::OptionType::kInt, "2000", "iteration limit", {}, 1, 1e9}});
   }
-  std::string name() const override { return "toy"; }
+#ifdef TOY_SOLVER_GARBAGE
+  std::string name() const override {
+    return "garbage";
+  }
+#else
+  std::string name() const override {
+    return "toy";
+  }
+#endif
   ds::SolveResult solve(const ds::Task& task, const ds::Vec& y, const ds::Vec& x0,
                         const ds::SolveContext&) const override {
     ds::SolveResult r;
@@ -38,9 +46,21 @@ class ToySolver final : public ds::Solver {
     }
     r.x = x;
     r.objective = task.objective(x, y);
+#ifdef TOY_SOLVER_GARBAGE
+    if (y[0] >= 1.5) {
+      r.status = ds::SolveStatus::kConverged;
+      r.x.resize(0);
+    } else if (y[0] >= 1.0) {
+      r.status = static_cast<ds::SolveStatus>(42);
+    }
+#endif
     return r;
   }
 };
 }  // namespace
 
+#ifdef TOY_SOLVER_GARBAGE
+DS_SOLVER_PLUGIN(ToySolver, "garbage", "test solver returning garbage on y0 >= 1")
+#else
 DS_SOLVER_PLUGIN(ToySolver, "toy", "projected-gradient test solver")
+#endif

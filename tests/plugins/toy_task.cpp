@@ -1,7 +1,12 @@
 // Test-only task plugin "toy": minimise (x0 - y0)^2 + (x1 - 1)^2 s.t. x0 + x1 <= 3 (inactive at the
-// optimum), box [0,2]^2. Option `fault` makes it misbehave on purpose for the pipeline tests: when
-// x0 >= 1 the evaluation throws ("throw"), returns NaN ("nan"), segfaults ("segv") or hangs
-// ("hang").
+// optimum), box [0,2]^2. Option `fault` makes it misbehave on purpose: its evaluation throws
+// ("throw"), returns NaN ("nan") or Inf ("inf"), segfaults ("segv") or hangs ("hang") when x0 >= 1
+// (`fault_on` x) or, for every evaluation of a condition, when y0 >= 1 (`fault_on` condition).
+//
+// The same source builds the faulty plugins of the reliability tests
+// (tests/plugins/CMakeLists.txt): libfaulty_throw.so, libfaulty_nan.so, ... are tasks
+// "faulty_throw", ... with that fault on by default on the conditions y0 >= 1, and otherwise
+// exactly "toy": on the conditions y0 < 1 their results must equal toy's, solve by solve.
 #include <csignal>
 #include <limits>
 #include <stdexcept>
@@ -12,9 +17,15 @@
 
 namespace {
 
+#ifndef TOY_NAME
+#define TOY_NAME "toy"
+#define TOY_FAULT "none"
+#define TOY_FAULT_ON "x"
+#endif
+
 ds::TaskSpec toy_spec() {
   ds::TaskSpec s;
-  s.name = "toy";
+  s.name = TOY_NAME;
   s.description = "2-D quadratic with one linear inequality (tests)";
   s.num_variables = 2;
   s.num_conditions = 1;
@@ -32,36 +43,46 @@ class Toy final : public ds::AutoDiffTask<Toy> {
   Toy() : AutoDiffTask(toy_spec()) {
     options_ = ds::OptionSet({{"fault",
                                ds::OptionType::kString,
-                               "none",
-                               "misbehave when x0 >= 1",
-                               {"none", "throw", "nan", "segv", "hang"}}});
+                               TOY_FAULT,
+                               "misbehave (see fault_on)",
+                               {"none", "throw", "nan", "inf", "segv", "hang"}},
+                              {"fault_on",
+                               ds::OptionType::kString,
+                               TOY_FAULT_ON,
+                               "x: when x0 >= 1; condition: on the conditions y0 >= 1",
+                               {"x", "condition"}}});
   }
   template <typename T, typename P>
   T objective(const T* x, const P* y) const {
-    return (x[0] - y[0]) * (x[0] - y[0]) + (x[1] - 1.0) * (x[1] - 1.0);
+    const T j = (x[0] - y[0]) * (x[0] - y[0]) + (x[1] - 1.0) * (x[1] - 1.0);
+    return j + poison(ds::value_of(x[0]), ds::value_of(y[0]));
   }
   template <typename T, typename P>
   void constraints(const T* x, const P* y, T* g, T* h) const {
-    (void)y;
     (void)h;
-    fault(ds::value_of(x[0]));
-    g[0] = x[0] + x[1] - 3.0;
+    g[0] = x[0] + x[1] - 3.0 + poison(ds::value_of(x[0]), ds::value_of(y[0]));
   }
   ds::Vec sample_condition(ds::Rng& rng) const override {
     return ds::Vec::Constant(1, rng.uniform(-1.0, 2.0));
   }
 
  private:
-  void fault(double x0) const {
-    if (x0 < 1.0) return;
+  // 0, or NaN / Inf for the faults that return values; the other faults never return.
+  double poison(double x0, double y0) const {
+    const bool on = options_.get_string("fault_on") == "condition" ? y0 >= 1.0 : x0 >= 1.0;
+    if (!on) return 0.0;
     const std::string f = options_.get_string("fault");
-    if (f == "throw") throw std::runtime_error("toy: evaluation failed on purpose");
+    if (f == "throw")
+      throw std::runtime_error(std::string(TOY_NAME) + ": evaluation failed on purpose");
+    if (f == "nan") return std::numeric_limits<double>::quiet_NaN();
+    if (f == "inf") return std::numeric_limits<double>::infinity();
     if (f == "segv") std::raise(SIGSEGV);
     if (f == "hang")
       for (;;) std::this_thread::sleep_for(std::chrono::seconds(1));
+    return 0.0;
   }
 };
 
 }  // namespace
 
-DS_TASK_PLUGIN(Toy, "toy", "2-D quadratic test task")
+DS_TASK_PLUGIN(Toy, TOY_NAME, "2-D quadratic test task")

@@ -65,6 +65,14 @@ struct ConditionSummary {
   double vendi_solutions = 0.0;
 };
 
+/// One kind of failure: the unsuccessful solves with the same status and cause.
+struct FailureCause {
+  std::string status;  ///< status name ("crashed", "timed_out", "numerical_error", ...)
+  std::string cause;   ///< the framework's error text, else the solver's message (<= 160 chars)
+  int count = 0;
+  int first_index = 0;  ///< index of the first such record
+};
+
 struct ExperimentSummary {
   int samples = 0;
   int successes = 0;
@@ -79,6 +87,7 @@ struct ExperimentSummary {
   double feasible_ratio_raw = 0.0;
   std::map<std::string, int> status_counts;  ///< solver status name -> count
   int converged_infeasible = 0;              ///< solver claimed convergence but verification failed
+  std::vector<FailureCause> failures;        ///< unsuccessful solves by cause, most frequent first
   double wall_time_s = 0.0;                  ///< whole run
   double sampling_time_s = 0.0;  ///< the generator's wall time for all samples (all conditions)
   std::vector<ConditionSummary> conditions;

@@ -30,5 +30,7 @@ std::string utc_timestamp();
 /// naming the file when it cannot be read.
 std::string sha256_hex(const std::string& bytes);
 std::string sha256_file(const std::string& path);
+/// SHA-256 of the bytes of `path` from byte `offset` to the end (integrity seals, seal.hpp).
+std::string sha256_file(const std::string& path, unsigned long long offset);
 
 }  // namespace ds

@@ -10,6 +10,9 @@
 // it. Readers check the schema, the dimensions and (optionally) the task, and every problem is an
 // InvalidInput that names the file and what was expected.
 //
+// Every file carries an integrity seal in its HDF5 user block (seal.hpp): readers verify it before
+// HDF5 parses anything, so a truncated or damaged file is refused, never parsed.
+//
 // Writes are atomic: write_dataset writes FILE.tmp-PID, flushes it to disk and renames it over
 // FILE, so FILE is always either the old or the new complete dataset, never a torn one.
 //
@@ -84,6 +87,9 @@ struct WriteOptions {
 /// naming `path` for a missing, corrupt, truncated or foreign file, an unknown schema version,
 /// or inconsistent dimensions.
 Dataset read_dataset(const std::string& path, const std::string& expected_task = {});
+/// Reads a dataset that has no integrity seal (seal.hpp), trusting it: only for `dsrun data seal`,
+/// which rewrites such a file sealed. Every other reader refuses unsealed files.
+Dataset read_dataset_unsealed(const std::string& path);
 /// Reads only the attributes (fast; same checks on the attributes).
 DatasetInfo read_dataset_info(const std::string& path);
 /// Writes atomically (temporary file + fsync + rename). Throws InvalidInput when it cannot.

@@ -40,7 +40,10 @@ struct ModelFile {
 /// truncated or foreign file, another schema version, or arrays whose size does not match.
 ModelFile read_model_file(const std::string& path, const std::string& expected_generator = {},
                           const std::string& expected_task = {});
-/// Writes atomically (temporary file + fsync + rename).
+/// Reads a model file without an integrity seal (seal.hpp), trusting it: only for `dsrun data
+/// seal`. Every other reader refuses unsealed files.
+ModelFile read_model_file_unsealed(const std::string& path);
+/// Writes atomically (temporary file + fsync + rename) and sealed (seal.hpp).
 void write_model_file(const std::string& path, const ModelFile& model);
 
 }  // namespace ds
