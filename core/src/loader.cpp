@@ -31,9 +31,14 @@ std::string_view to_string(ds_plugin_kind kind) {
 
 namespace {
 
+// Only a string with a '/' is a path (like dlopen): a bare "libx.so" is a file name looked up
+// on the search path, never in the current directory.
 bool is_path(const std::string& s) {
-  return s.find('/') != std::string::npos ||
-         (s.size() > 3 && s.compare(s.size() - 3, 3, ".so") == 0);
+  return s.find('/') != std::string::npos;
+}
+
+bool is_file_name(const std::string& s) {
+  return s.size() > 3 && s.compare(s.size() - 3, 3, ".so") == 0;
 }
 
 bool is_file(const std::string& p) {
@@ -254,8 +259,10 @@ std::string resolve_plugin(const std::string& name_or_path, ds_plugin_kind kind)
                                                       " (tried: " + real_path(name_or_path) + ")");
   }
   std::vector<std::string> tried;
-  const std::string prefixed = "lib" + std::string(kind_prefix(kind)) + name_or_path + ".so";
-  const std::string plain = "lib" + name_or_path + ".so";
+  const bool file_name = is_file_name(name_or_path);
+  const std::string prefixed =
+      file_name ? name_or_path : "lib" + std::string(kind_prefix(kind)) + name_or_path + ".so";
+  const std::string plain = file_name ? name_or_path : "lib" + name_or_path + ".so";
   for (const auto& dir : plugin_search_path()) {
     for (const auto& file : {prefixed, plain}) {
       const std::string p = dir + "/" + file;
@@ -269,7 +276,9 @@ std::string resolve_plugin(const std::string& name_or_path, ds_plugin_kind kind)
   for (const auto& t : tried) msg += "\n  " + t;
   msg +=
       "\n(search path: $DIFFUSOLVE_PLUGIN_PATH, plugins/ beside the executable, ../plugins, "
-      "the install directory; run `dsrun list` to see what is available)";
+      "the install directory; never the current directory: give ./" +
+      (file_name ? name_or_path : plain) +
+      " for a plugin there; run `dsrun list` to see what is available)";
   throw PluginError(PluginErrorCode::kNotFound, msg);
 }
 

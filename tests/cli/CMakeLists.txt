@@ -29,3 +29,7 @@ set_tests_properties(Cli.BenchReportResumeMpiAndErrors PROPERTIES TIMEOUT 600)
 add_test(NAME Cli.BenchQuickSweep
   COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/bench_quick_test.sh ${CMAKE_BINARY_DIR} ${DS_DEBIAN_PYTHON})
 set_tests_properties(Cli.BenchQuickSweep PROPERTIES TIMEOUT 900)
+# Issue 7: faulty plugins through run, collect and bench; refusals at load.
+add_test(NAME Cli.FaultyPluginsRecordedOrRefused
+  COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/fault_test.sh ${CMAKE_BINARY_DIR} ${DS_DEBIAN_PYTHON})
+set_tests_properties(Cli.FaultyPluginsRecordedOrRefused PROPERTIES TIMEOUT 600)

@@ -128,6 +128,9 @@ TEST(Loader, CurrentDirectoryIsNeverSearchedImplicitly) {
   ASSERT_EQ(::chdir(dir.c_str()), 0);
   for (const auto& d : ds::plugin_search_path()) EXPECT_NE(d, dir);
   expect_error([] { ds::load_task("cwd_only"); }, ds::PluginErrorCode::kNotFound);
+  // A bare file name is looked up on the search path too, not in the current directory.
+  auto e = expect_error([] { ds::load_task("libcwd_only.so"); }, ds::PluginErrorCode::kNotFound);
+  EXPECT_TRUE(contains(e.what(), "never the current directory: give ./libcwd_only.so")) << e.what();
   // An explicit relative path is fine.
   EXPECT_EQ(ds::load_task("./libcwd_only.so")->name(), "toy");
   ASSERT_EQ(::chdir(old), 0);
@@ -145,6 +148,25 @@ TEST(Loader, RefusesWorldWritableFile) {
   ASSERT_EQ(::chmod(copy.c_str(), 0777), 0);
   auto e = expect_error([&] { ds::load_task(copy); }, ds::PluginErrorCode::kUnsafeFile);
   EXPECT_TRUE(contains(e.what(), "world-writable")) << e.what();
+  {
+    EnvGuard allow("DIFFUSOLVE_ALLOW_UNSAFE_PLUGINS", "1");
+    EXPECT_EQ(ds::load_task(copy)->name(), "toy");
+  }
+  ::unlink(copy.c_str());
+}
+
+TEST(Loader, RefusesFileOwnedByAnotherUser) {
+  if (::geteuid() != 0) GTEST_SKIP() << "needs root to give a file away";
+  const std::string copy = test_plugin_dir() + "/libtoy_other_owner.so";
+  {
+    std::ifstream in(tp("libtoy.so"), std::ios::binary);
+    std::ofstream out(copy, std::ios::binary);
+    out << in.rdbuf();
+  }
+  ASSERT_EQ(::chown(copy.c_str(), 65534, 65534), 0);  // nobody
+  // The rule is "owned by you or by root"; user 65534 is neither.
+  auto e = expect_error([&] { ds::load_task(copy); }, ds::PluginErrorCode::kUnsafeFile);
+  EXPECT_TRUE(contains(e.what(), "owned by user id 65534")) << e.what();
   {
     EnvGuard allow("DIFFUSOLVE_ALLOW_UNSAFE_PLUGINS", "1");
     EXPECT_EQ(ds::load_task(copy)->name(), "toy");

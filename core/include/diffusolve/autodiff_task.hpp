@@ -45,6 +45,7 @@
 #include <cmath>
 #include <map>
 #include <mutex>
+#include <stdexcept>
 #include <string>
 #include <utility>
 #include <vector>
@@ -223,18 +224,36 @@ class AutoDiffTask : public Task {
     return cache.entries;
   }
 
+  // Calls probe(y) on the first `wanted` test conditions where it does not throw (a task whose
+  // evaluation fails on some conditions must not fail every solve); throws the last error when
+  // none of 4 * wanted conditions works.
+  template <class F>
+  void probe_points(int wanted, F&& probe) const {
+    int ok = 0;
+    std::string error;
+    for (const Vec& y : test_conditions(4 * wanted)) {
+      try {
+        probe(y);
+        if (++ok == wanted) return;
+      } catch (const std::exception& e) {
+        error = e.what();
+      }
+    }
+    if (ok == 0) throw std::runtime_error("sparsity probe failed at every point: " + error);
+  }
+
   std::vector<std::pair<int, int>> probe_hessian_sparsity() const {
     const int n = spec_.num_variables, mi = spec_.num_inequalities, me = spec_.num_equalities;
     Mat any = Mat::Zero(n, n), hess;
     Rng rng(0x4e55e5ULL);
     Vec x(n), lg(mi), lh(me);
-    for (const Vec& y : test_conditions(2)) {
+    probe_points(2, [&](const Vec& y) {
       for (int i = 0; i < n; ++i) x[i] = rng.uniform(spec_.lower[i], spec_.upper[i]);
       for (int i = 0; i < mi; ++i) lg[i] = rng.uniform(0.5, 1.5);
       for (int i = 0; i < me; ++i) lh[i] = rng.uniform(-1.5, 1.5);
       lagrangian_hessian(x, y, 1.0, lg, lh, hess);
       any += hess.cwiseAbs();
-    }
+    });
     std::vector<std::pair<int, int>> nz;
     for (int r = 0; r < n; ++r)
       for (int c = 0; c <= r; ++c)
@@ -248,12 +267,11 @@ class AutoDiffTask : public Task {
     Rng rng(0x5eed5eedULL);
     Vec x(n), g, h;
     RowMat jac;
-    const std::vector<Vec> ys = test_conditions(3);
-    for (const Vec& y : ys) {
+    probe_points(3, [&](const Vec& y) {
       for (int i = 0; i < n; ++i) x[i] = rng.uniform(spec_.lower[i], spec_.upper[i]);
       constraint_jacobian(x, y, g, h, jac);
       any += jac.cwiseAbs();
-    }
+    });
     std::vector<std::pair<int, int>> nz;
     for (int r = 0; r < m; ++r)
       for (int c = 0; c < n; ++c)

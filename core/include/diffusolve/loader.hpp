@@ -1,15 +1,19 @@
 // diffusolve/loader.hpp — finds, checks and loads plugins.
 //
-// A plugin is named either by path (anything containing '/' or ending in ".so", e.g.
-// `plugins/libtwo_car.so`, resolved against the current directory like any path) or by name
-// (`two_car`), which is looked up on the search path, in this order:
+// A plugin is named either by path (anything containing '/', e.g. `plugins/libtwo_car.so` or
+// `./libmine.so`, resolved against the current directory like any path), by file name
+// (`libtwo_car.so`) or by name (`two_car`); names and file names are looked up on the search
+// path, in this order:
 //   1. each directory of $DIFFUSOLVE_PLUGIN_PATH (colon-separated),
 //   2. `plugins/` beside the running executable, then `../plugins/` (build tree and install
 //      prefix layouts),
 //   3. the install directory compiled into libds_core (DS_INSTALL_PLUGIN_DIR).
-// The current directory is never searched implicitly. In each directory the file names tried are
+// The current directory is never searched implicitly (a bare `libx.so` is not ./libx.so, as with
+// dlopen). In each directory the file names tried are the file name, or for a name
 // `lib<prefix><name>.so` and then `lib<name>.so`, where prefix is "" for tasks, "solver_" for
-// solvers and "generator_" for generators.
+// solvers and "generator_" for generators. Before loading, a file that is world-writable or owned
+// by a user other than you or root is refused (check_plugin_file_safety) unless
+// DIFFUSOLVE_ALLOW_UNSAFE_PLUGINS=1.
 //
 // Every failure throws ds::PluginError with a distinct code and a message naming the plugin:
 // file missing (every path tried), not a loadable shared library (dlerror), no entry symbol,
