@@ -4,7 +4,8 @@
 set -euo pipefail
 packages=(build-essential cmake ninja-build pkg-config git python3
   libeigen3-dev coinor-libipopt-dev libnlopt-cxx-dev libceres-dev libspdlog-dev libcli11-dev
-  libgtest-dev nlohmann-json3-dev libtomlplusplus-dev clang-format librsvg2-bin libopenblas0-pthread
+  libgtest-dev nlohmann-json3-dev libtomlplusplus-dev clang-format clang libclang-rt-14-dev
+  librsvg2-bin libopenblas0-pthread
   libhdf5-dev python3-h5py python3-numpy libopenmpi-dev openmpi-bin libtorch-dev)
 missing=()
 for p in "${packages[@]}"; do

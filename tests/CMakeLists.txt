@@ -24,3 +24,11 @@ foreach(dir core dataset solvers tasks cr3bp cli)
     add_subdirectory(${dir})
   endif()
 endforeach()
+
+# libFuzzer on the loaders of untrusted files (tests/fuzz/run.sh): a bounded run on the committed
+# corpus; needs Debian's clang (scripts/install-deps.sh installs it).
+find_program(DS_CLANGXX clang++)
+if(DS_CLANGXX AND NOT DS_SANITIZE)
+  add_test(NAME Fuzz.Loaders COMMAND bash ${PROJECT_SOURCE_DIR}/tests/fuzz/run.sh ${CMAKE_BINARY_DIR} 15)
+  set_tests_properties(Fuzz.Loaders PROPERTIES TIMEOUT 600)
+endif()

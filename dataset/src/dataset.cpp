@@ -281,7 +281,8 @@ Dataset read_dataset_unchecked(const std::string& path, const std::string& expec
   std::vector<double> x, obj, viol, time;
   std::vector<std::int8_t> status;
   std::vector<std::uint8_t> verified;
-  const auto [na, nx] = r.read("attempts/x", H5T_NATIVE_DOUBLE, x);
+  const auto [rows, nx] = r.read("attempts/x", H5T_NATIVE_DOUBLE, x);
+  const std::size_t na = rows;  // a plain variable: lambdas below capture it
   if (na > 0 && nx != n)
     r.fail("attempts/x has " + std::to_string(nx) + " columns, expected n = " + std::to_string(n));
   const auto expect = [&](const char* name, std::size_t size) {

@@ -62,20 +62,52 @@ grep -q "1 cells run, 5 resumed" "$work/r.log" && ok "only the lost cell reruns"
 grep -q "5 cells run, 4 resumed" "$work/r.log" && ok "--seeds 3 adds the seed-3 cells and redoes the oracle" ||
   { bad "changed sweep"; cat "$work/r.log"; }
 
-# 3. kill -9 in the middle of a cell, then resume: complete, nothing duplicated.
-"$ds" "${small[@]}" --seeds 2 --samples 8 --jobs 1 --out "$work/k" 2> /dev/null &
-pid=$!
-sleep 3
-kill -9 "$pid"; wait "$pid" 2> /dev/null
-"$ds" "${small[@]}" --seeds 2 --samples 8 --jobs 1 --out "$work/k" 2> "$work/k.log" || { bad "resume after kill -9"; cat "$work/k.log"; }
-"$py" - "$work/k" <<'PY' && ok "after kill -9: every cell complete once" || bad "records after kill -9"
+# 3. kill -9 at random moments (many times), resume each time: after every kill each file is
+# readable (summary.json parses and carries its key, records.jsonl lines parse), the count of
+# done cells never goes back, and the final sweep has every cell once with every index once.
+kills=0 before=0 counts=""
+for i in $(seq 1 8); do
+  "$ds" "${small[@]}" --seeds 2 --samples 4 --jobs 1 --out "$work/k" 2> /dev/null &
+  pid=$!
+  sleep "$((2 + i + RANDOM % 2)).$((RANDOM % 10))"  # a run takes ~14 s: later kills land later
+  kill -9 "$pid" 2> /dev/null && kills=$((kills + 1))
+  wait "$pid" 2> /dev/null
+  after=$("$py" - "$work/k" <<'PY'
 import glob, json, sys
-for f in glob.glob(sys.argv[1] + "/cells/*/*/*/seed-*/records.jsonl"):
+done = 0
+for f in glob.glob(sys.argv[1] + "/cells/*/*/*/seed-*/summary.json"):
+    s = json.load(open(f))
+    assert s["cell_key"], f
+    recs = [json.loads(l) for l in open(f.replace("summary.json", "records.jsonl"))]
+    assert len(recs) == s["samples"], f
+    done += 1
+for f in glob.glob(sys.argv[1] + "/cells/*/*/*/seed-*/records.jsonl.part"):
+    lines = open(f).read().split("\n")
+    for l in lines[:-1]:
+        json.loads(l)  # a torn last line is allowed (the cell is redone)
+print(done)
+PY
+) || { bad "unreadable output after kill $i"; after=-1; }
+  [ "$after" -ge "$before" ] || bad "kill $i: done cells went back from $before to $after"
+  counts="$counts $before->$after"
+  before=$after
+done
+echo "bench: killed $kills times; done cells before->after each kill:$counts"
+[ "$kills" -ge 3 ] && [ "$before" -gt 0 ] || bad "too few kills landed ($kills) or no progress"
+"$ds" "${small[@]}" --seeds 2 --samples 4 --jobs 1 --out "$work/k" 2> "$work/k.log" || { bad "resume after kill -9"; cat "$work/k.log"; }
+"$py" - "$work/k" <<'PY' && ok "after $kills kill -9: every cell complete once" || bad "records after kill -9"
+import glob, json, sys
+cells = glob.glob(sys.argv[1] + "/cells/*/*/*/seed-*/records.jsonl")
+assert len(cells) == 6, cells
+for f in cells:
     idx = [json.loads(l)["index"] for l in open(f)]
-    want = 8 if "/oracle/" not in f else len(idx)
+    want = 4 if "/oracle/" not in f else len(idx)
     assert sorted(idx) == list(range(want)), (f, idx)
 assert not glob.glob(sys.argv[1] + "/cells/*/*/*/seed-*/*.part"), "a .part file left over"
 PY
+"$ds" "${small[@]}" --seeds 2 --samples 4 --jobs 1 --out "$work/k" 2> "$work/k2.log"
+grep -q "0 cells run, 6 resumed" "$work/k2.log" && ok "the resumed sweep is complete: nothing redone" ||
+  { bad "rerun after kills"; cat "$work/k2.log"; }
 
 # 4. The same sweep as JSON is the same sweep (every cell resumes).
 cat > "$work/s.json" <<'J'

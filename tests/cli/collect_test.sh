@@ -19,18 +19,26 @@ args=(collect --task "$build/plugins/libtwo_car.so" --solver slsqp --conditions 
 [ -f "$work/ref.h5" ] && [ ! -f "$work/ref.h5.journal" ] && ok "reference written, journal removed" \
   || bad "reference file / journal state"
 
-# kill -9 at random moments, resume each time.
-kills=0
+# kill -9 at random moments, resume each time: the file is readable after every kill, and the
+# attempts recorded (file + journal, as the next run's "resuming: N" reports) never go back.
+kills=0 before=0 counts=""
+recorded() { grep -oE "resuming: [0-9]+" "$1" | grep -oE "[0-9]+" || echo 0; }
 for i in $(seq 1 12); do
-  "$dsrun" "${args[@]}" --out "$work/k.h5" > /dev/null 2>&1 &
+  "$dsrun" "${args[@]}" --out "$work/k.h5" > /dev/null 2> "$work/k$i.log" &
   pid=$!
   sleep "0.$((RANDOM % 9 + 1))"
   if kill -9 "$pid" 2> /dev/null; then kills=$((kills + 1)); fi
   wait "$pid" 2> /dev/null
   if [ -f "$work/k.h5" ] && ! "$dsrun" data info "$work/k.h5" -q; then bad "unreadable after kill $i"; fi
+  now=$(recorded "$work/k$i.log")
+  [ "$now" -ge "$before" ] || bad "run $i started with $now attempts, the one before with $before"
+  counts="$counts $now"
+  before=$now
 done
 "$dsrun" "${args[@]}" --out "$work/k.h5" 2> "$work/k.log" || { bad "final resume"; cat "$work/k.log"; }
-echo "killed $kills times; final run: $(grep -E 'complete' "$work/k.log")"
+final=$(recorded "$work/k.log")
+[ "$final" -ge "$before" ] || bad "the final run started with $final attempts, fewer than $before"
+echo "collect: killed $kills times; attempts recorded at the start of each run:$counts, final run $final; $(grep -E 'complete' "$work/k.log")"
 same "$work/ref.h5" "$work/k.h5" "after $kills kill -9 and resumes the dataset equals the uninterrupted one"
 [ ! -f "$work/k.h5.journal" ] && ok "journal removed when complete" || bad "journal left behind"
 

@@ -29,17 +29,42 @@ assert "git_revision" in a and "hyperparameters" in a and "norm.x_lo" in m["para
 PY
 [ "$(wc -l < "$work/dm.h5.loss.csv")" = 5 ] && ok "loss curve: header + 4 epochs" || bad "loss curve lines"
 
-# kill -9 mid-training, resume: the same final model as an uninterrupted run.
-"$dsrun" train --task "$task" --generator dm --data "$work/t.h5" --out "$work/r.h5" --epochs 30 \
-  --seed 2 --threads 1 --no-progress 2> /dev/null &
-pid=$!
-for i in $(seq 1 100); do [ -f "$work/r.h5.ckpt" ] && break; sleep 0.1; done
-sleep 0.3
-kill -9 "$pid" 2> /dev/null
-wait "$pid" 2> /dev/null
-[ -f "$work/r.h5" ] && echo "(training finished before the kill)"
-"$dsrun" train --task "$task" --generator dm --data "$work/t.h5" --out "$work/r.h5" --epochs 30 \
-  --seed 2 --threads 1 --no-progress 2> "$work/r.log" || bad "resume"
+# kill -9 at random moments of training (many times), resume each time: the checkpoint and the
+# loss curve are readable after every kill, the epochs done never go back, and the final model
+# equals an uninterrupted run's.
+train_r=(train --task "$task" --generator dm --data "$work/t.h5" --out "$work/r.h5" --epochs 30
+         --seed 2 --threads 1 --no-progress)
+kills=0 before=0 counts=""
+for i in $(seq 1 10); do
+  [ -f "$work/r.h5" ] && break
+  "$dsrun" "${train_r[@]}" 2> /dev/null &
+  pid=$!
+  sleep "$((RANDOM % 2)).$((RANDOM % 10))"
+  kill -9 "$pid" 2> /dev/null && kills=$((kills + 1))
+  wait "$pid" 2> /dev/null
+  after=$("$py" - "$work/r.h5" <<'PY'
+import os, sys, h5py
+out = sys.argv[1]
+ck = out + ".ckpt"
+done = 0
+if os.path.exists(ck):
+    done = int(h5py.File(ck, "r").attrs["epochs_done"].decode())
+if os.path.exists(out):
+    h5py.File(out, "r")["params"]; done = 30
+if os.path.exists(out + ".loss.csv"):
+    rows = [l for l in open(out + ".loss.csv").read().split("\n")[1:] if l]
+    epochs = [int(l.split(",")[0]) for l in rows]
+    assert epochs == list(range(1, len(epochs) + 1)) and len(epochs) >= done, (epochs, done)
+print(done)
+PY
+) || { bad "unreadable checkpoint or loss curve after kill $i"; after=-1; }
+  [ "$after" -ge "$before" ] || bad "kill $i: epochs done went back from $before to $after"
+  counts="$counts $before->$after"
+  before=$after
+done
+echo "train: killed $kills times; epochs done before->after each kill:$counts"
+[ "$kills" -ge 3 ] || bad "only $kills kills landed during training"
+"$dsrun" "${train_r[@]}" 2> "$work/r.log" || bad "resume"
 "$dsrun" train --task "$task" --generator dm --data "$work/t.h5" --out "$work/u.h5" --epochs 30 \
   --seed 2 --threads 1 --no-progress 2> /dev/null || bad "uninterrupted"
 "$py" - "$work/r.h5" "$work/u.h5" "$work/r.h5.loss.csv" <<'PY' && ok "resumed training equals the uninterrupted one" || bad "resume differs"
