@@ -375,8 +375,6 @@ int cmd_bench(const Args& a, const std::string& command_line) {
   const bool root = mpi.rank == 0;
   const bool show = root && !a.quiet;
   const std::string out = a.out.empty() ? "bench-report" : a.out;
-  if (root) make_dirs(out);
-  mpi_barrier(mpi);
 
   // Load every plugin and model once, before any cell runs: a missing model or a bad option is
   // refused here, not after hours of solving.
@@ -435,6 +433,11 @@ int cmd_bench(const Args& a, const std::string& command_line) {
                                "': " + e.what());
       }
     }
+
+  // Everything is loaded and checked: only now does DIR come into being (a refused sweep
+  // leaves nothing behind).
+  if (root) make_dirs(out);
+  mpi_barrier(mpi);
 
   const int workers = a.in_process ? 1 : (sweep.jobs > 0 ? sweep.jobs : ds::available_cores());
   std::vector<BenchCell> cells;

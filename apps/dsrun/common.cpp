@@ -119,6 +119,9 @@ void check_run_flags(const Args& a) {
   if (!(a.time_limit >= 0) || !std::isfinite(a.time_limit))
     throw ds::InvalidInput("--time-limit: expected a non-negative number of seconds");
   if (!(a.feas_tol > 0)) throw ds::InvalidInput("--feas-tol: expected a positive number");
+  if (!std::isfinite(a.hard_timeout) || (a.hard_timeout < 0 && a.hard_timeout != -1.0))
+    throw ds::InvalidInput("--hard-timeout: expected a number of seconds >= 0 (0 = none), got " +
+                           std::to_string(a.hard_timeout));
 }
 
 double hard_timeout(const Args& a, double time_limit) {

@@ -2,6 +2,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <fstream>
 #include <map>
 #include <set>
 #include <unordered_set>
@@ -12,8 +13,8 @@
 #include "diffusolve/loader.hpp"
 #include "diffusolve/metrics.hpp"
 #include "diffusolve/model_file.hpp"
-#include "diffusolve/seal.hpp"
 #include "diffusolve/provenance.hpp"
+#include "diffusolve/seal.hpp"
 
 using nlohmann::json;
 
@@ -170,15 +171,25 @@ int cmd_data_info(const Args& a) {
 int cmd_data_seal(const Args& a) {
   if (a.inputs.empty()) throw ds::InvalidInput("dsrun data seal needs dataset or model files");
   for (const std::string& path : a.inputs) {
-    bool sealed = false;
-    for (const char* kind : {"dataset", "model"}) {
+    std::string head(15, '\0');
+    {
+      std::ifstream in(path, std::ios::binary);
+      if (!in) throw ds::InvalidInput(path + ": cannot read the file");
+      in.read(head.data(), static_cast<std::streamsize>(head.size()));
+    }
+    if (head == "diffusolve-seal") {
+      // Sealed already: verified (a damaged sealed file is refused, never resealed).
+      std::string kind = "dataset";
       try {
-        ds::check_seal(path, path, kind, 1);
-        sealed = true;
+        std::ifstream in(path, std::ios::binary);
+        std::string block(ds::kSealBytes, '\0');
+        in.read(block.data(), static_cast<std::streamsize>(block.size()));
+        block.resize(static_cast<std::size_t>(in.gcount()));
+        kind = ds::parse_seal(block, path).kind;
       } catch (const ds::InvalidInput&) {
       }
-    }
-    if (sealed) {
+      const std::string what = (kind == "model" ? "model file " : "dataset ") + path;
+      ds::check_seal(path, what, kind, 1);
       if (!a.quiet) std::printf("%s: already sealed\n", path.c_str());
       continue;
     }
@@ -186,7 +197,8 @@ int cmd_data_seal(const Args& a) {
     try {
       const ds::Dataset d = ds::read_dataset_unsealed(path);
       ds::write_dataset(path, d, {.float32 = a.float32});
-      if (!a.quiet) std::printf("%s: dataset sealed (%zu attempts)\n", path.c_str(), d.attempts.size());
+      if (!a.quiet)
+        std::printf("%s: dataset sealed (%zu attempts)\n", path.c_str(), d.attempts.size());
       continue;
     } catch (const ds::InvalidInput& e) {
       if (std::string(e.what()).find("not a diffusolve dataset") == std::string::npos) throw;

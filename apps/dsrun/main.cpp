@@ -381,6 +381,13 @@ int main(int argc, char** argv) {
   auto* seed_opt =
       app.add_option("--seed", a.seed,
                      "Seed of the generator (per condition: derived from it; bench: the first)")
+          ->check(
+              [](const std::string& v) {
+                return v.find_first_not_of("0123456789") == std::string::npos && !v.empty()
+                           ? std::string()
+                           : "--seed " + v + ": expected a non-negative integer";
+              },
+              "SEED")
           ->capture_default_str();
   app.add_option("--conditions", a.conditions,
                  "Number of the task's protocol test conditions (default: the task's protocol)");

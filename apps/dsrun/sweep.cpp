@@ -141,9 +141,9 @@ json toml_node_to_json(const toml::node& n) {
 Sweep parse_sweep_json(const json& doc, const std::string& source) {
   if (!doc.is_object()) throw ds::InvalidInput("sweep " + source + ": expected a table of keys");
   static const std::set<std::string> known{
-      "tasks",        "generators",     "solvers",          "samples", "seeds",
-      "first_seed",   "oracle",         "time_limit",       "jobs",    "per_task",
-      "task_options", "solver_options", "generator_options"};
+      "tasks",        "generators",     "solvers",           "samples",      "seeds",
+      "first_seed",   "oracle",         "time_limit",        "jobs",         "per_task",
+      "task_options", "solver_options", "generator_options", "sweep_version"};
   Sweep s;
   s.source = source;
   for (const auto& [key, v] : doc.items()) {
@@ -151,6 +151,13 @@ Sweep parse_sweep_json(const json& doc, const std::string& source) {
       std::string list;
       for (const auto& k : known) list += (list.empty() ? "" : ", ") + k;
       bad(source, key, "is not a sweep key (expected one of " + list + ")");
+    }
+    if (key == "sweep_version") {
+      const long long version = integer(v, source, key, 1, 1LL << 30);
+      if (version != kSweepVersion)
+        bad(source, key,
+            "is " + std::to_string(version) + ", this diffusolve reads sweep version " +
+                std::to_string(kSweepVersion) + " (written for a newer diffusolve?)");
     }
     if (key == "tasks") s.tasks = names(v, source, key);
     if (key == "generators") s.generators = names(v, source, key);

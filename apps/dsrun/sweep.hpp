@@ -4,6 +4,7 @@
 //
 // A sweep file (JSON; the same keys in TOML):
 //   {
+//     "sweep_version": 1,               // optional; another version is refused
 //     "tasks": ["two_car", "quadrotor", "cr3bp"],
 //     "generators": ["uniform", "optimal-uniform", "cvae-lstm", "dm", "cdm"],
 //     "solvers": ["protocol"],          // "protocol": the task's protocol solver (else ipopt)
@@ -55,6 +56,9 @@ struct Sweep {
   /// Everything above as JSON (written to DIR/sweep.json, part of the report's provenance).
   nlohmann::json to_json() const;
 };
+
+/// The sweep-file format this diffusolve reads (optional key "sweep_version"; absent = this one).
+inline constexpr int kSweepVersion = 1;
 
 /// The generator name of the oracle row.
 inline constexpr const char* kOracle = "oracle";

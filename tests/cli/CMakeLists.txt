@@ -33,3 +33,7 @@ set_tests_properties(Cli.BenchQuickSweep PROPERTIES TIMEOUT 900)
 add_test(NAME Cli.FaultyPluginsRecordedOrRefused
   COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/fault_test.sh ${CMAKE_BINARY_DIR} ${DS_DEBIAN_PYTHON})
 set_tests_properties(Cli.FaultyPluginsRecordedOrRefused PROPERTIES TIMEOUT 600)
+# Issue 7: damaged dataset, model and sweep files and malformed flags, through every command.
+add_test(NAME Cli.BadInputRefusedClearly
+  COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/bad_input_test.sh ${CMAKE_BINARY_DIR} ${DS_DEBIAN_PYTHON})
+set_tests_properties(Cli.BadInputRefusedClearly PROPERTIES TIMEOUT 600)
