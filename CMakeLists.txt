@@ -14,8 +14,15 @@ option(DS_WERROR "Treat warnings as errors" OFF)
 option(DS_BUILD_TESTS "Build the test suite" ON)
 # Sanitizers for the whole tree, plugins included (scripts/sanitize.sh): e.g. "address,undefined".
 set(DS_SANITIZE "" CACHE STRING "Comma-separated -fsanitize= list for every target (empty = none)")
+# UBSan's alignment and null checks are left out: they make GCC take 10+ minutes per Jet-heavy
+# task source (quadrotor.cpp: 20 s without them, > 9 min with); AddressSanitizer still reports
+# every null dereference, and x86 has no misaligned-access faults.
+set(DS_SANITIZE_EXCLUDE "alignment,null" CACHE STRING "-fno-sanitize= list for DS_SANITIZE builds")
 if(DS_SANITIZE)
   add_compile_options(-fsanitize=${DS_SANITIZE} -fno-sanitize-recover=all -fno-omit-frame-pointer)
+  if(DS_SANITIZE MATCHES "undefined" AND DS_SANITIZE_EXCLUDE)
+    add_compile_options(-fno-sanitize=${DS_SANITIZE_EXCLUDE})
+  endif()
   add_link_options(-fsanitize=${DS_SANITIZE})
 endif()
 set(DS_INSTALL_PLUGINDIR "plugins" CACHE STRING

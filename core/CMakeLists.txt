@@ -19,3 +19,9 @@ install(TARGETS ds_core EXPORT diffusolveTargets
 install(DIRECTORY include/diffusolve DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
 add_dependencies(ds_core ds_git_revision)
 target_include_directories(ds_core PRIVATE ${CMAKE_BINARY_DIR}/generated)
+# Sanitizer builds: Eigen assumes malloc is 16-byte aligned except under AddressSanitizer, so code
+# built with and without it (the uninstrumented task plugins, an out-of-tree plugin) would
+# allocate and free Eigen arrays differently. One choice for everything that uses diffusolve.
+if(DS_SANITIZE)
+  target_compile_definitions(ds_core PUBLIC EIGEN_MALLOC_ALREADY_ALIGNED=0)
+endif()

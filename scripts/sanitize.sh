@@ -2,13 +2,18 @@
 # Builds the whole tree (plugins included) with AddressSanitizer + UndefinedBehaviorSanitizer in
 # build-asan/ and runs the test suite there. Any sanitizer report aborts the test that hit it
 # (-fno-sanitize-recover=all, halt_on_error), so a green run means no report. CI runs this.
-#   BUILD_DIR (default build-asan), JOBS (default: cores), CTEST_ARGS (extra ctest arguments)
+#   BUILD_DIR (default build-asan), JOBS (default: cores), CTEST_ARGS (extra ctest arguments),
+#   DS_SANITIZE_TORCH (default ON; OFF leaves out the LibTorch parts, learn/ and the tasks'
+#   tensor companions, which are most of the sanitizer compile time)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/install-deps.sh
 BUILD_DIR=${BUILD_DIR:-build-asan}
-cmake -S . -B "$BUILD_DIR" -G Ninja -DCMAKE_BUILD_TYPE=Release -DDS_SANITIZE=address,undefined \
-  -DDS_WERROR="${DS_WERROR:-OFF}"
+# -O1: sanitizer builds of the Jet-heavy task sources take many minutes per file at -O3
+# (CMakeLists.txt, DS_SANITIZE_EXCLUDE, says which UBSan checks are left out and why).
+cmake -S . -B "$BUILD_DIR" -G Ninja -DCMAKE_BUILD_TYPE=Release -DCMAKE_CXX_FLAGS_RELEASE="-O1 -DNDEBUG" \
+  -DCMAKE_C_FLAGS_RELEASE="-O1 -DNDEBUG" -DDS_SANITIZE=address,undefined \
+  -DDS_WERROR="${DS_WERROR:-OFF}" -DDS_WITH_TORCH="${DS_SANITIZE_TORCH:-ON}"
 cmake --build "$BUILD_DIR" -j "${JOBS:-$(nproc)}"
 # Leak checking is off: plugins stay mapped for the life of the process on purpose (RTLD_NODELETE)
 # and Ipopt, OpenMPI and LibTorch keep process-lifetime allocations; everything else is on.

@@ -161,7 +161,9 @@ std::string sha256_hex(const std::string& bytes) {
   return s.hex();
 }
 
-std::string sha256_file(const std::string& path) { return sha256_file(path, 0); }
+std::string sha256_file(const std::string& path) {
+  return sha256_file(path, 0);
+}
 
 std::string sha256_file(const std::string& path, unsigned long long offset) {
   std::ifstream in(path, std::ios::binary);

@@ -101,8 +101,8 @@ void write_model_file(const std::string& path, const ModelFile& m) {
 
 namespace {
 
-ModelFile read_unchecked(const std::string& path, bool sealed, const std::string& expected_generator,
-                         const std::string& expected_task) {
+ModelFile read_unchecked(const std::string& path, bool sealed,
+                         const std::string& expected_generator, const std::string& expected_task) {
   hdf5::quiet_hdf5();
   const auto fail = [&](const std::string& what) -> InvalidInput {
     return InvalidInput("model file " + path + ": " + what);

@@ -108,10 +108,10 @@ Seal check_seal(const std::string& path, const std::string& what, const std::str
   std::uint64_t size = 0;
   const std::string block = read_block(path, what, &size);
   if (size < kSealBytes) {
-    if (block.rfind(kMagic, 0) == 0 || block.empty())
-      throw InvalidInput(what + " is truncated: " + std::to_string(size) +
-                         " bytes, shorter than its own seal (incomplete copy or download?)");
-    (void)parse_seal(block, what);  // names what it is instead
+    if (block.rfind(kMagic, 0) != 0 && !block.empty())
+      (void)parse_seal(block, what);  // not ours: says what it is instead
+    throw InvalidInput(what + " is truncated: " + std::to_string(size) +
+                       " bytes, shorter than its own seal (incomplete copy or download?)");
   }
   Seal s = parse_seal(block, what);
   if (s.kind != expected_kind)
