@@ -1,12 +1,20 @@
 # End-to-end tests of the dsrun command line and of the installed package.
+# Sanitizer builds run 3-5x slower: every time limit is 4x there.
+set(DS_TIMEOUT_FACTOR 1)
+if(DS_SANITIZE)
+  set(DS_TIMEOUT_FACTOR 4)
+endif()
+foreach(t 300 600 900)
+  math(EXPR DS_T${t} "${t} * ${DS_TIMEOUT_FACTOR}")
+endforeach()
 find_package(Python3 COMPONENTS Interpreter REQUIRED)
 add_test(NAME Cli.RunListInfoAndErrors
   COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli_test.sh ${CMAKE_BINARY_DIR} ${Python3_EXECUTABLE})
-set_tests_properties(Cli.RunListInfoAndErrors PROPERTIES TIMEOUT 300)
+set_tests_properties(Cli.RunListInfoAndErrors PROPERTIES TIMEOUT ${DS_T300})
 add_test(NAME Cli.InstalledPackageOutOfTreePlugin
   COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/out_of_tree_test.sh ${CMAKE_BINARY_DIR}
           ${PROJECT_SOURCE_DIR} ${Python3_EXECUTABLE})
-set_tests_properties(Cli.InstalledPackageOutOfTreePlugin PROPERTIES TIMEOUT 600 RUN_SERIAL TRUE)
+set_tests_properties(Cli.InstalledPackageOutOfTreePlugin PROPERTIES TIMEOUT ${DS_T600} RUN_SERIAL TRUE)
 add_test(NAME Style.ClangFormat COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/format_test.sh ${PROJECT_SOURCE_DIR})
 # Dataset tests read HDF5 with Debian's python3-h5py (the interpreter apt installs it for).
 find_program(DS_DEBIAN_PYTHON python3 PATHS /usr/bin NO_DEFAULT_PATH)
@@ -15,25 +23,25 @@ if(NOT DS_DEBIAN_PYTHON)
 endif()
 add_test(NAME Cli.CollectResumeShardsDataAndErrors
   COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/collect_test.sh ${CMAKE_BINARY_DIR} ${DS_DEBIAN_PYTHON})
-set_tests_properties(Cli.CollectResumeShardsDataAndErrors PROPERTIES TIMEOUT 600)
+set_tests_properties(Cli.CollectResumeShardsDataAndErrors PROPERTIES TIMEOUT ${DS_T600})
 add_test(NAME Cli.CollectMpiTwoRanksEqualsOneProcess
   COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/collect_mpi_test.sh ${CMAKE_BINARY_DIR} ${DS_DEBIAN_PYTHON})
-set_tests_properties(Cli.CollectMpiTwoRanksEqualsOneProcess PROPERTIES TIMEOUT 300 SKIP_RETURN_CODE 77)
+set_tests_properties(Cli.CollectMpiTwoRanksEqualsOneProcess PROPERTIES TIMEOUT ${DS_T300} SKIP_RETURN_CODE 77)
 add_test(NAME Cli.TrainResumeModelsAndErrors
   COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/train_test.sh ${CMAKE_BINARY_DIR} ${DS_DEBIAN_PYTHON})
-set_tests_properties(Cli.TrainResumeModelsAndErrors PROPERTIES TIMEOUT 600 SKIP_RETURN_CODE 77)
+set_tests_properties(Cli.TrainResumeModelsAndErrors PROPERTIES TIMEOUT ${DS_T600} SKIP_RETURN_CODE 77)
 add_test(NAME Cli.BenchReportResumeMpiAndErrors
   COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/bench_test.sh ${CMAKE_BINARY_DIR} ${DS_DEBIAN_PYTHON})
-set_tests_properties(Cli.BenchReportResumeMpiAndErrors PROPERTIES TIMEOUT 600)
+set_tests_properties(Cli.BenchReportResumeMpiAndErrors PROPERTIES TIMEOUT ${DS_T600})
 # The quick sweep (data/sweeps/quick.toml): every task, generator and the oracle, end to end.
 add_test(NAME Cli.BenchQuickSweep
   COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/bench_quick_test.sh ${CMAKE_BINARY_DIR} ${DS_DEBIAN_PYTHON})
-set_tests_properties(Cli.BenchQuickSweep PROPERTIES TIMEOUT 900)
+set_tests_properties(Cli.BenchQuickSweep PROPERTIES TIMEOUT ${DS_T900})
 # Issue 7: faulty plugins through run, collect and bench; refusals at load.
 add_test(NAME Cli.FaultyPluginsRecordedOrRefused
   COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/fault_test.sh ${CMAKE_BINARY_DIR} ${DS_DEBIAN_PYTHON})
-set_tests_properties(Cli.FaultyPluginsRecordedOrRefused PROPERTIES TIMEOUT 600)
+set_tests_properties(Cli.FaultyPluginsRecordedOrRefused PROPERTIES TIMEOUT ${DS_T600})
 # Issue 7: damaged dataset, model and sweep files and malformed flags, through every command.
 add_test(NAME Cli.BadInputRefusedClearly
   COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/bad_input_test.sh ${CMAKE_BINARY_DIR} ${DS_DEBIAN_PYTHON})
-set_tests_properties(Cli.BadInputRefusedClearly PROPERTIES TIMEOUT 600)
+set_tests_properties(Cli.BadInputRefusedClearly PROPERTIES TIMEOUT ${DS_T600})

@@ -69,7 +69,8 @@ kills=0 before=0 counts=""
 for i in $(seq 1 8); do
   "$ds" "${small[@]}" --seeds 2 --samples 4 --jobs 1 --out "$work/k" 2> /dev/null &
   pid=$!
-  sleep "$((2 + i + RANDOM % 2)).$((RANDOM % 10))"  # a run takes ~14 s: later kills land later
+  # A run takes ~14 s (x DS_TEST_SLOWDOWN under the sanitizers): later kills land later.
+  sleep "$(( (2 + i + RANDOM % 2) * ${DS_TEST_SLOWDOWN:-1} )).$((RANDOM % 10))"
   kill -9 "$pid" 2> /dev/null && kills=$((kills + 1))
   wait "$pid" 2> /dev/null
   after=$("$py" - "$work/k" <<'PY'

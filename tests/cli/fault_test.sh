@@ -59,7 +59,7 @@ PY
 declare -A want=([throw]=error [nan]=numerical_error [inf]=numerical_error [segv]=crashed
                  [hang]=timed_out)
 declare -A cause=([throw]="faulty_throw: evaluation failed on purpose" [nan]="NaN or Inf"
-                  [inf]="NaN or Inf" [segv]="signal 11" [hang]="hard cut-off")
+                  [inf]="NaN or Inf" [segv]="worker process killed by signal" [hang]="hard cut-off")
 for f in throw nan inf segv hang; do
   if "$ds" --task "$tp/libfaulty_$f.so" --solver "$tp/libsolver_toy.so" "${run[@]}" \
        -q --out "$work/run-$f" > "$work/run-$f.log" 2>&1; then
