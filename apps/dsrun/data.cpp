@@ -171,23 +171,10 @@ int cmd_data_info(const Args& a) {
 int cmd_data_seal(const Args& a) {
   if (a.inputs.empty()) throw ds::InvalidInput("dsrun data seal needs dataset or model files");
   for (const std::string& path : a.inputs) {
-    std::string head(15, '\0');
-    {
-      std::ifstream in(path, std::ios::binary);
-      if (!in) throw ds::InvalidInput(path + ": cannot read the file");
-      in.read(head.data(), static_cast<std::streamsize>(head.size()));
-    }
-    if (head == "diffusolve-seal") {
+    std::string kind;
+    if (ds::has_seal_header(path, &kind)) {
       // Sealed already: verified (a damaged sealed file is refused, never resealed).
-      std::string kind = "dataset";
-      try {
-        std::ifstream in(path, std::ios::binary);
-        std::string block(ds::kSealBytes, '\0');
-        in.read(block.data(), static_cast<std::streamsize>(block.size()));
-        block.resize(static_cast<std::size_t>(in.gcount()));
-        kind = ds::parse_seal(block, path).kind;
-      } catch (const ds::InvalidInput&) {
-      }
+      if (kind.empty()) kind = "dataset";
       const std::string what = (kind == "model" ? "model file " : "dataset ") + path;
       ds::check_seal(path, what, kind, 1);
       if (!a.quiet) std::printf("%s: already sealed\n", path.c_str());

@@ -141,6 +141,18 @@ Seal check_seal(const std::string& path, const std::string& what, const std::str
   return s;
 }
 
+bool has_seal_header(const std::string& path, std::string* kind) {
+  std::uint64_t size = 0;
+  const std::string block = read_block(path, path, &size);
+  if (block.rfind(kMagic, 0) != 0) return false;
+  try {
+    *kind = parse_seal(block, path).kind;
+  } catch (const InvalidInput&) {
+    kind->clear();
+  }
+  return true;
+}
+
 void write_seal(const std::string& path, Seal seal) {
   const auto fail = [&](const std::string& why) {
     throw InvalidInput("cannot seal " + path + ": " + why);

@@ -52,6 +52,10 @@ void write_seal(const std::string& path, Seal seal);
 Seal check_seal(const std::string& path, const std::string& what, const std::string& expected_kind,
                 int expected_version);
 
+/// Whether `path` starts with a seal header (true even when the seal would not verify); if so,
+/// *kind gets its kind ("" when the header is unreadable). Throws InvalidInput when unreadable.
+bool has_seal_header(const std::string& path, std::string* kind);
+
 /// Parses a seal's text (the first kSealBytes of a file). Throws InvalidInput prefixed by `what`.
 Seal parse_seal(const std::string& block, const std::string& what);
 
