@@ -65,12 +65,23 @@ grep -q "5 cells run, 4 resumed" "$work/r.log" && ok "--seeds 3 adds the seed-3 
 # 3. kill -9 at random moments (many times), resume each time: after every kill each file is
 # readable (summary.json parses and carries its key, records.jsonl lines parse), the count of
 # done cells never goes back, and the final sweep has every cell once with every index once.
+# Odd kills land at a random moment of the first seconds (start-up, the first cell); even kills
+# a random moment after the run has completed a cell, so the loop progresses at any speed.
 kills=0 before=0 counts=""
-for i in $(seq 1 8); do
+slow=${DS_TEST_SLOWDOWN:-1}
+done_cells() { find "$work/k/cells" -name summary.json 2> /dev/null | wc -l; }
+cell_done_since() { [ "$(done_cells)" -gt "$1" ]; }
+for i in $(seq 1 10); do
+  [ "$before" -ge 6 ] && break  # all 6 cells done: nothing left to interrupt
   "$ds" "${small[@]}" --seeds 2 --samples 4 --jobs 1 --out "$work/k" 2> /dev/null &
   pid=$!
-  # A run takes ~14 s (x DS_TEST_SLOWDOWN under the sanitizers): later kills land later.
-  sleep "$(( (2 + i + RANDOM % 2) * ${DS_TEST_SLOWDOWN:-1} )).$((RANDOM % 10))"
+  if [ $((i % 2)) = 1 ]; then
+    t=$(((RANDOM % 30 + 1) * slow))  # tenths of a second
+  else
+    wait_for "$pid" $((120 * slow)) cell_done_since "$before"
+    t=$(((RANDOM % 5) * slow))
+  fi
+  sleep "$((t / 10)).$((t % 10))"
   kill -9 "$pid" 2> /dev/null && kills=$((kills + 1))
   wait "$pid" 2> /dev/null
   after=$("$py" - "$work/k" <<'PY'
@@ -94,7 +105,7 @@ PY
   before=$after
 done
 echo "bench: killed $kills times; done cells before->after each kill:$counts"
-[ "$kills" -ge 3 ] && [ "$before" -gt 0 ] || bad "too few kills landed ($kills) or no progress"
+[ "$kills" -ge 5 ] && [ "$before" -ge 3 ] || bad "too few kills landed ($kills) or too little progress ($before cells)"
 "$ds" "${small[@]}" --seeds 2 --samples 4 --jobs 1 --out "$work/k" 2> "$work/k.log" || { bad "resume after kill -9"; cat "$work/k.log"; }
 "$py" - "$work/k" <<'PY' && ok "after $kills kill -9: every cell complete once" || bad "records after kill -9"
 import glob, json, sys

@@ -21,23 +21,30 @@ args=(collect --task "$build/plugins/libtwo_car.so" --solver slsqp --conditions 
 
 # kill -9 at random moments, resume each time: the file is readable after every kill, and the
 # attempts recorded (file + journal, as the next run's "resuming: N" reports) never go back.
+# A run killed before it printed its header had not read the file yet: its count is unknown ("?").
 kills=0 before=0 counts=""
-recorded() { grep -oE "resuming: [0-9]+" "$1" | grep -oE "[0-9]+" || echo 0; }
+recorded() {
+  grep -q "^diffusolve collect:" "$1" || { echo "?"; return; }
+  grep -oE "resuming: [0-9]+" "$1" | grep -oE "[0-9]+" || echo 0
+}
 for i in $(seq 1 12); do
   "$dsrun" "${args[@]}" --out "$work/k.h5" > /dev/null 2> "$work/k$i.log" &
   pid=$!
-  sleep "0.$((RANDOM % 9 + 1))"
+  t=$(((RANDOM % 9 + 1) * ${DS_TEST_SLOWDOWN:-1}))  # tenths of a second
+  sleep "$((t / 10)).$((t % 10))"
   if kill -9 "$pid" 2> /dev/null; then kills=$((kills + 1)); fi
   wait "$pid" 2> /dev/null
   if [ -f "$work/k.h5" ] && ! "$dsrun" data info "$work/k.h5" -q; then bad "unreadable after kill $i"; fi
   now=$(recorded "$work/k$i.log")
-  [ "$now" -ge "$before" ] || bad "run $i started with $now attempts, the one before with $before"
   counts="$counts $now"
+  [ "$now" = "?" ] && continue
+  [ "$now" -ge "$before" ] || bad "run $i started with $now attempts, the one before with $before"
   before=$now
 done
 "$dsrun" "${args[@]}" --out "$work/k.h5" 2> "$work/k.log" || { bad "final resume"; cat "$work/k.log"; }
 final=$(recorded "$work/k.log")
 [ "$final" -ge "$before" ] || bad "the final run started with $final attempts, fewer than $before"
+[ "$before" -gt 0 ] || bad "no attempt recorded across the $kills kills"
 echo "collect: killed $kills times; attempts recorded at the start of each run:$counts, final run $final; $(grep -E 'complete' "$work/k.log")"
 same "$work/ref.h5" "$work/k.h5" "after $kills kill -9 and resumes the dataset equals the uninterrupted one"
 [ ! -f "$work/k.h5.journal" ] && ok "journal removed when complete" || bad "journal left behind"

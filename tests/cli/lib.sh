@@ -15,3 +15,11 @@ expect() {
   if grep -qiE "terminate called|Segmentation|core dumped" "$work/err"; then bad "crash: $*"; return; fi
   ok "$* -> $code"
 }
+# wait_for PID LIMIT CMD...: wait until CMD succeeds (checked every 0.1 s), PID has exited, or
+# LIMIT seconds have passed, whichever comes first. The kill -9 loops use it to kill at a moment
+# defined by progress rather than by the clock (the sanitizer builds run 4-10x slower).
+wait_for() {
+  local pid=$1 end=$((SECONDS + $2))
+  shift 2
+  while kill -0 "$pid" 2> /dev/null && [ "$SECONDS" -lt "$end" ] && ! "$@"; do sleep 0.1; done
+}
