@@ -82,11 +82,11 @@ grep -q "invalid status (42)" "$work/run-garbage/records.jsonl" &&
   grep -q "point of size 0" "$work/run-garbage/records.jsonl" && ok "both kinds of garbage seen" ||
   bad "garbage kinds"
 
-# The real solvers, whose callbacks (and Ipopt's sparsity probe, which skips probe points where
-# the task throws) meet the faults too. Not Ipopt with segv: its structure probe evaluates the
-# task at the protocol's test conditions, one of which crashes, so every Ipopt solve of that task
-# crashes (each recorded as crashed; the run completes) and there is nothing clean to compare.
-declare -A real=([ipopt]="throw nan" [slsqp]="throw nan segv")
+# The real solvers, whose callbacks meet the faults too, and so does Ipopt's sparsity probe: it
+# evaluates the task at the protocol's test conditions, some of which throw or crash; it tries
+# each in a throw-away child first and skips those (core/include/diffusolve/isolate.hpp). Not
+# Ipopt with hang: a hanging probe condition is skipped only after 10 s, past the 1 s cut-off.
+declare -A real=([ipopt]="throw nan segv" [slsqp]="throw nan segv")
 for s in ipopt slsqp; do
   "$ds" --task "$tp/libtoy.so" --solver $s "${run[@]}" -q --out "$work/ref-$s" || bad "clean $s run"
   for f in ${real[$s]}; do

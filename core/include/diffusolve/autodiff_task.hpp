@@ -50,6 +50,7 @@
 #include <utility>
 #include <vector>
 
+#include "diffusolve/isolate.hpp"
 #include "diffusolve/task.hpp"
 
 namespace ds {
@@ -224,14 +225,22 @@ class AutoDiffTask : public Task {
     return cache.entries;
   }
 
-  // Calls probe(y) on the first `wanted` test conditions where it does not throw (a task whose
-  // evaluation fails on some conditions must not fail every solve); throws the last error when
-  // none of 4 * wanted conditions works.
+  // Calls probe(y) on the first `wanted` test conditions where it works: a task whose evaluation
+  // throws, crashes or hangs on some conditions must not fail every solve. Each condition is
+  // tried first in a throw-away child process (run_isolated), so a segfault or a hang there only
+  // skips the condition; then probe(y) runs here. Throws the last error when none of
+  // 4 * wanted conditions works.
   template <class F>
   void probe_points(int wanted, F&& probe) const {
+    constexpr double kProbeLimitS = 10.0;  // per condition, in the child (a probe takes ms)
     int ok = 0;
     std::string error;
     for (const Vec& y : test_conditions(4 * wanted)) {
+      const IsolatedOutcome trial = run_isolated([&] { probe(y); }, kProbeLimitS);
+      if (!trial.ok) {
+        error = trial.what;
+        continue;
+      }
       try {
         probe(y);
         if (++ok == wanted) return;
