@@ -18,9 +18,10 @@
 namespace ds {
 
 struct IsolatedOutcome {
-  bool ok = false;  ///< the child ran f to its end without throwing
-  std::string
-      what;  ///< otherwise: "killed by signal 11", "threw: <message>", "timed out after 10 s"
+  /// The child ran f to its end without throwing.
+  bool ok = false;
+  /// Otherwise what happened: "killed by signal 11", "threw: <message>", "timed out after 10 s".
+  std::string what;
 };
 
 /// Runs f in a forked child process (Linux; elsewhere f runs in-process inside a try block) and
