@@ -40,6 +40,10 @@ IsolatedOutcome run_isolated(const std::function<void()>& f, double timeout_s) {
     ::close(fds[0]);
     ::prctl(PR_SET_PDEATHSIG, SIGKILL);
     if (::getppid() != parent) ::_exit(3);
+    // A crash here is an expected outcome: die of it at once and quietly, without the crash
+    // handlers the caller may have installed (a sanitizer's report and symbolization take
+    // seconds, the solve that needed this probe has its own time limit).
+    for (const int sig : {SIGSEGV, SIGBUS, SIGFPE, SIGILL, SIGABRT}) ::signal(sig, SIG_DFL);
     int code = 0;
     std::string message;
     try {

@@ -23,8 +23,8 @@ tally() {
 }
 
 # ---- dsrun run ----
-run=(--generator uniform --samples 48 --conditions 16 --seed 5 --hard-timeout 1 --jobs 2
-     --no-progress)
+run_base=(--generator uniform --samples 48 --conditions 16 --seed 5 --jobs 2 --no-progress)
+run=("${run_base[@]}" --hard-timeout 1)
 "$ds" --task "$tp/libtoy.so" --solver "$tp/libsolver_toy.so" "${run[@]}" -q --out "$work/ref" ||
   bad "clean run"
 check_run() {  # DIR EXPECTED_STATUS CAUSE_PATTERN (against $ref, default the toy solver's run)
@@ -87,10 +87,13 @@ grep -q "invalid status (42)" "$work/run-garbage/records.jsonl" &&
 # each in a throw-away child first and skips those (core/include/diffusolve/isolate.hpp). Not
 # Ipopt with hang: a hanging probe condition is skipped only after 10 s, past the 1 s cut-off.
 declare -A real=([ipopt]="throw nan segv" [slsqp]="throw nan segv")
+# A 10 s cut-off (none of these faults hangs): the sparsity probe's trials in child processes
+# must not push a good solve past it at sanitizer speed.
+run_real=("${run_base[@]}" --hard-timeout 10)
 for s in ipopt slsqp; do
-  "$ds" --task "$tp/libtoy.so" --solver $s "${run[@]}" -q --out "$work/ref-$s" || bad "clean $s run"
+  "$ds" --task "$tp/libtoy.so" --solver $s "${run_real[@]}" -q --out "$work/ref-$s" || bad "clean $s run"
   for f in ${real[$s]}; do
-    "$ds" --task "$tp/libfaulty_$f.so" --solver $s "${run[@]}" -q --out "$work/run-$s-$f" ||
+    "$ds" --task "$tp/libfaulty_$f.so" --solver $s "${run_real[@]}" -q --out "$work/run-$s-$f" ||
       bad "$s run with faulty task $f exited non-zero"
     ref=$work/ref-$s tally check_run "$work/run-$s-$f" "${want[$f]}" "${cause[$f]}" &&
       ok "run, $s, task $f: faulty solves recorded as ${want[$f]}, every other solve as clean" ||

@@ -27,6 +27,11 @@ TEST(Isolate, ReportsThrowsCrashesAndHangs) {
   out = ds::run_isolated([] { std::raise(SIGKILL); }, 10.0);
   EXPECT_FALSE(out.ok);
   EXPECT_EQ(out.what, "killed by signal 9");
+  // The child dies of its crash at once, not through a crash handler of the caller's (under the
+  // sanitizers: no report, no abort), so the signal is the crash's own.
+  out = ds::run_isolated([] { std::raise(SIGSEGV); }, 10.0);
+  EXPECT_FALSE(out.ok);
+  EXPECT_EQ(out.what, "killed by signal 11");
   out = ds::run_isolated([] { std::abort(); }, 10.0);
   EXPECT_FALSE(out.ok);
   EXPECT_EQ(out.what.rfind("killed by signal", 0), 0u) << out.what;
