@@ -25,6 +25,14 @@ if(DS_SANITIZE)
   endif()
   add_link_options(-fsanitize=${DS_SANITIZE})
 endif()
+# ds_uninstrumented_here(): sanitizer builds leave the calling directory's sources (the Jet-heavy
+# task numerics) uninstrumented: with the sanitizers GCC takes 8 to 15 minutes per such file. The
+# runtime still checks the framework code that calls them (scripts/sanitize.sh).
+macro(ds_uninstrumented_here)
+  if(DS_SANITIZE)
+    add_compile_options(-fno-sanitize=all)
+  endif()
+endmacro()
 set(DS_INSTALL_PLUGINDIR "plugins" CACHE STRING
     "Plugin directory, relative to the install prefix (dsrun --task plugins/libtwo_car.so works from the prefix)")
 

@@ -19,6 +19,5 @@ cmake --build "$BUILD_DIR" -j "${JOBS:-$(nproc)}"
 # and Ipopt, OpenMPI and LibTorch keep process-lifetime allocations; everything else is on.
 export ASAN_OPTIONS=detect_leaks=0:halt_on_error=1:abort_on_error=1:detect_stack_use_after_return=1
 export UBSAN_OPTIONS=halt_on_error=1:print_stacktrace=1
-export DS_TEST_SLOWDOWN=4  # the kill -9 loops wait this much longer between kills
 # shellcheck disable=SC2086
 ctest --test-dir "$BUILD_DIR" --output-on-failure -j2 ${CTEST_ARGS:-}

@@ -1,7 +1,2 @@
-# Sanitizer builds (DS_SANITIZE) leave these Jet-heavy numerical sources uninstrumented: with
-# the sanitizers GCC takes 8 to 15 minutes per file here (the runtime still checks the framework
-# code that calls them; scripts/sanitize.sh).
-if(DS_SANITIZE)
-  add_compile_options(-fno-sanitize=all)
-endif()
+ds_uninstrumented_here()  # sanitizer builds: see the top CMakeLists.txt
 diffusolve_add_plugin(quadrotor KIND task NAME quadrotor SOURCES quadrotor.cpp TORCH)

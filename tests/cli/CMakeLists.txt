@@ -1,5 +1,6 @@
 # End-to-end tests of the dsrun command line and of the installed package.
-# Sanitizer builds run 3-5x slower: every time limit is 4x there.
+# Sanitizer builds run 3-5x slower: every time limit is 4x there, and the kill -9 loops wait 4x
+# longer between kills (DS_TEST_SLOWDOWN, set on every test of this directory at the end).
 set(DS_TIMEOUT_FACTOR 1)
 if(DS_SANITIZE)
   set(DS_TIMEOUT_FACTOR 4)
@@ -45,3 +46,5 @@ set_tests_properties(Cli.FaultyPluginsRecordedOrRefused PROPERTIES TIMEOUT ${DS_
 add_test(NAME Cli.BadInputRefusedClearly
   COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/bad_input_test.sh ${CMAKE_BINARY_DIR} ${DS_DEBIAN_PYTHON})
 set_tests_properties(Cli.BadInputRefusedClearly PROPERTIES TIMEOUT ${DS_T600})
+get_property(ds_cli_tests DIRECTORY PROPERTY TESTS)
+set_tests_properties(${ds_cli_tests} PROPERTIES ENVIRONMENT DS_TEST_SLOWDOWN=${DS_TIMEOUT_FACTOR})

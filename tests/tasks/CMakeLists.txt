@@ -1,11 +1,6 @@
 # Task plugin tests. The conformance suite runs over every task plugin listed in
 # task_conformance.cpp (kTaskPlugins); add the new plugin's target to its add_dependencies().
-# Sanitizer builds (DS_SANITIZE) leave these Jet-heavy numerical sources uninstrumented: with
-# the sanitizers GCC takes 8 to 15 minutes per file here (the runtime still checks the framework
-# code that calls them; scripts/sanitize.sh).
-if(DS_SANITIZE)
-  add_compile_options(-fno-sanitize=all)
-endif()
+ds_uninstrumented_here()  # sanitizer builds: see the top CMakeLists.txt
 ds_add_test(task_conformance SOURCES task_conformance.cpp)
 add_dependencies(task_conformance two_car quadrotor cr3bp_task generator_uniform)
 
