@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Benchmark: every generator on every task with the paper's protocol (DESIGN.md section 5):
+# Benchmark: every generator on every task with the paper's protocol (docs/protocol.md):
 # raw-sample violation (Table 3: mean +- std, q25, median, raw feasible ratio) and, after
 # solving, the feasible-optimal ratio and time to solution (q25, speedup over uniform).
 #   TASKS (default "two_car quadrotor cr3bp")  GENERATORS (default "uniform optimal-uniform

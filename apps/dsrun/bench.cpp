@@ -181,8 +181,21 @@ struct Plugins {
   std::map<std::pair<std::string, std::string>, ds::PluginDescription> generator_info;
 };
 
+/// SHA-256 of a plugin binary, hashed once per path.
+const std::string& plugin_sha256(const std::string& path) {
+  static std::map<std::string, std::string> cache;
+  auto it = cache.find(path);
+  if (it == cache.end()) it = cache.emplace(path, ds::sha256_file(path)).first;
+  return it->second;
+}
+
+/// A cell's key: everything its records depend on. Besides the cell's coordinates and every
+/// plugin's options, the SHA-256 of the task, solver and generator binaries (so a resume never
+/// mixes records of different code) and the generator's provenance (its model or solution
+/// bank and that file's SHA-256).
 json cell_key_json(const BenchCell& c, const BenchTask& t, const ds::Solver& solver,
-                   const ds::Generator& gen, double feas_tol) {
+                   const ds::PluginDescription& solver_info, const ds::Generator& gen,
+                   const ds::PluginDescription& generator_info, double feas_tol) {
   json conds = json::array();
   for (const auto& y : t.conditions) conds.push_back(vec_json(y));
   return {{"task", c.task},
@@ -197,6 +210,10 @@ json cell_key_json(const BenchCell& c, const BenchTask& t, const ds::Solver& sol
           {"generator_options", options_json(gen.options())},
           {"generator_provenance", gen.provenance()},
           {"feas_tol", feas_tol},
+          {"binaries",
+           {{"task", plugin_sha256(t.info.path)},
+            {"solver", plugin_sha256(solver_info.path)},
+            {"generator", plugin_sha256(generator_info.path)}}},
           {"protocol", 1}};
 }
 
@@ -225,7 +242,9 @@ void finish_cell(Pending& p, int workers, double wall_s) {
   if (!p.part) throw ds::InvalidInput("--out: cannot write " + part);
   std::vector<ds::ExperimentRecord> mapped = std::move(p.plan.records);
   for (auto& r : mapped) r.condition = p.condition_map.at(static_cast<std::size_t>(r.condition));
-  ds::ExperimentSummary s = ds::summarise(mapped, p.task->conditions, p.req.distinct_tol);
+  const ds::VendiKernel kernel =
+      ds::vendi_kernel(p.task->task->lower_bounds(), p.task->task->upper_bounds());
+  ds::ExperimentSummary s = ds::summarise(mapped, p.task->conditions, p.req.distinct_tol, &kernel);
   s.wall_time_s = wall_s;
   ds::replace_file(part, c.dir + "/records.jsonl");
   json summary = {{"task", c.task},
@@ -256,8 +275,8 @@ void finish_cell(Pending& p, int workers, double wall_s) {
 /// Runs the cells of one task in one pool of worker processes: the next cell's solves start
 /// while the last ones of the previous cell are still running, so no core idles between cells.
 /// Each cell's records stream to its records.jsonl.part as they arrive.
-void run_group(std::vector<std::unique_ptr<Pending>>& group, int workers, double hard_timeout_s,
-               const std::function<void(const Pending&)>& on_done,
+void run_group(std::vector<std::unique_ptr<Pending>>& group, int workers, bool in_process,
+               double hard_timeout_s, const std::function<void(const Pending&)>& on_done,
                const std::function<void(int)>& on_result) {
   if (group.empty()) return;
   std::vector<ds::Job> jobs;
@@ -275,6 +294,7 @@ void run_group(std::vector<std::unique_ptr<Pending>>& group, int workers, double
   };
   ds::PoolOptions po;
   po.workers = workers;
+  po.in_process = in_process;  // --in-process: no worker processes at all (debugging)
   po.hard_timeout_s = hard_timeout_s;
   ds::WorkerPool pool(
       [&](const ds::Job& gj) {
@@ -329,15 +349,22 @@ void write_skipped(BenchCell& c, const std::string& why) {
 /// The oracle's reference optima of a task: the verified solutions of its uniform cells (the
 /// reference multi-start; every cell of the task when the sweep has no uniform row), copied
 /// line by line from their records.jsonl (so the file, and the oracle cells' keys, are the same
-/// whether the cells ran now or earlier).
-void write_oracle_reference(const std::string& out, const std::string& task,
+/// whether the cells ran now or earlier). The baseline solver settings' cells do not count:
+/// the reference is the same whatever baselines a sweep adds.
+void write_oracle_reference(const std::string& out, const BenchTask& t,
                             const std::vector<BenchCell>& cells) {
+  const std::string& task = t.name;
+  const auto main_solver = [&](const BenchCell& c) {
+    return std::find(t.solvers.begin(), t.solvers.end(), c.solver) != t.solvers.end();
+  };
   bool any_uniform = false;
   for (const auto& c : cells)
-    any_uniform = any_uniform || (c.task == task && c.generator == "uniform");
+    any_uniform = any_uniform || (c.task == task && c.generator == "uniform" && main_solver(c));
   std::string text;
   for (const auto& c : cells) {
-    if (c.task != task || c.generator == kOracle || !c.done || !c.skipped.empty()) continue;
+    if (c.task != task || c.generator == kOracle || !c.done || !c.skipped.empty() ||
+        !main_solver(c))
+      continue;
     if (any_uniform && c.generator != "uniform") continue;
     std::ifstream in(c.dir + "/records.jsonl");
     std::string line;
@@ -404,6 +431,27 @@ int cmd_bench(const Args& a, const std::string& command_line) {
         solver_targets.push_back(solver.get());
       }
     }
+    for (const auto& b : sweep.baseline_solvers) {
+      if (!b.applies_to(t.name)) continue;
+      if (std::find(t.solvers.begin(), t.solvers.end(), b.label) != t.solvers.end())
+        throw ds::InvalidInput("sweep baseline_solvers." + b.label + ": task '" + t.name +
+                               "' already runs a solver of that name; give the setting its own "
+                               "label");
+      ds::PluginDescription d;
+      auto solver = ds::load_solver(b.solver, &d);
+      for (const auto& [option, value] : b.options) {
+        try {
+          solver->set_option(option, value);
+        } catch (const ds::InvalidInput& e) {
+          throw ds::InvalidInput("sweep baseline_solvers." + b.label + ".options." + option + ": " +
+                                 e.what());
+        }
+      }
+      t.baseline_solvers.push_back(b.label);
+      pl.solvers[{t.name, b.label}] = solver;
+      pl.solver_info[b.label] = d;
+      solver_targets.push_back(solver.get());
+    }
     std::vector<std::string> gens = sweep.generators;
     if (sweep.oracle) gens.push_back(kOracle);
     for (const auto& g : gens) {
@@ -441,6 +489,17 @@ int cmd_bench(const Args& a, const std::string& command_line) {
 
   const int workers = a.in_process ? 1 : (sweep.jobs > 0 ? sweep.jobs : ds::available_cores());
   std::vector<BenchCell> cells;
+  const auto task_named = [&](const std::string& name) -> const BenchTask& {
+    for (const auto& t : tasks)
+      if (t.name == name) return t;
+    throw std::logic_error("bench: unknown task " + name);
+  };
+  const auto key_json_of = [&](const BenchCell& c) {
+    return cell_key_json(c, task_named(c.task), *pl.solvers.at({c.task, c.solver}),
+                         pl.solver_info.at(c.solver), *pl.generators.at({c.task, c.generator}),
+                         pl.generator_info.at({c.task, c.generator}), a.feas_tol);
+  };
+  const auto key_of = [&](const BenchCell& c) { return ds::sha256_hex(key_json_of(c).dump()); };
   for (const auto& t : tasks) {
     const double spec_limit = t.task->spec().protocol_time_limit;
     const double limit =
@@ -458,18 +517,26 @@ int cmd_bench(const Args& a, const std::string& command_line) {
           c.samples = sweep.samples_for(t.name);
           c.time_limit = limit;
           c.dir = cell_dir(out, c);
-          if (g != kOracle)
-            c.key = ds::sha256_hex(cell_key_json(c, t, *pl.solvers.at({t.name, s}),
-                                                 *pl.generators.at({t.name, g}), a.feas_tol)
-                                       .dump());
+          if (g != kOracle) c.key = key_of(c);
+          cells.push_back(std::move(c));
+        }
+    // The baseline solver settings: the uniform generator only, no oracle.
+    if (std::find(sweep.generators.begin(), sweep.generators.end(), "uniform") !=
+        sweep.generators.end())
+      for (const auto& s : t.baseline_solvers)
+        for (auto seed : sweep.seed_list()) {
+          BenchCell c;
+          c.task = t.name;
+          c.solver = s;
+          c.generator = "uniform";
+          c.seed = seed;
+          c.samples = sweep.samples_for(t.name);
+          c.time_limit = limit;
+          c.dir = cell_dir(out, c);
+          c.key = key_of(c);
           cells.push_back(std::move(c));
         }
   }
-  const auto task_of = [&](const std::string& name) -> const BenchTask& {
-    for (const auto& t : tasks)
-      if (t.name == name) return t;
-    throw std::logic_error("bench: unknown task " + name);
-  };
 
   std::size_t total = 0, base = 0;
   int resumed = 0, run_count = 0;
@@ -481,11 +548,12 @@ int cmd_bench(const Args& a, const std::string& command_line) {
     std::fprintf(
         stderr,
         "dsrun bench: %zu cells (%zu tasks, %zu generators%s, seeds %llu..%llu), sweep "
-        "%s, %d worker(s)%s, out %s\n",
+        "%s, %s%s, out %s\n",
         cells.size(), tasks.size(), sweep.generators.size(), sweep.oracle ? " + oracle" : "",
         static_cast<unsigned long long>(sweep.first_seed),
         static_cast<unsigned long long>(sweep.first_seed + sweep.seeds - 1), sweep.source.c_str(),
-        workers,
+        a.in_process ? "in process (no worker processes)"
+                     : (std::to_string(workers) + " worker(s)").c_str(),
         mpi.active ? (" per rank, " + std::to_string(mpi.size) + " MPI ranks").c_str() : "",
         out.c_str());
   ProgressBar bar(mpi.active ? "rank 0 bench" : "bench", show && !a.no_progress);
@@ -536,6 +604,7 @@ int cmd_bench(const Args& a, const std::string& command_line) {
         p->req.context.time_limit_s = c.time_limit;
         p->req.verify.constraint_tol = a.feas_tol;
         p->req.pool.workers = workers;
+        p->req.pool.in_process = a.in_process;
         p->req.pool.hard_timeout_s = hard_timeout(a, c.time_limit);
         hard = std::max(hard, p->req.pool.hard_timeout_s);
         Prepared prepared(gen);  // the model was loaded once, up front
@@ -551,7 +620,7 @@ int cmd_bench(const Args& a, const std::string& command_line) {
                      hard > 0 ? (", hard cut-off " + fmt_seconds(hard)).c_str() : "");
       }
       run_group(
-          group, workers, hard,
+          group, workers, a.in_process, hard,
           [&](const Pending& p) {
             ++run_count;
             if (!show) return;
@@ -596,7 +665,7 @@ int cmd_bench(const Args& a, const std::string& command_line) {
       // Every rank's cells of phase 1 are on disk: read the ones rank 0 did not run.
       for (auto& c : cells)
         if (c.generator != kOracle && !c.done) load_done_cell(c);
-      for (const auto& t : tasks) write_oracle_reference(out, t.name, cells);
+      for (const auto& t : tasks) write_oracle_reference(out, t, cells);
     }
     mpi_barrier(mpi);
     // Every rank (and the report) needs the oracle cells' conditions, sizes and keys; each
@@ -612,7 +681,7 @@ int cmd_bench(const Args& a, const std::string& command_line) {
     for (std::size_t i = 0; i < cells.size(); ++i) {
       BenchCell& c = cells[i];
       if (c.generator != kOracle) continue;
-      const BenchTask& t = task_of(c.task);
+      const BenchTask& t = task_named(c.task);
       const auto& [covered, ref_sha] = refs.at(c.task);
       oracle_map[i].assign(covered.begin(), covered.end());
       const int nc = static_cast<int>(t.conditions.size());
@@ -624,8 +693,7 @@ int cmd_bench(const Args& a, const std::string& command_line) {
       for (int ci : covered) c.samples += per / nc + (ci < per % nc ? 1 : 0);
       if (static_cast<int>(i % static_cast<std::size_t>(mpi.size)) == mpi.rank)
         total += static_cast<std::size_t>(c.samples);
-      json kj = cell_key_json(c, t, *pl.solvers.at({c.task, c.solver}),
-                              *pl.generators.at({c.task, c.generator}), a.feas_tol);
+      json kj = key_json_of(c);
       kj["reference_sha256"] = ref_sha;
       kj["covered_conditions"] = oracle_map[i];
       c.key = ds::sha256_hex(kj.dump());

@@ -35,6 +35,8 @@ struct BenchTask {
   ds::PluginDescription info;
   std::vector<ds::Vec> conditions;   ///< the task's protocol test conditions
   std::vector<std::string> solvers;  ///< resolved ("protocol" -> the task's solver)
+  /// Labels of the sweep's baseline_solvers for this task (run with the uniform generator only).
+  std::vector<std::string> baseline_solvers;
 };
 
 struct ReportInput {

@@ -92,9 +92,12 @@ struct Row {
   int seeds = 0, samples = 0, successes = 0;
   std::string skipped;
   ds::ExperimentSummary pooled;
+  std::vector<std::uint64_t> seed_ids;  ///< the seed of each per-seed value below
   std::vector<double> ratio_s, q25_s, median_s, mean_s, vendi_samples_s, vendi_solutions_s,
-      vraw_mean_s, speedup_s;
-  double speedup = kNaN;
+      vraw_mean_s, speedup_s, speedup_best_s;
+  double speedup = kNaN;      ///< pooled: uniform's pooled q25 / this row's pooled q25
+  bool baseline = false;      ///< a baseline solver setting (uniform only)
+  std::string best_uniform;   ///< the solver setting of the best-configured uniform
   std::vector<double> times;  ///< time to solution of every success (pooled)
   std::vector<const ds::ExperimentRecord*> records;
   double wall_s = 0;  ///< sum of the cells' wall times
@@ -112,6 +115,11 @@ const json* paper_value(const json& paper, const char* table, const std::string&
       !paper[table][task].contains(method))
     return nullptr;
   return &paper[table][task][method];
+}
+
+/// A method's name in the tables: the oracle is labelled as the bound it is.
+std::string method_label(const std::string& m) {
+  return m == kOracle ? "oracle (bound)" : m;
 }
 
 struct Figures {
@@ -174,11 +182,16 @@ void write_report(const ReportInput& in) {
   std::map<std::string, const BenchTask*> task_by_name;
   for (const auto& t : in.tasks) task_by_name[t.name] = &t;
   int missing_cells = 0;
-  for (const auto& t : in.tasks)
-    for (const auto& s : t.solvers)
+  for (const auto& t : in.tasks) {
+    const ds::VendiKernel kernel = ds::vendi_kernel(t.task->lower_bounds(), t.task->upper_bounds());
+    std::vector<std::pair<std::string, bool>> settings;  // (solver, is a baseline setting)
+    for (const auto& s : t.solvers) settings.emplace_back(s, false);
+    for (const auto& s : t.baseline_solvers) settings.emplace_back(s, true);
+    for (const auto& [s, is_baseline] : settings)
       for (const auto& m : methods) {
+        if (is_baseline && m != "uniform") continue;
         Row r;
-        r.task = t.name, r.solver = s, r.method = m;
+        r.task = t.name, r.solver = s, r.method = m, r.baseline = is_baseline;
         std::vector<ds::ExperimentRecord> pooled;
         for (const auto& c : in.cells) {
           if (c.task != t.name || c.solver != s || c.generator != m) continue;
@@ -191,8 +204,9 @@ void write_report(const ReportInput& in) {
             continue;
           }
           ++r.seeds;
+          r.seed_ids.push_back(c.seed);
           r.wall_s += c.summary.value("wall_time_s", 0.0);
-          const ds::ExperimentSummary cs = ds::summarise(c.records, t.conditions, 1e-3);
+          const ds::ExperimentSummary cs = ds::summarise(c.records, t.conditions, 1e-3, &kernel);
           r.ratio_s.push_back(cs.feasible_optimal_ratio);
           r.q25_s.push_back(cs.time_s.count ? cs.time_s.q25 : kNaN);
           r.median_s.push_back(cs.time_s.count ? cs.time_s.median : kNaN);
@@ -206,19 +220,40 @@ void write_report(const ReportInput& in) {
             if (rec.success) r.times.push_back(rec.sample_time_s + rec.job.result.wall_time_s);
           }
         }
-        r.pooled = ds::summarise(pooled, t.conditions, 1e-3);
+        r.pooled = ds::summarise(pooled, t.conditions, 1e-3, &kernel);
         r.samples = r.pooled.samples;
         r.successes = r.pooled.successes;
         rows.push_back(std::move(r));
       }
-  // Speedup of each method's q25 over uniform's (same task and solver; per seed for the CI).
+  }
+  // Speedup of each method's q25 over uniform's, per seed (seed k against seed k: the same
+  // conditions): (a) at the same task and solver setting; (b) against the best-configured
+  // uniform, the uniform row of the task with the lowest mean-over-seeds q25 over every solver
+  // setting the sweep ran (its baseline settings included).
+  const auto per_seed_speedups = [](const Row& u, const Row& r) {
+    std::vector<double> ratios;
+    for (std::size_t k = 0; k < r.seed_ids.size(); ++k)
+      for (std::size_t j = 0; j < u.seed_ids.size(); ++j)
+        if (u.seed_ids[j] == r.seed_ids[k]) ratios.push_back(u.q25_s[j] / r.q25_s[k]);
+    return ratios;
+  };
+  std::map<std::string, const Row*> best_uniform;
+  for (const auto& u : rows) {
+    if (u.method != "uniform" || !u.skipped.empty() || !std::isfinite(ci_of(u.q25_s).mean))
+      continue;
+    const Row*& b = best_uniform[u.task];
+    if (b == nullptr || ci_of(u.q25_s).mean < ci_of(b->q25_s).mean) b = &u;
+  }
   for (auto& r : rows) {
     for (const auto& u : rows) {
       if (u.task != r.task || u.solver != r.solver || u.method != "uniform") continue;
       if (u.pooled.time_s.count && r.pooled.time_s.count)
         r.speedup = u.pooled.time_s.q25 / r.pooled.time_s.q25;
-      for (std::size_t k = 0; k < std::min(u.q25_s.size(), r.q25_s.size()); ++k)
-        r.speedup_s.push_back(u.q25_s[k] / r.q25_s[k]);
+      r.speedup_s = per_seed_speedups(u, r);
+    }
+    if (const auto it = best_uniform.find(r.task); it != best_uniform.end()) {
+      r.best_uniform = it->second->solver;
+      r.speedup_best_s = per_seed_speedups(*it->second, r);
     }
   }
 
@@ -292,21 +327,70 @@ void write_report(const ReportInput& in) {
      << " cells run, " << in.cells_resumed << " found done";
   if (missing_cells > 0) md << ", **" << missing_cells << " missing** (rerun to complete)";
   md << ".\n"
-     << "- **Protocol** (DESIGN.md section 5): a solve counts when the solver reports convergence "
+     << "- **Protocol** (docs/protocol.md): a solve counts when the solver reports convergence "
         "AND core's independent check passes (max violation <= "
      << fmt(prov.value("feas_tol", 1e-5))
      << ", bounds respected). Time to solution = the "
-        "generator's time per guess + the solve's wall time, over the successful solves. The "
-        "oracle starts from verified optima of the same condition found by the uniform cells "
-        "(the reference multi-start): the practical lower bound of any generator.\n"
-     << "- **Confidence intervals**: ± is the 95% Student-t interval of the mean over seeds "
-        "(per-seed values); pooled figures are over all seeds' guesses.\n\n";
+        "generator's time per guess + the solve's wall time, over the successful solves.\n"
+     << "- **The oracle is a bound, not a method**: it restarts the solver from verified optima "
+        "of the same condition found by the uniform cells, so its ratio (100%) and its speedup "
+        "are guaranteed by construction. It shows how far any generator could go; it is kept "
+        "out of the headline.\n"
+     << "- **Estimator**: ratio, q25, median, speedups and Vendi are the mean over seeds of the "
+        "per-seed value, ± the 95% Student-t half-width of those per-seed values (seed k of a "
+        "method against seed k of uniform for speedups: the same conditions). \"ok / guesses\", "
+        "mean ± std and best J are pooled over all seeds' guesses.\n"
+     << "- **Speedups**: *same settings* divides uniform's q25 at the same solver setting by the "
+        "method's; *vs best uniform* divides the best-configured uniform's q25 (the lowest over "
+        "every solver setting the sweep ran for the task, its baseline settings included) by "
+        "the method's.\n"
+     << "- **Vendi**: kernel exp(-||(x - x') ./ range|| / h) on x normalised by the task's box, "
+        "h = sqrt(n / 6) (the RMS distance of two uniform points of the unit n-cube; ";
+  for (const auto& t : in.tasks)
+    md << t.name << " " << fmt(std::sqrt(t.task->num_variables() / 6.0), "%.3g") << ", ";
+  md << "fixed per task), per condition, averaged over conditions; at most the guesses per "
+        "condition (uniform guesses score about 7 of 10).\n";
+  {
+    bool dirty = false;
+    for (const auto& r : revs) dirty = dirty || r.find("dirty") != std::string::npos || r == "?";
+    const std::string now = prov.value("git_revision", std::string("?"));
+    if (dirty || now.find("dirty") != std::string::npos)
+      md << "- **Not a clean revision**: some cells or this report were computed from a working "
+            "tree with uncommitted changes (revisions above); do not ship this report.\n";
+  }
+  md << "\n";
+
+  // ---- Headline: the methods (no oracle) at each task's first solver setting, the speedup
+  // against the best-configured uniform first.
+  md << "## Headline\n\n"
+     << "Per task at its first solver setting; mean over seeds ± 95% t-interval. The speedup "
+        "that counts is the one against the best-configured uniform (uniform at its fastest "
+        "solver setting of this sweep, named in brackets); the oracle, a bound, is in Table 2."
+        "\n\n| task | solver | method | feasible-optimal (%) | q25 [s] | speedup vs best "
+        "uniform | speedup, same settings | raw V mean |\n|---|---|---|---|---|---|---|---|\n";
+  for (const auto& t : in.tasks) {
+    if (t.solvers.empty()) continue;
+    for (const auto& r : rows) {
+      if (r.task != t.name || r.solver != t.solvers.front() || r.method == kOracle ||
+          !r.skipped.empty())
+        continue;
+      const Ci c = ci_of(r.ratio_s), q = ci_of(r.q25_s), sp = ci_of(r.speedup_s),
+               spb = ci_of(r.speedup_best_s);
+      md << "| " << r.task << " | " << r.solver << " | " << r.method << " | "
+         << pm(100 * c.mean, 100 * c.half, "%.1f") << " | " << pm(q.mean, q.half) << " | "
+         << (r.best_uniform.empty() ? "—"
+                                    : pm(spb.mean, spb.half, "%.3g") + " (" + r.best_uniform + ")")
+         << " | " << (r.method == "uniform" ? "1" : pm(sp.mean, sp.half, "%.3g")) << " | "
+         << (r.pooled.violation_raw.count ? fmt(r.pooled.violation_raw.mean) : "—") << " |\n";
+    }
+  }
+  md << "\n";
 
   // ---- Table 1
   std::ostringstream t1csv;
   t1csv << "task,solver,method,seeds,samples,successes,ratio,ratio_ci95,paper_ratio\n";
   md << "## Table 1: feasible-optimal ratio (%)\n\n" << stamp << "\n\n| task | solver |";
-  for (const auto& m : methods) md << " " << m << " |";
+  for (const auto& m : methods) md << " " << method_label(m) << " |";
   md << "\n|---|---|";
   for (std::size_t i = 0; i < methods.size(); ++i) md << "---|";
   md << "\n";
@@ -317,7 +401,8 @@ void write_report(const ReportInput& in) {
         if (r.task != t.name || r.solver != s) continue;
         const Ci c = ci_of(r.ratio_s);
         const double ratio = r.samples ? 100.0 * r.successes / r.samples : kNaN;
-        md << " " << (r.skipped.empty() ? pm(ratio, 100 * c.half, "%.1f") : "skipped") << " |";
+        md << " " << (r.skipped.empty() ? pm(100 * c.mean, 100 * c.half, "%.1f") : "skipped")
+           << " |";
         const json* p = paper_value(paper, "table1_ratio_percent", t.name, r.method);
         t1csv << r.task << ',' << r.solver << ',' << r.method << ',' << r.seeds << ',' << r.samples
               << ',' << r.successes << ',' << csv_num(ratio / 100) << ',' << csv_num(c.half) << ','
@@ -343,35 +428,47 @@ void write_report(const ReportInput& in) {
            "time_q25_ci95_s,time_median_s,time_median_ci95_s,speedup_q25,speedup_ci95,"
            "vendi_samples,vendi_samples_ci95,vendi_solutions,vendi_solutions_ci95,"
            "best_objective,median_iterations,wall_time_s,paper_time_mean_s,paper_time_q25_s,"
-           "paper_time_median_s,paper_speedup_q25,paper_vendi\n";
+           "paper_time_median_s,paper_speedup_q25,paper_vendi,time_q25_mean_s,"
+           "time_median_mean_s,speedup_q25_mean,speedup_vs_best_uniform,"
+           "speedup_vs_best_uniform_ci95,best_uniform_solver,baseline_setting\n";
   md << "## Table 2: time to solution (sampling + solving) and diversity\n\n"
      << stamp
-     << " Speedup = uniform's q25 / the method's q25 (same task and solver). Vendi: the mean over "
-        "conditions of the Vendi score (kernel exp(-||x - x'||)) of the raw samples and of the "
-        "distinct verified solutions of one seed, averaged over seeds.\n\n"
+     << " q25, median, speedups and Vendi: mean over seeds ± 95% t-interval of the per-seed "
+        "values; ok / guesses, mean ± std and best J: pooled. Speedup (q25), same settings: "
+        "uniform's q25 at the same solver setting / the method's; vs best uniform: the "
+        "best-configured uniform's q25 (named in the column) / the method's. Rows marked "
+        "*baseline* are solver settings the sweep runs for uniform only. Vendi: the protocol's "
+        "kernel on range-normalised x (see above), of the raw samples and of the distinct "
+        "verified solutions of one seed. The oracle is a bound (see above).\n\n"
      << "| task | solver | method | ok / guesses | mean ± std [s] | q25 [s] | median [s] | "
-        "speedup (q25) | Vendi samples | Vendi solutions | best J | paper q25 [s] | paper "
-        "speedup | paper Vendi |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n";
+        "speedup, same settings | speedup vs best uniform | Vendi samples | Vendi solutions | "
+        "best J | paper q25 [s] | paper speedup | paper Vendi |\n"
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n";
   json rows_json = json::array();
   for (const auto& r : rows) {
     const ds::Stats& ts = r.pooled.time_s;
     const Ci q = ci_of(r.q25_s), med = ci_of(r.median_s), sp = ci_of(r.speedup_s),
-             vs = ci_of(r.vendi_samples_s), vsol = ci_of(r.vendi_solutions_s);
+             spb = ci_of(r.speedup_best_s), vs = ci_of(r.vendi_samples_s),
+             vsol = ci_of(r.vendi_solutions_s);
+    const std::string solver_cell = r.baseline ? r.solver + " *baseline*" : r.solver;
     const json* p = paper_value(paper, "table2_time_s", r.task, r.method);
     const json* pu = paper_value(paper, "table2_time_s", r.task, "uniform");
     const double p_speed = p && pu ? (*pu)["q25"].get<double>() / (*p)["q25"].get<double>() : kNaN;
     if (!r.skipped.empty()) {
-      md << "| " << r.task << " | " << r.solver << " | " << r.method << " | skipped: " << r.skipped
-         << " |||||||||||\n";
+      md << "| " << r.task << " | " << solver_cell << " | " << method_label(r.method)
+         << " | skipped: " << r.skipped << " ||||||||||||\n";
     } else {
-      md << "| " << r.task << " | " << r.solver << " | " << r.method << " | " << r.successes
-         << " / " << r.samples << " | "
+      md << "| " << r.task << " | " << solver_cell << " | " << method_label(r.method) << " | "
+         << r.successes << " / " << r.samples << " | "
          << (ts.count ? fmt(ts.mean) + " ± " + fmt(ts.std, "%.3g") : "—") << " | "
-         << (ts.count ? pm(ts.q25, q.half) : "—") << " | "
-         << (ts.count ? pm(ts.median, med.half) : "—") << " | "
-         << (r.method == "uniform" ? "1" : pm(r.speedup, sp.half, "%.3g")) << " | "
-         << pm(vs.mean, vs.half, "%.3g") << " | " << pm(vsol.mean, vsol.half, "%.3g") << " | "
-         << fmt(r.pooled.best_objective, "%.6g") << " | "
+         << (ts.count ? pm(q.mean, q.half) : "—") << " | "
+         << (ts.count ? pm(med.mean, med.half) : "—") << " | "
+         << (r.method == "uniform" ? "1" : pm(sp.mean, sp.half, "%.3g")) << " | "
+         << (r.best_uniform.empty()
+                 ? "—"
+                 : pm(spb.mean, spb.half, "%.3g") + " (vs " + r.best_uniform + ")")
+         << " | " << pm(vs.mean, vs.half, "%.3g") << " | " << pm(vsol.mean, vsol.half, "%.3g")
+         << " | " << fmt(r.pooled.best_objective, "%.6g") << " | "
          << (p ? fmt((*p)["q25"].get<double>()) : "") << " | " << (p ? fmt(p_speed, "%.3g") : "")
          << " | " << (p ? fmt((*p)["vendi"].get<double>(), "%.0f") : "") << " |\n";
     }
@@ -386,7 +483,9 @@ void write_report(const ReportInput& in) {
           << csv_num(r.wall_s) << ',' << (p ? csv_num((*p)["mean"].get<double>()) : "") << ','
           << (p ? csv_num((*p)["q25"].get<double>()) : "") << ','
           << (p ? csv_num((*p)["median"].get<double>()) : "") << ',' << csv_num(p_speed) << ','
-          << (p ? csv_num((*p)["vendi"].get<double>()) : "") << '\n';
+          << (p ? csv_num((*p)["vendi"].get<double>()) : "") << ',' << csv_num(q.mean) << ','
+          << csv_num(med.mean) << ',' << csv_num(sp.mean) << ',' << csv_num(spb.mean) << ','
+          << csv_num(spb.half) << ',' << r.best_uniform << ',' << (r.baseline ? 1 : 0) << '\n';
     rows_json.push_back(
         {{"task", r.task},
          {"solver", r.solver},
@@ -402,6 +501,14 @@ void write_report(const ReportInput& in) {
          {"time_median_ci95_s", jnum(med.half)},
          {"speedup_q25", jnum(r.speedup)},
          {"speedup_q25_ci95", jnum(sp.half)},
+         {"speedup_q25_mean", jnum(sp.mean)},
+         {"speedup_vs_best_uniform", jnum(spb.mean)},
+         {"speedup_vs_best_uniform_ci95", jnum(spb.half)},
+         {"best_uniform_solver", r.best_uniform},
+         {"baseline_setting", r.baseline},
+         {"time_q25_mean_s", jnum(q.mean)},
+         {"time_median_mean_s", jnum(med.mean)},
+         {"is_bound", r.method == kOracle},
          {"vendi_samples", jnum(vs.mean)},
          {"vendi_samples_ci95", jnum(vs.half)},
          {"vendi_solutions", jnum(vsol.mean)},
@@ -418,7 +525,8 @@ void write_report(const ReportInput& in) {
           {{"feasible_optimal_ratio", r.ratio_s},
            {"time_q25_s", r.q25_s},
            {"time_median_s", r.median_s},
-           {"speedup_q25", r.speedup_s}}},
+           {"speedup_q25", r.speedup_s},
+           {"speedup_vs_best_uniform", r.speedup_best_s}}},
          {"paper", p ? *p : json(nullptr)}});
   }
   md << "\n";
@@ -501,16 +609,17 @@ void write_report(const ReportInput& in) {
   if (paper.contains("targets")) {
     const json& tg = paper["targets"];
     md << "## Against the targets\n\nTargets: " << tg.value("source", std::string()) << ".\n\n"
-       << "| task | solver | method | ratio | target | speedup (q25) | target |\n"
+       << "| task | solver | method | ratio | target | speedup (q25, same settings) | target |\n"
        << "|---|---|---|---|---|---|---|\n";
     for (const auto& r : rows) {
       if ((r.method != "dm" && r.method != "cdm") || !r.skipped.empty()) continue;
       const double ratio = r.samples ? double(r.successes) / r.samples : kNaN;
+      const double speedup = ci_of(r.speedup_s).mean;
       const double rt = tg["ratio"].value(r.task, kNaN), st = tg["speedup"].value(r.task, kNaN);
       md << "| " << r.task << " | " << r.solver << " | " << r.method << " | "
          << fmt(100 * ratio, "%.1f") << "% | >= " << fmt(100 * rt, "%.0f") << "% "
-         << (ratio >= rt - 1e-12 ? "met" : "missed") << " | " << fmt(r.speedup, "%.3g")
-         << "x | >= " << fmt(st, "%.0f") << "x " << (r.speedup >= st ? "met" : "missed") << " |\n";
+         << (ratio >= rt - 1e-12 ? "met" : "missed") << " | " << fmt(speedup, "%.3g")
+         << "x | >= " << fmt(st, "%.0f") << "x " << (speedup >= st ? "met" : "missed") << " |\n";
     }
     md << "\n";
   }
@@ -736,9 +845,8 @@ void write_report(const ReportInput& in) {
      << "- **Vendi score**: the paper's values (hundreds to 6000) are not on the scale of ours "
         "(the mean over conditions of one seed's Vendi score, at most the guesses per "
         "condition); compare the order of the methods, not the values.\n"
-     << "- **Models and data**: our shipped models are small MLP denoisers (about 1 M "
-        "parameters) trained on CPU on the shipped solution banks (data/README.md), far fewer "
-        "optima than the paper's datasets (cr3bp: about 12 per thrust against 25k).\n\n";
+     << "- **Models and data**: the generators' models and solution banks are named with their "
+        "SHA-256 above; data/README.md gives their sizes, training sets and training times.\n\n";
 
   // ---- Provenance
   md << "## Provenance\n\n```json\n"

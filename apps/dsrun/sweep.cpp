@@ -1,5 +1,6 @@
 #include "sweep.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <fstream>
 #include <set>
@@ -15,6 +16,10 @@
 using nlohmann::json;
 
 namespace dsrun {
+
+bool BaselineSolver::applies_to(const std::string& task) const {
+  return tasks.empty() || std::find(tasks.begin(), tasks.end(), task) != tasks.end();
+}
 
 int Sweep::samples_for(const std::string& task) const {
   const auto it = task_samples.find(task);
@@ -36,6 +41,9 @@ json Sweep::to_json() const {
   json per_task = json::object();
   for (const auto& [t, n] : task_samples) per_task[t]["samples"] = n;
   for (const auto& [t, l] : task_time_limit) per_task[t]["time_limit"] = l;
+  json baselines = json::object();
+  for (const auto& b : baseline_solvers)
+    baselines[b.label] = {{"solver", b.solver}, {"tasks", b.tasks}, {"options", b.options}};
   return {{"source", source},
           {"tasks", tasks},
           {"generators", generators},
@@ -49,7 +57,8 @@ json Sweep::to_json() const {
           {"per_task", per_task},
           {"task_options", task_options},
           {"solver_options", solver_options},
-          {"generator_options", generator_options}};
+          {"generator_options", generator_options},
+          {"baseline_solvers", baselines}};
 }
 
 namespace {
@@ -141,9 +150,9 @@ json toml_node_to_json(const toml::node& n) {
 Sweep parse_sweep_json(const json& doc, const std::string& source) {
   if (!doc.is_object()) throw ds::InvalidInput("sweep " + source + ": expected a table of keys");
   static const std::set<std::string> known{
-      "tasks",        "generators",     "solvers",           "samples",      "seeds",
-      "first_seed",   "oracle",         "time_limit",        "jobs",         "per_task",
-      "task_options", "solver_options", "generator_options", "sweep_version"};
+      "tasks",        "generators",     "solvers",           "samples",       "seeds",
+      "first_seed",   "oracle",         "time_limit",        "jobs",          "per_task",
+      "task_options", "solver_options", "generator_options", "sweep_version", "baseline_solvers"};
   Sweep s;
   s.source = source;
   for (const auto& [key, v] : doc.items()) {
@@ -191,6 +200,39 @@ Sweep parse_sweep_json(const json& doc, const std::string& source) {
     if (key == "task_options") s.task_options = options(v, source, key);
     if (key == "solver_options") s.solver_options = options(v, source, key);
     if (key == "generator_options") s.generator_options = options(v, source, key);
+    if (key == "baseline_solvers") {
+      if (!v.is_object()) bad(source, key, "must be a table of LABEL -> {solver, tasks, options}");
+      for (const auto& [label, b] : v.items()) {
+        const std::string k = key + "." + label;
+        if (!b.is_object()) bad(source, k, "must be a table with solver, tasks and options");
+        BaselineSolver bs;
+        bs.label = label;
+        for (const auto& [bk, bv] : b.items()) {
+          if (bk == "solver") {
+            if (!bv.is_string() || bv.get<std::string>().empty())
+              bad(source, k + ".solver", "must be a solver plugin name, got " + bv.dump());
+            bs.solver = bv.get<std::string>();
+          } else if (bk == "tasks") {
+            bs.tasks = names(bv, source, k + ".tasks");
+          } else if (bk == "options") {
+            bs.options = options(json{{label, bv}}, source, key)[label];
+          } else {
+            bad(source, k + "." + bk,
+                "is not a baseline-solver key (expected solver, tasks, options)");
+          }
+        }
+        if (bs.solver.empty()) bad(source, k, "needs a 'solver' (a solver plugin name)");
+        s.baseline_solvers.push_back(std::move(bs));
+      }
+    }
+  }
+  for (const auto& b : s.baseline_solvers) {
+    if (b.label == "protocol" ||
+        std::find(s.solvers.begin(), s.solvers.end(), b.label) != s.solvers.end())
+      bad(source, "baseline_solvers." + b.label,
+          "uses the name of a solver the sweep already runs: give the setting its own label");
+    if (b.label.find('/') != std::string::npos)
+      bad(source, "baseline_solvers." + b.label, "is a label, it must not contain '/'");
   }
   for (const auto& g : s.generators)
     if (g == kOracle)

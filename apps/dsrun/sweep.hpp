@@ -17,8 +17,15 @@
 //     "per_task": {"cr3bp": {"samples": 10, "time_limit": 60}},
 //     "task_options": {"cr3bp": {"fixed_steps": 0}},
 //     "solver_options": {"ipopt": {"hessian_approximation": "exact"}},
-//     "generator_options": {"dm": {"sampler": "ddim", "steps": 50}}
+//     "generator_options": {"dm": {"sampler": "ddim", "steps": 50}},
+//     "baseline_solvers": {"ipopt-lbfgs": {"solver": "ipopt", "tasks": ["two_car"],
+//                          "options": {"hessian_approximation": "limited-memory"}}}
 //   }
+// baseline_solvers: further solver settings (LABEL -> a solver plugin with its own options; the
+// sweep's solver_options do not apply to them) under which the uniform generator alone also
+// runs, so that the report can divide by the best-configured uniform: the lowest uniform q25
+// over every solver setting the sweep runs for a task. "tasks" (optional) limits a setting to
+// some tasks.
 // Unknown keys, wrong types and out-of-range values are refused with a message naming the file
 // and the key.
 #pragma once
@@ -34,6 +41,15 @@ namespace dsrun {
 /// NAME -> VALUE option assignments per plugin name.
 using OptionTable = std::map<std::string, std::map<std::string, std::string>>;
 
+/// A solver setting run with the uniform generator only (see baseline_solvers above).
+struct BaselineSolver {
+  std::string label;                           ///< cell and report name, e.g. "ipopt-lbfgs"
+  std::string solver;                          ///< plugin name or path
+  std::vector<std::string> tasks;              ///< empty: every task of the sweep
+  std::map<std::string, std::string> options;  ///< its options (the plugin's defaults otherwise)
+  bool applies_to(const std::string& task) const;
+};
+
 struct Sweep {
   std::string source = "built-in";  ///< the file it came from (provenance)
   std::vector<std::string> tasks{"two_car", "quadrotor", "cr3bp"};
@@ -48,6 +64,7 @@ struct Sweep {
   std::map<std::string, int> task_samples;        ///< per_task.<task>.samples
   std::map<std::string, double> task_time_limit;  ///< per_task.<task>.time_limit
   OptionTable task_options, solver_options, generator_options;
+  std::vector<BaselineSolver> baseline_solvers;
 
   int samples_for(const std::string& task) const;
   /// < 0: the task's protocol limit.

@@ -86,14 +86,18 @@ ExperimentResult run_experiment(const Task& task, Generator& generator, const So
     if (on_record) on_record(rec);
     if (progress) progress(done, plan.jobs.size(), successes);
   });
-  out.summary = summarise(out.records, req.conditions, req.distinct_tol);
+  const VendiKernel kernel = vendi_kernel(task.lower_bounds(), task.upper_bounds());
+  out.summary = summarise(out.records, req.conditions, req.distinct_tol, &kernel);
   out.summary.wall_time_s =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start).count();
   return out;
 }
 
 ExperimentSummary summarise(const std::vector<ExperimentRecord>& records,
-                            const std::vector<Vec>& conditions, double distinct_tol) {
+                            const std::vector<Vec>& conditions, double distinct_tol,
+                            const VendiKernel* kernel) {
+  const VendiKernel unit;
+  const VendiKernel& vk = kernel ? *kernel : unit;
   ExperimentSummary s;
   const double nan = std::numeric_limits<double>::quiet_NaN();
   s.samples = static_cast<int>(records.size());
@@ -171,7 +175,7 @@ ExperimentSummary summarise(const std::vector<ExperimentRecord>& records,
       }
     }
     cs.successes = static_cast<int>(sols.size());
-    cs.vendi_samples = vendi_score(samples);
+    cs.vendi_samples = vendi_score(samples, vk);
     vs_sum += cs.vendi_samples;
     ++vs_n;
     if (!sols.empty()) {
@@ -180,7 +184,7 @@ ExperimentSummary summarise(const std::vector<ExperimentRecord>& records,
         sm.row(static_cast<Eigen::Index>(i)) = sols[i].transpose();
       const Mat distinct = distinct_rows(sm, distinct_tol);
       cs.distinct_solutions = static_cast<int>(distinct.rows());
-      cs.vendi_solutions = vendi_score(distinct);
+      cs.vendi_solutions = vendi_score(distinct, vk);
       vsol_sum += cs.vendi_solutions;
       ++vsol_n;
     }

@@ -36,14 +36,29 @@ Stats describe(std::vector<double> values) {
 }
 
 double vendi_score(const Mat& points) {
+  return vendi_score(points, VendiKernel{});
+}
+
+VendiKernel vendi_kernel(const Vec& lower, const Vec& upper) {
+  VendiKernel k;
+  k.inverse_range = (upper - lower).cwiseMax(1e-300).cwiseInverse();
+  k.bandwidth = std::sqrt(std::max<double>(static_cast<double>(lower.size()), 1.0) / 6.0);
+  return k;
+}
+
+double vendi_score(const Mat& points, const VendiKernel& kernel) {
   const Eigen::Index n = points.rows();
   if (n == 0) return 0.0;
+  const bool scaled = kernel.inverse_range.size() == points.cols();
   Mat k(n, n);
   for (Eigen::Index i = 0; i < n; ++i) {
     k(i, i) = 1.0;
     for (Eigen::Index j = 0; j < i; ++j) {
-      const double d = (points.row(i) - points.row(j)).norm();
-      k(i, j) = k(j, i) = std::exp(-d);
+      const double d = scaled ? (points.row(i) - points.row(j))
+                                    .cwiseProduct(kernel.inverse_range.transpose())
+                                    .norm()
+                              : (points.row(i) - points.row(j)).norm();
+      k(i, j) = k(j, i) = std::exp(-d / kernel.bandwidth);
     }
   }
   k /= static_cast<double>(n);

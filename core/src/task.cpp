@@ -87,4 +87,30 @@ void check_point(const Task& task, const Vec& x, const std::string& what) {
       throw InvalidInput(what + " entry " + std::to_string(i) + " is not finite");
 }
 
+void check_sequence_layout(const TaskSpec& spec) {
+  if (spec.sequence_steps <= 0) return;
+  const std::string who = "task '" + spec.name + "': sequence layout (offset " +
+                          std::to_string(spec.sequence_offset) + ", steps " +
+                          std::to_string(spec.sequence_steps) + ", width " +
+                          std::to_string(spec.sequence_width) + ", step stride " +
+                          std::to_string(spec.sequence_step_stride) + ", control stride " +
+                          std::to_string(spec.sequence_control_stride) + ")";
+  if (spec.sequence_width <= 0 || spec.sequence_offset < 0 || spec.sequence_step_stride < 0 ||
+      spec.sequence_control_stride < 0)
+    throw InvalidInput(who + ": width must be > 0, offset and strides >= 0");
+  const int n = spec.num_variables;
+  if (spec.sequence_offset + spec.sequence_steps * spec.sequence_width != n)
+    throw InvalidInput(who + ": offset + steps x width must equal n = " + std::to_string(n));
+  std::vector<char> seen(static_cast<std::size_t>(n), 0);
+  for (int s = 0; s < spec.sequence_steps; ++s)
+    for (int j = 0; j < spec.sequence_width; ++j) {
+      const int i = sequence_index(spec, s, j);
+      if (i < spec.sequence_offset || i >= n || seen[static_cast<std::size_t>(i)])
+        throw InvalidInput(who + ": control " + std::to_string(j) + " of step " +
+                           std::to_string(s) + " maps to x[" + std::to_string(i) +
+                           "], outside x[offset .. n) or already taken by another control");
+      seen[static_cast<std::size_t>(i)] = 1;
+    }
+}
+
 }  // namespace ds

@@ -15,22 +15,45 @@ namespace {
 struct Layout {
   int n = 0, k = 0, nc = 0, steps = 0, width = 0;
   int latent = 8, components = 10, hidden = 128, layers = 2;
+  /// Column c of the model's (canonical) order -- the non-control variables, then step 0's
+  /// controls, step 1's, ... -- is column to_task[c] of x; to_model is the inverse.
+  torch::Tensor to_task, to_model;
 };
 
 Layout layout_of(const Task& task) {
   const TaskSpec& s = task.spec();
-  if (s.sequence_steps <= 0 || s.sequence_width <= 0 ||
-      s.sequence_offset + s.sequence_steps * s.sequence_width != s.num_variables)
+  if (s.sequence_steps <= 0 || s.sequence_width <= 0)
     throw InvalidInput("generator 'cvae-lstm': task '" + s.name +
                        "' does not declare a control-sequence layout (TaskSpec::sequence_offset, "
                        "sequence_steps, sequence_width covering all n variables)");
+  check_sequence_layout(s);
   Layout l;
   l.n = s.num_variables;
   l.k = std::max(s.num_conditions, 1);
   l.nc = s.sequence_offset;
   l.steps = s.sequence_steps;
   l.width = s.sequence_width;
+  std::vector<std::int64_t> to_task(static_cast<std::size_t>(l.n)), to_model(to_task.size());
+  for (int i = 0; i < l.nc; ++i) to_task[static_cast<std::size_t>(i)] = i;
+  for (int st = 0; st < l.steps; ++st)
+    for (int j = 0; j < l.width; ++j)
+      to_task[static_cast<std::size_t>(l.nc + st * l.width + j)] = sequence_index(s, st, j);
+  for (std::size_t c = 0; c < to_task.size(); ++c)
+    to_model[static_cast<std::size_t>(to_task[c])] = static_cast<std::int64_t>(c);
+  l.to_task = torch::tensor(to_task, torch::kLong);
+  l.to_model = torch::tensor(to_model, torch::kLong);
   return l;
+}
+
+/// A task-independent description of the layout, stored with the model and checked on load.
+nlohmann::json layout_json(const TaskSpec& s) {
+  const int step_stride = sequence_index(s, 1, 0) - sequence_index(s, 0, 0);
+  const int control_stride = s.sequence_width > 1 ? sequence_index(s, 0, 1) - s.sequence_offset : 1;
+  return {{"offset", s.sequence_offset},
+          {"steps", s.sequence_steps},
+          {"width", s.sequence_width},
+          {"step_stride", step_stride},
+          {"control_stride", control_stride}};
 }
 
 torch::nn::Sequential mlp(int in, int hidden, int out) {
@@ -77,8 +100,10 @@ struct NetImpl : torch::nn::Module {
 };
 TORCH_MODULE(Net);
 
-// Splits unit-box rows into the non-control part (B, max(nc, 1)) and the controls (B, S, W).
-std::pair<torch::Tensor, torch::Tensor> split(const torch::Tensor& x, const Layout& l) {
+// Splits unit-box rows (task order) into the non-control part (B, max(nc, 1)) and the controls
+// (B, S, W) in step order.
+std::pair<torch::Tensor, torch::Tensor> split(const torch::Tensor& x_task, const Layout& l) {
+  const torch::Tensor x = x_task.index_select(1, l.to_task);
   torch::Tensor nc = l.nc > 0 ? x.slice(1, 0, l.nc) : torch::zeros({x.size(0), 1}, x.options());
   return {nc, x.slice(1, l.nc, l.n).reshape({x.size(0), l.steps, l.width})};
 }
@@ -120,6 +145,20 @@ void CvaeLstmGenerator::prepare(const Task& task) {
   s.lay.hidden = std::stoi(m.attr("hidden"));
   s.lay.latent = std::stoi(m.attr("latent"));
   s.lay.components = std::stoi(m.attr("components"));
+  // The layout the model was trained on must be the task's: a model of the controls in the
+  // wrong order still loads and samples, but learns (and proposes) the wrong sequence. Models
+  // written before the layout was recorded used the interleaved layout.
+  const TaskSpec& spec = task.spec();
+  const nlohmann::json want = layout_json(spec);
+  const auto it = m.attrs.find("sequence_layout");
+  const bool interleaved = sequence_index(spec, 0, 1) == spec.sequence_offset + 1 &&
+                           sequence_index(spec, 1, 0) == spec.sequence_offset + spec.sequence_width;
+  if (it == m.attrs.end() ? !interleaved : nlohmann::json::parse(it->second) != want)
+    throw InvalidInput(
+        "generator 'cvae-lstm': model " + s.path + " was trained on the layout " +
+        (it == m.attrs.end() ? std::string("interleaved (no sequence_layout)") : it->second) +
+        ", but task '" + spec.name + "' declares " + want.dump() +
+        ": retrain it (dsrun train --generator cvae-lstm)");
   set_threads(static_cast<int>(options_.get_int("threads")));
   s.net = Net(s.lay);
   load_module(*s.net, m, "net.", s.path);
@@ -156,7 +195,7 @@ Mat CvaeLstmGenerator::generate(const Task& task, const Vec& y, int count, std::
   }
   torch::Tensor seq = torch::cat(controls, 1).reshape({count, l.steps * l.width});
   torch::Tensor x = l.nc > 0 ? torch::cat({nc, seq}, 1) : seq;
-  return s.norm.to_box(x, task);
+  return s.norm.to_box(x.index_select(1, l.to_model), task);
 }
 
 void CvaeLstmGenerator::train(const Task& task, const TrainRequest& req,
@@ -229,6 +268,7 @@ void CvaeLstmGenerator::train(const Task& task, const TrainRequest& req,
     m.attrs["hidden"] = std::to_string(l.hidden);
     m.attrs["latent"] = std::to_string(l.latent);
     m.attrs["components"] = std::to_string(l.components);
+    m.attrs["sequence_layout"] = layout_json(task.spec()).dump();
     data.norm.store(m);
     save_module(*net, m, "net.");
     if (checkpoint) save_adam(opt, *net, m, "adam.");

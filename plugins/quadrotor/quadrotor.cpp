@@ -267,6 +267,8 @@ ds::TaskSpec make_spec() {
   s.sequence_offset = 1;  // t_f
   s.sequence_steps = kSteps;
   s.sequence_width = 3;
+  s.sequence_step_stride = 1;          // x stores the controls in blocks: ax_i at kAx + i,
+  s.sequence_control_stride = kSteps;  // ay_i at kAy + i, az_i at kAz + i
   return s;
 }
 

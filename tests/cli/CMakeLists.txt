@@ -31,9 +31,12 @@ set_tests_properties(Cli.CollectMpiTwoRanksEqualsOneProcess PROPERTIES TIMEOUT $
 add_test(NAME Cli.TrainResumeModelsAndErrors
   COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/train_test.sh ${CMAKE_BINARY_DIR} ${DS_DEBIAN_PYTHON})
 set_tests_properties(Cli.TrainResumeModelsAndErrors PROPERTIES TIMEOUT ${DS_T600} SKIP_RETURN_CODE 77)
-add_test(NAME Cli.BenchReportResumeMpiAndErrors
+add_test(NAME Cli.BenchReportResumeAndErrors
   COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/bench_test.sh ${CMAKE_BINARY_DIR} ${DS_DEBIAN_PYTHON})
-set_tests_properties(Cli.BenchReportResumeMpiAndErrors PROPERTIES TIMEOUT ${DS_T600})
+set_tests_properties(Cli.BenchReportResumeAndErrors PROPERTIES TIMEOUT ${DS_T600})
+add_test(NAME Cli.BenchMpiTwoRanksEqualsOneProcess
+  COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/bench_mpi_test.sh ${CMAKE_BINARY_DIR} ${DS_DEBIAN_PYTHON})
+set_tests_properties(Cli.BenchMpiTwoRanksEqualsOneProcess PROPERTIES TIMEOUT ${DS_T300} SKIP_RETURN_CODE 77)
 # The quick sweep (data/sweeps/quick.toml): every task, generator and the oracle, end to end.
 add_test(NAME Cli.BenchQuickSweep
   COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/bench_quick_test.sh ${CMAKE_BINARY_DIR} ${DS_DEBIAN_PYTHON})

@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # dsrun bench: a small sweep end to end (report, tables, figures), resume by cell, a changed
-# sweep reruns only what changed, kill -9 and resume, TOML and JSON sweeps alike, MPI, bad input.
+# sweep reruns only what changed, kill -9 and resume, TOML and JSON sweeps alike, bad input.
 # Arguments: BUILD_DIR PYTHON.
 set -uo pipefail
 build=$1 py=$2
@@ -49,6 +49,65 @@ t3 = list(csv.DictReader(open(os.path.join(d, "table3.csv"))))
 orc = [x for x in t3 if x["method"] == "oracle"][0]
 assert float(orc["raw_feasible_permille"]) > 900, orc  # the oracle starts at verified optima
 assert len(rep["figures"]) == 4
+PY
+
+# 1b. Baseline solver settings, the two speedups, the oracle as a bound, --in-process.
+cat > "$work/base.json" <<'J'
+{"tasks": ["two_car"], "generators": ["uniform", "dm"], "samples": 4, "seeds": 2,
+ "solver_options": {"ipopt": {"hessian_approximation": "exact"}},
+ "baseline_solvers": {"lbfgs": {"solver": "ipopt"}}}
+J
+"$ds" bench --sweep "$work/base.json" --jobs 2 --no-progress --out "$work/bs" 2> "$work/bs.log" ||
+  { cat "$work/bs.log"; bad "baseline sweep failed"; }
+grep -q "8 cells run" "$work/bs.log" && ok "baseline setting: uniform only (2 x 3 + 2 cells)" ||
+  { bad "baseline cell count"; cat "$work/bs.log"; }
+"$py" - "$work/bs" <<'PY' && ok "both speedups recomputed from the per-seed values; oracle reference without the baseline" || bad "baseline report"
+import json, os, statistics, sys
+d = sys.argv[1]
+assert not os.path.exists(d + "/cells/two_car/lbfgs/dm"), "a baseline setting ran another generator"
+rep = json.load(open(d + "/report.json"))
+rows = {(r["solver"], r["method"]): r for r in rep["rows"]}
+assert rows[("lbfgs", "uniform")]["baseline_setting"] and not rows[("ipopt", "uniform")]["baseline_setting"]
+uni = [rows[(s, "uniform")] for s in ("ipopt", "lbfgs")]
+best = min(uni, key=lambda r: statistics.mean(r["per_seed"]["time_q25_s"]))
+for key, r in rows.items():
+    q = r["per_seed"]["time_q25_s"]
+    same = [u / m for u, m in zip(rows[("ipopt" if key[0] == "ipopt" else "lbfgs", "uniform")]["per_seed"]["time_q25_s"], q)]
+    vs_best = [u / m for u, m in zip(best["per_seed"]["time_q25_s"], q)]
+    assert r["best_uniform_solver"] == best["solver"], (key, r["best_uniform_solver"])
+    assert abs(r["speedup_vs_best_uniform"] - statistics.mean(vs_best)) < 1e-9 * statistics.mean(vs_best), key
+    assert abs(r["speedup_q25_mean"] - statistics.mean(same)) < 1e-9 * statistics.mean(same), key
+    assert abs(r["time_q25_mean_s"] - statistics.mean(q)) < 1e-12, key
+    assert r["is_bound"] == (key[1] == "oracle"), key
+ref = sum(1 for _ in open(d + "/oracle/two_car.reference.jsonl"))
+ipopt_ok = sum(json.loads(l)["success"] for s in (1, 2)
+               for l in open(f"{d}/cells/two_car/ipopt/uniform/seed-{s}/records.jsonl"))
+assert ref == ipopt_ok, (ref, ipopt_ok)
+PY
+for h in "## Headline" "oracle (bound)" "speedup vs best uniform" "lbfgs \\*baseline\\*" "Estimator"; do
+  grep -q "$h" "$work/bs/report.md" && ok "report has '$h'" || bad "report lacks '$h'"
+done
+sed -n '/## Headline/,/## Table 1/p' "$work/bs/report.md" | grep -q "| oracle" && bad "the oracle is in the headline"
+# A changed plugin binary changes every cell key of its task: the cells run again.
+mkdir -p "$work/plug" && cp "$build/plugins/libtwo_car.so" "$work/plug/"
+"$ds" bench --sweep "$work/base.json" --tasks "$work/plug/libtwo_car.so" --no-oracle --jobs 2 --no-progress --out "$work/bp" 2> /dev/null
+"$ds" bench --sweep "$work/base.json" --tasks "$work/plug/libtwo_car.so" --no-oracle --jobs 2 --no-progress --out "$work/bp" 2> "$work/bp.log"
+grep -q "0 cells run, 6 resumed" "$work/bp.log" && ok "same binary: resumed" || { bad "same binary"; cat "$work/bp.log"; }
+printf 'x' >> "$work/plug/libtwo_car.so"
+"$ds" bench --sweep "$work/base.json" --tasks "$work/plug/libtwo_car.so" --no-oracle --jobs 2 --no-progress --out "$work/bp" 2> "$work/bp.log"
+grep -q "6 cells run, 0 resumed" "$work/bp.log" && ok "changed task binary: every cell reruns" || { bad "changed binary resumed"; cat "$work/bp.log"; }
+# --in-process: no worker processes, the same solves.
+"$ds" "${small[@]}" --samples 4 --seeds 2 --no-oracle --in-process --out "$work/ip" 2> "$work/ip.log" ||
+  { cat "$work/ip.log"; bad "bench --in-process"; }
+grep -q "in process (no worker processes)" "$work/ip.log" && ok "bench --in-process says so" || bad "in-process banner"
+"$py" - "$work/b" "$work/ip" <<'PY' && ok "--in-process gives the same solves" || bad "--in-process differs"
+import glob, json, sys
+def cells(d):
+    return {f[len(d):]: sorted((r["index"], r["status"], r["x"]) for r in map(json.loads, open(f)))
+            for f in glob.glob(d + "/cells/*/*/[ud]*/seed-*/records.jsonl")}
+a, b = cells(sys.argv[1]), cells(sys.argv[2])
+assert a.keys() == b.keys() and len(a) == 4, (a.keys(), b.keys())
+assert all(a[k] == b[k] for k in a)
 PY
 
 # 2. Resume: a rerun runs nothing; a lost cell is the only one run again.
@@ -131,28 +190,7 @@ J
 "$ds" bench --sweep "$work/s.json" --jobs 2 --no-progress --out "$work/b" 2> "$work/j.log"
 grep -q "0 cells run, 9 resumed" "$work/j.log" && ok "JSON sweep = TOML sweep" || { bad "JSON sweep"; cat "$work/j.log"; }
 
-# 5. MPI: two ranks give the same solves as one process.
-if command -v mpirun > /dev/null; then
-  export OMPI_ALLOW_RUN_AS_ROOT=1 OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1 OMPI_MCA_btl=self,vader,tcp \
-    OMPI_MCA_rmaps_base_oversubscribe=1 OMPI_MCA_btl_vader_single_copy_mechanism=none
-  mpirun -np 2 "$ds" "${small[@]}" --samples 4 --seeds 2 --jobs 1 --out "$work/m" 2> "$work/m.log" || { bad "mpirun bench"; cat "$work/m.log"; }
-  "$py" - "$work/b" "$work/m" <<'PY' && ok "2 MPI ranks = 1 process (statuses of every solve)" || bad "MPI bench differs"
-import glob, json, sys
-def cells(d):
-    out = {}
-    for f in glob.glob(d + "/cells/*/*/*/seed-[12]/records.jsonl"):
-        key = f[len(d):]
-        out[key] = sorted((r["index"], r["success"], r["status"]) for r in map(json.loads, open(f)))
-    return out
-a, b = cells(sys.argv[1]), cells(sys.argv[2])
-assert a.keys() == b.keys() and len(a) == 6, (a.keys(), b.keys())
-for k in a:
-    assert a[k] == b[k], k
-PY
-  grep -q "2 MPI ranks" "$work/m/report.md" && ok "report names the MPI ranks" || bad "MPI ranks in the report"
-else
-  echo "mpirun not installed: MPI part skipped"
-fi
+# 5. MPI: tests/cli/bench_mpi_test.sh (its own test, SKIPPED where mpirun is missing).
 
 # 6. Bad input: one clear message naming the input, exit 2 (3 for plugins), no crash.
 expect 2 "no such shipped sweep" -- "$ds" bench --sweep nosuch --out "$work/x"

@@ -14,12 +14,16 @@ trap 'rm -rf "$work"' EXIT
 . "$(dirname "$0")/lib.sh"
 ds=$build/dsrun tp=$build/tests/plugins
 injected=0 survived=0
-# Ends a check of one faulty run: the checker prints "N" (faulty solves) on success.
+# Ends a check of one faulty run. The checker prints "INJECTED SURVIVED": INJECTED counts the
+# solves of the clean reference run on the faulty conditions (y0 >= 1: every one of them meets
+# the fault), SURVIVED the solves of the faulty run recorded there with the expected status and
+# cause. They are counted from different files, so a lost or misrecorded fault makes them differ.
 tally() {
-  local n
-  if n=$("$@"); then injected=$((injected + n)) survived=$((survived + n)); return 0; fi
-  echo "$n"
-  return 1
+  local out i s
+  out=$("$@") || { echo "$out"; return 1; }
+  read -r i s <<< "$out"
+  injected=$((injected + i)) survived=$((survived + s))
+  [ "$i" -eq "$s" ] || { echo "injected $i, recorded with the expected status and cause $s"; return 1; }
 }
 
 # ---- dsrun run ----
@@ -35,15 +39,14 @@ load = lambda p: [json.loads(l) for l in open(p + "/records.jsonl")]
 ref, got = load(ref_dir), load(d)
 assert len(got) == len(ref) == 48, (len(got), len(ref))
 ref = {r["index"]: r for r in ref}
-faulty = good = 0
+injected = sum(1 for c in ref.values() if c["y"][0] >= 1)
+recorded = good = 0
 for r in got:
     c = ref[r["index"]]
     assert r["y"] == c["y"] and r["x0"] == c["x0"], r["index"]
     if r["y"][0] >= 1:
-        faulty += 1
-        assert r["status"] == want, (r["index"], r["status"], want)
-        assert not r["success"], r["index"]
-        assert re.search(pattern, r["error"] + " " + r["solver_message"]), (r["error"], pattern)
+        recorded += (r["status"] == want and not r["success"] and
+                     re.search(pattern, r["error"] + " " + r["solver_message"]) is not None)
     else:
         for k in ("status", "success", "x", "objective", "iterations"):
             assert r[k] == c[k], (r["index"], k, r[k], c[k])
@@ -51,9 +54,9 @@ for r in got:
 s = json.load(open(d + "/summary.json"))
 ref_good = sum(c["success"] for c in ref.values() if c["y"][0] < 1)
 assert s["successes"] == good == ref_good, (s["successes"], good, ref_good)
-assert sum(f["count"] for f in s["failures"] if f["status"] == want) == faulty, s["failures"]
-assert 0 < faulty < 48, faulty
-print(faulty)
+assert sum(f["count"] for f in s["failures"] if f["status"] == want) == recorded, s["failures"]
+assert 0 < injected < 48, injected
+print(injected, recorded)
 PY
 }
 declare -A want=([throw]=error [nan]=numerical_error [inf]=numerical_error [segv]=crashed
@@ -117,12 +120,12 @@ assert list(a["job"][:]) == list(b["job"][:]) and len(a["job"]) == 32
 y0 = ref["conditions"][:, 0][a["condition"][:]]
 bad = y0 >= 1
 assert 0 < bad.sum() < 32
-assert all(names[s] == want for s in b["status"][:][bad]), [names[s] for s in b["status"][:][bad]]
-assert not b["verified"][:][bad].any()
+recorded = sum(names[s] == want and not v
+               for s, v in zip(b["status"][:][bad], b["verified"][:][bad]))
 for k in ("status", "verified", "iterations", "objective"):
     assert np.array_equal(a[k][:][~bad], b[k][:][~bad]), k
 assert np.array_equal(a["x"][:][~bad], b["x"][:][~bad])
-print(int(bad.sum()))
+print(int(bad.sum()), int(recorded))
 PY
 }
 for f in throw nan segv hang; do
@@ -162,15 +165,15 @@ import json, sys
 load = lambda p: {r["index"]: r for r in map(json.loads, open(p + "/records.jsonl"))}
 got, ref, want = load(sys.argv[1]), load(sys.argv[2]), sys.argv[3]
 assert got.keys() == ref.keys() and len(got) == 12
-n = 0
+injected = sum(1 for r in ref.values() if r["y"][0] >= 1)
+recorded = 0
 for i, r in got.items():
     if r["y"][0] >= 1:
-        n += 1
-        assert r["status"] == want and not r["success"] and r["error"], (i, r["status"])
+        recorded += bool(r["status"] == want and not r["success"] and r["error"])
     else:
         assert (r["status"], r["x"], r["success"]) == (ref[i]["status"], ref[i]["x"], ref[i]["success"]), i
-assert 0 < n < 12, n
-print(n)
+assert 0 < injected < 12, injected
+print(injected, recorded)
 PY
 }
 for seed in 1 2; do
@@ -213,8 +216,11 @@ DIFFUSOLVE_ALLOW_UNSAFE_PLUGINS=1 "$ds" --task "$work/libworld.so" --solver "$tp
 [ -e "$work/never.h5" ] || [ -e "$work/never/report.md" ] && bad "a refused run wrote output"
 # Never from the current directory: a plugin there is not found by name or bare file name.
 mkdir -p "$work/cwd" && cp "$tp/libtoy.so" "$work/cwd/libcwdtoy.so"
-(cd "$work/cwd" && expect 3 "never the current directory: give ./libcwdtoy.so" -- "$ds" --task libcwdtoy.so --samples 2 -q
- expect 3 "no task plugin named 'cwdtoy'" -- "$ds" --task cwdtoy --samples 2 -q)
+# (in this shell, not a subshell: a failing expect must reach $fail)
+pushd "$work/cwd" > /dev/null
+expect 3 "never the current directory: give ./libcwdtoy.so" -- "$ds" --task libcwdtoy.so --samples 2 -q
+expect 3 "no task plugin named 'cwdtoy'" -- "$ds" --task cwdtoy --samples 2 -q
+popd > /dev/null
 (cd "$work/cwd" && "$ds" --task ./libcwdtoy.so --solver "$tp/libsolver_toy.so" --samples 2 -q > /dev/null) &&
   ok "./libcwdtoy.so (explicit) loads" || bad "explicit ./ path"
 

@@ -34,6 +34,38 @@ TEST(Metrics, VendiScoreLimits) {
   EXPECT_EQ(ds::vendi_score(ds::Mat(0, 3)), 0.0);
 }
 
+// The protocol's kernel: range-normalised, bandwidth sqrt(n / 6). Ten uniform points of a box
+// score about 7 whatever the box and n, where the unit kernel on raw x saturates at 10; points
+// drawn from a tenth of the box score far lower.
+TEST(Metrics, VendiKernelDiscriminatesWhereTheUnitKernelSaturates) {
+  for (int n : {4, 81, 241}) {
+    const ds::Vec lower = ds::Vec::Constant(n, -50.0), upper = ds::Vec::Constant(n, 150.0);
+    const ds::VendiKernel k = ds::vendi_kernel(lower, upper);
+    EXPECT_NEAR(k.bandwidth, std::sqrt(n / 6.0), 1e-12);
+    ds::Rng rng(3);
+    ds::Mat wide(10, n), narrow(10, n);
+    for (int r = 0; r < 10; ++r)
+      for (int c = 0; c < n; ++c) {
+        wide(r, c) = rng.uniform(-50.0, 150.0);
+        narrow(r, c) = rng.uniform(40.0, 60.0);
+      }
+    EXPECT_GT(ds::vendi_score(wide), 9.99) << "n = " << n;  // the unit kernel: saturated
+    const double vw = ds::vendi_score(wide, k), vn = ds::vendi_score(narrow, k);
+    EXPECT_GT(vw, 5.5) << "n = " << n;
+    EXPECT_LT(vw, 8.5) << "n = " << n;
+    EXPECT_LT(vn, 2.0) << "n = " << n;
+  }
+  // Normalisation: scaling one variable's box and its values leaves the score unchanged.
+  ds::Mat p(3, 2), q(3, 2);
+  p << 0, 0, 1, 0.5, 0.2, 1;
+  q = p;
+  q.col(0) *= 1000.0;
+  ds::Vec lo = ds::Vec::Zero(2), hi = ds::Vec::Ones(2), hi_q = hi;
+  hi_q[0] = 1000.0;
+  EXPECT_NEAR(ds::vendi_score(p, ds::vendi_kernel(lo, hi)),
+              ds::vendi_score(q, ds::vendi_kernel(lo, hi_q)), 1e-12);
+}
+
 TEST(Metrics, DistinctRows) {
   ds::Mat m(4, 2);
   m << 0, 0, 1e-5, 0, 1, 1, 1, 1.0005;

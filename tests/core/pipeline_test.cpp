@@ -28,9 +28,10 @@ class UniformForTest : public ds::Generator {
 };
 
 ds::ExperimentResult run(const std::string& fault, int workers, double hard_timeout = 0,
-                         bool in_process = false) {
+                         bool in_process = false, const std::string& fault_on = "x") {
   auto task = ds::load_task(tp("libtoy.so"));
   task->set_option("fault", fault);
+  task->set_option("fault_on", fault_on);
   auto solver = ds::load_solver(tp("libsolver_toy.so"));
   UniformForTest gen;
   ds::ExperimentRequest req;
@@ -94,14 +95,30 @@ TEST(Pipeline, ThrowingTaskBecomesErrorStatus) {
   }
 }
 
+// With fault_on = condition, every solve of a condition with y0 >= 1 hangs and no other does:
+// exactly those are killed at the cut-off, and every other solve gives the clean result.
 TEST(Pipeline, HangingSolveIsKilledAtTheHardCutOff) {
-  const auto r = run("hang", 2, 0.5);
-  const int timed_out = count_status(r, ds::SolveStatus::kTimedOut);
-  EXPECT_GT(timed_out, 0);
-  EXPECT_EQ(r.records.size(), 12u);
-  EXPECT_LT(timed_out + count_status(r, ds::SolveStatus::kConverged) +
-                count_status(r, ds::SolveStatus::kIterationLimit),
-            13);
+  const auto clean = run("none", 2);
+  const auto r = run("hang", 2, 0.5, false, "condition");
+  ASSERT_EQ(r.records.size(), clean.records.size());
+  int hung = 0, other = 0;
+  for (std::size_t i = 0; i < r.records.size(); ++i) {
+    const auto& rec = r.records[i];
+    EXPECT_EQ(rec.index, static_cast<int>(i));
+    if (rec.y[0] >= 1.0) {
+      ++hung;
+      EXPECT_EQ(rec.job.result.status, ds::SolveStatus::kTimedOut) << "record " << i;
+      EXPECT_FALSE(rec.success) << "record " << i;
+    } else {
+      ++other;
+      EXPECT_EQ(rec.job.result.status, clean.records[i].job.result.status) << "record " << i;
+      EXPECT_EQ(rec.job.result.x, clean.records[i].job.result.x) << "record " << i;
+      EXPECT_EQ(rec.success, clean.records[i].success) << "record " << i;
+    }
+  }
+  EXPECT_GT(hung, 0) << "the test conditions have no y0 >= 1: the check would be empty";
+  EXPECT_GT(other, 0) << "the test conditions have no y0 < 1: the check would be empty";
+  EXPECT_EQ(count_status(r, ds::SolveStatus::kTimedOut), hung);
 }
 
 TEST(Pipeline, RejectsBadRequests) {

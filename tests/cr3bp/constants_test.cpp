@@ -16,10 +16,17 @@ TEST(Cr3bpUnits, EarthMoonSetIsConsistent) {
   // JPL SSD three-body periodic-orbit catalogue (https://ssd.jpl.nasa.gov/tools/
   // periodic_orbits.html), Earth-Moon system: mass ratio 1.215058560962404E-2,
   // LU = 389703.2648292776 km, TU = 382981.2891290545 s.
-  EXPECT_EQ(em.mu, 1.215058560962404e-2);
-  EXPECT_EQ(em.lu_km, 389703.2648292776);
-  EXPECT_EQ(em.tu_s, 382981.2891290545);
-  EXPECT_NEAR(em.vu_kms(), 389703.2648292776 / 382981.2891290545, 1e-15);
+  // Checked against independent data, not against the literals the constants were typed from:
+  // mu = GM_Moon / (GM_Earth + GM_Moon) and TU = sqrt(LU^3 / (GM_Earth + GM_Moon)) with the
+  // JPL DE430 values GM_Earth = 398600.435436, GM_Moon = 4902.800066 km^3/s^2 (the catalogue
+  // agrees with them to 1.1e-7 and 5e-9 relative).
+  const double gm_earth = 398600.435436, gm_moon = 4902.800066;
+  EXPECT_NEAR(em.mu / (gm_moon / (gm_earth + gm_moon)), 1.0, 2e-7);
+  EXPECT_NEAR(em.tu_s / std::sqrt(std::pow(em.lu_km, 3) / (gm_earth + gm_moon)), 1.0, 1e-8);
+  // The mean Earth-Moon distance is 384,400 km; the catalogue's LU is the semi-major axis of
+  // the circular two-body orbit with the system's GM and period, within 1.5% of it.
+  EXPECT_NEAR(em.lu_km / 384400.0, 1.0, 0.015);
+  EXPECT_NEAR(em.vu_kms() * em.tu_s, em.lu_km, 1e-9 * em.lu_km);
   EXPECT_NEAR(em.time_to_days(2.0 * M_PI), 27.85, 0.01);  // catalogue period of the primaries
   EXPECT_NEAR(em.length_to_km(em.length_to_nd(12345.0)), 12345.0, 1e-9);
   EXPECT_NEAR(em.time_to_s(em.time_to_nd(1e5)), 1e5, 1e-9);
@@ -41,9 +48,8 @@ TEST(Cr3bpUnits, JplCatalogueSetIsSelfConsistent) {
   // periodic_orbits.html), Earth-Moon "system" block: mass_ratio 1.215058560962404e-02,
   // lunit 389703.2648292776 km, tunit 382981.2891290545 s, radius_secondary 1737.1 km,
   // L1 0.8369151257723572, L2 1.155682165444884.
-  EXPECT_EQ(cr3bp::kJplEarthMoonLU, 389703.2648292776);
-  EXPECT_EQ(cr3bp::kJplEarthMoonTU, 382981.2891290545);
-  EXPECT_EQ(cr3bp::kJplMoonRadiusKm, 1737.1);
+  // The IAU mean lunar radius is 1737.4 km; the catalogue gives 1737.1.
+  EXPECT_NEAR(cr3bp::kJplMoonRadiusKm, 1737.4, 0.5);
   EXPECT_EQ(cr3bp::kEarthMoonTU, cr3bp::kJplEarthMoonTU);
   EXPECT_NEAR(cr3bp::lagrange_point(1, kEarthMoonMu)(0), 0.8369151257723572, 1e-15);
   EXPECT_NEAR(cr3bp::lagrange_point(2, kEarthMoonMu)(0), 1.155682165444884, 1e-15);
@@ -90,10 +96,20 @@ TEST(Cr3bpLagrange, JacobiConstantsMatchLiterature) {
   EXPECT_NEAR(cr3bp::jacobi_of_lagrange_point(3, mu), 3.01215, 1e-5);
   EXPECT_NEAR(cr3bp::jacobi_of_lagrange_point(4, mu), 3.0 - mu * (1.0 - mu), 1e-14);
   EXPECT_NEAR(cr3bp::jacobi_of_lagrange_point(5, mu), 3.0 - mu * (1.0 - mu), 1e-14);
+  // C = 2 U - v^2 with U written out here (Earth at (-mu, 0, 0), Moon at (1 - mu, 0, 0)), not
+  // through the library's effective_potential.
   cr3bp::Vec6 s;
   s << 0.5, 0.1, 0.05, 0.1, -0.2, 0.3;
-  EXPECT_NEAR(cr3bp::jacobi(s, mu),
-              2.0 * cr3bp::effective_potential(s.head<3>(), mu) - s.tail<3>().squaredNorm(), 0);
+  const double r1 = std::sqrt((0.5 + mu) * (0.5 + mu) + 0.01 + 0.0025);
+  const double r2 = std::sqrt((0.5 - 1.0 + mu) * (0.5 - 1.0 + mu) + 0.01 + 0.0025);
+  const double u = 0.5 * (0.25 + 0.01) + (1.0 - mu) / r1 + mu / r2;
+  EXPECT_NEAR(cr3bp::jacobi(s, mu), 2.0 * u - (0.01 + 0.04 + 0.09), 1e-14);
+  // And C is an integral of the library's ballistic dynamics: conserved along a trajectory
+  // (this one passes 0.026 LU from the Earth; RK4's drift at 64000 steps is 3.5e-12).
+  const cr3bp::Vec6 end = cr3bp::propagate_rk4(
+      [mu](double, const cr3bp::Vec6& x) { return cr3bp::ballistic_rhs(x, mu); }, s, 0.0, 1.0,
+      64000);
+  EXPECT_NEAR(cr3bp::jacobi(end, mu), cr3bp::jacobi(s, mu), 1e-10);
 }
 
 }  // namespace

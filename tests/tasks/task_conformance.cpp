@@ -119,6 +119,7 @@ TEST_P(TaskConformance, SpecIsConsistent) {
     EXPECT_GE(s.sequence_offset, 0);
     EXPECT_GT(s.sequence_width, 0);
     EXPECT_EQ(s.sequence_offset + s.sequence_steps * s.sequence_width, n);
+    EXPECT_NO_THROW(ds::check_sequence_layout(s));
   }
   // A collection grid, if any, lies in the condition box.
   for (const ds::Vec& y : t.collection_conditions()) EXPECT_NO_THROW(t.check_condition(y));
@@ -384,6 +385,49 @@ TEST_P(TaskConformance, RolloutAndDiagnosticsAreConsistent) {
       EXPECT_FALSE(key.empty());
       EXPECT_TRUE(std::isfinite(value)) << key;
     }
+  }
+}
+
+// The declared control-sequence layout is the one the dynamics use. Perturbing one control of
+// step s changes the rollout from some row on; all controls of one step act from the step's
+// start, so they share that first changed row, and a later step's first changed row is never
+// earlier. A wrong layout -- e.g. the interleaved default over controls stored in blocks, where
+// "step 0" would be (ax_0, ax_1, ax_2) -- mixes steps and fails the first check.
+TEST_P(TaskConformance, SequenceLayoutMatchesTheRollout) {
+  const ds::Task& t = *task_;
+  const ds::TaskSpec& s = t.spec();
+  if (s.sequence_steps == 0) GTEST_SKIP() << "the task declares no control-sequence layout";
+  ASSERT_NO_THROW(ds::check_sequence_layout(s));
+  ds::Rng rng(21);
+  const ds::Vec y = t.test_conditions(1).front();
+  const ds::Vec x = random_point(t, rng);
+  const ds::Trajectory base = t.rollout(x, y);
+  if (base.states.rows() == 0) GTEST_SKIP() << "the task has no rollout";
+  // The first rollout row that changes when x[i] moves by 1e-3 of its range (-1: none).
+  const auto first_changed = [&](int i) {
+    ds::Vec xp = x;
+    const double step = 1e-3 * (s.upper[i] - s.lower[i]);
+    xp[i] = xp[i] + step <= s.upper[i] ? xp[i] + step : xp[i] - step;
+    const ds::Trajectory tr = t.rollout(xp, y);
+    const Eigen::Index rows = std::min(tr.states.rows(), base.states.rows());
+    for (Eigen::Index r = 0; r < rows; ++r)
+      if ((tr.states.row(r) - base.states.row(r)).cwiseAbs().maxCoeff() > 0.0)
+        return static_cast<int>(r);
+    return tr.states.rows() == base.states.rows() ? -1 : static_cast<int>(rows);
+  };
+  int previous = -1;
+  for (int st = 0; st < s.sequence_steps; ++st) {
+    const int first = first_changed(ds::sequence_index(s, st, 0));
+    EXPECT_GE(first, 0) << "control 0 of step " << st << " (x[" << ds::sequence_index(s, st, 0)
+                        << "]) does not change the rollout";
+    for (int j = 1; j < s.sequence_width; ++j)
+      EXPECT_EQ(first_changed(ds::sequence_index(s, st, j)), first)
+          << "control " << j << " of step " << st << " (x[" << ds::sequence_index(s, st, j)
+          << "]) changes the rollout from another row than control 0 (x["
+          << ds::sequence_index(s, st, 0) << "]): the declared layout mixes steps";
+    EXPECT_GE(first, previous) << "step " << st << " acts earlier than step " << st - 1;
+    previous = first;
+    if (::testing::Test::HasFailure()) break;
   }
 }
 

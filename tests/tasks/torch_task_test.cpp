@@ -3,6 +3,8 @@
 // Jet Jacobian. cr3bp is compared on its fixed-step integrator (the companion's path).
 #include <gtest/gtest.h>
 
+#include <ostream>
+
 #include "diffusolve/learn/torch_loader.hpp"
 #include "diffusolve/loader.hpp"
 #include "test_support.hpp"
@@ -13,6 +15,14 @@ struct Case {
   std::string plugin;
   std::vector<std::pair<std::string, std::string>> options;
 };
+
+// gtest prints a parameter with PrintTo (else as raw bytes): "libcr3bp.so {integrator=fixed}".
+void PrintTo(const Case& c, std::ostream* os) {
+  *os << c.plugin << " {";
+  for (std::size_t i = 0; i < c.options.size(); ++i)
+    *os << (i ? ", " : "") << c.options[i].first << "=" << c.options[i].second;
+  *os << "}";
+}
 
 class TorchTaskTest : public ::testing::TestWithParam<Case> {};
 

@@ -1,5 +1,5 @@
 // diffusolve/experiment.hpp — generate -> solve -> verify over a set of conditions, and the
-// protocol's summary (DESIGN.md section 5). This is what `dsrun` runs; benchmarks reuse it.
+// protocol's summary (docs/protocol.md). This is what `dsrun` runs; benchmarks reuse it.
 //
 // Samples are spread over the conditions round-robin: with C conditions and N samples, condition
 // c gets N / C samples (the first N % C conditions one more). The guesses of condition c are
@@ -121,8 +121,11 @@ ExperimentPlan plan_experiment(const Task& task, Generator& generator,
 JobResult run_job(const Task& task, const Solver& solver, const Job& job, const SolveContext& ctx,
                   const ExperimentRequest& request);
 
-/// Summary statistics from records (also used to re-summarise saved records).
+/// Summary statistics from records (also used to re-summarise saved records). The Vendi scores
+/// use `kernel` -- pass vendi_kernel(task's lower, upper), the protocol's; nullptr: the unit
+/// kernel exp(-||x - x'||) on raw x.
 ExperimentSummary summarise(const std::vector<ExperimentRecord>& records,
-                            const std::vector<Vec>& conditions, double distinct_tol);
+                            const std::vector<Vec>& conditions, double distinct_tol,
+                            const VendiKernel* kernel = nullptr);
 
 }  // namespace ds

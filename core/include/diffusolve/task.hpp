@@ -55,10 +55,31 @@ struct TaskSpec {
   std::string protocol_solver;
   double protocol_time_limit = 0.0;
   /// Layout of x for sequence models (cvae-lstm): x[0 .. sequence_offset) are the non-control
-  /// variables (e.g. t_f), x[sequence_offset + s * sequence_width + j] is control j of step s,
-  /// s < sequence_steps. sequence_steps = 0: no such structure.
+  /// variables (e.g. t_f); control j < sequence_width of step s < sequence_steps is
+  /// x[sequence_index(spec, s, j)] = x[sequence_offset + s * step stride + j * control stride].
+  /// The strides default (0) to the interleaved layout: step stride = sequence_width, control
+  /// stride = 1 (two_car: a1_s, omega1_s, a2_s, omega2_s at 1 + 4 s + j). A task that stores
+  /// its controls in blocks (quadrotor: ax_s at 1 + s, ay_s at 81 + s, az_s at 161 + s) sets
+  /// sequence_step_stride = 1 and sequence_control_stride = sequence_steps. The controls must
+  /// cover x[sequence_offset .. n) exactly once (checked by check_sequence_layout).
+  /// sequence_steps = 0: no such structure.
   int sequence_offset = 0, sequence_steps = 0, sequence_width = 0;
+  int sequence_step_stride = 0;     ///< 0: sequence_width (interleaved)
+  int sequence_control_stride = 0;  ///< 0: 1 (interleaved)
 };
+
+/// Index in x of control j of step s under spec's sequence layout (see TaskSpec::sequence_*).
+/// Example: for quadrotor, sequence_index(spec, 5, 2) == 161 + 5 (az_5).
+inline int sequence_index(const TaskSpec& spec, int step, int control) {
+  const int step_stride =
+      spec.sequence_step_stride > 0 ? spec.sequence_step_stride : spec.sequence_width;
+  const int control_stride = spec.sequence_control_stride > 0 ? spec.sequence_control_stride : 1;
+  return spec.sequence_offset + step * step_stride + control * control_stride;
+}
+
+/// Throws InvalidInput naming the task when spec declares a sequence layout whose control
+/// indices are not a permutation of x[sequence_offset .. n). No-op when sequence_steps == 0.
+void check_sequence_layout(const TaskSpec& spec);
 
 class Task : public Configurable {
  public:
