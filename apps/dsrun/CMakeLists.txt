@@ -4,7 +4,8 @@ find_package(MPI COMPONENTS C QUIET)
 # Sweep files in TOML (used header-only).
 find_package(tomlplusplus 3 REQUIRED)
 add_executable(dsrun main.cpp common.cpp run_output.cpp bench.cpp bench_report.cpp sweep.cpp
-               svg_chart.cpp collect.cpp data.cpp train.cpp mpi_env.cpp svg_plot.cpp)
+               svg_chart.cpp collect.cpp data.cpp train.cpp mpi_env.cpp svg_plot.cpp
+               mixture.cpp)
 target_link_libraries(dsrun PRIVATE ds_core ds_dataset ds_warnings nlohmann_json::nlohmann_json)
 if(TARGET CLI11::CLI11)
   target_link_libraries(dsrun PRIVATE CLI11::CLI11)

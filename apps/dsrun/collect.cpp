@@ -16,6 +16,7 @@
 #include <algorithm>
 #include <atomic>
 #include <chrono>
+#include <cmath>
 #include <csignal>
 #include <cstdio>
 #include <filesystem>
@@ -31,6 +32,7 @@
 #include "diffusolve/loader.hpp"
 #include "diffusolve/pipeline.hpp"
 #include "diffusolve/provenance.hpp"
+#include "mixture.hpp"
 #include "mpi_env.hpp"
 #include "progress.hpp"
 
@@ -233,8 +235,15 @@ int cmd_collect(const Args& a, const std::string& command_line) {
   const std::string own = mpi.active ? rank_file(a.out, mpi) : a.out;
   std::unordered_set<std::uint64_t> done;
   std::size_t recovered = 0;
+  // The mixture component of guess g (the same for recovered and new attempts: the journal
+  // does not store it, the allocation does not change).
+  const auto* mixture = dynamic_cast<const MixtureGenerator*>(generator.get());
+  const auto proposer_of = [&](std::int32_t guess) {
+    return static_cast<std::int8_t>(mixture ? mixture->component_of(a.guesses, guess) : 0);
+  };
   const auto adopt = [&](ds::Attempt&& at) {
     if (at.job >= total_jobs || !done.insert(at.job).second) return;
+    at.proposer = proposer_of(at.guess);
     state.attempts.push_back(std::move(at));
     ++recovered;
   };
@@ -307,10 +316,20 @@ int cmd_collect(const Args& a, const std::string& command_line) {
   // Only rewrite FILE when it lacks something (a no-op rerun leaves a complete file, and its
   // hash, untouched: other collections may use it as their --data).
   bool dirty = !from_journal.empty() || !file_exists(own) || !stale.empty();
+  // Where the time goes (printed at the end): sampling (generate), the pool (solves in the
+  // workers, their verification, process start and the parent's bookkeeping), journal appends
+  // and checkpoints; solve_s sums the solvers' own wall times.
+  double sampling_s = 0, pool_s = 0, journal_s = 0, checkpoint_s = 0, solve_s = 0,
+         checkpoint_in_pool_s = 0;
   const auto checkpoint = [&] {
     if (!dirty) return;
     dirty = false;
     const auto t0 = Clock::now();
+    struct Account {  // adds the checkpoint's time to checkpoint_s however it ends
+      double& sum;
+      Clock::time_point start;
+      ~Account() { sum += std::chrono::duration<double>(Clock::now() - start).count(); }
+    } account{checkpoint_s, t0};
     std::sort(state.attempts.begin(), state.attempts.end(),
               [](const ds::Attempt& x, const ds::Attempt& y) { return x.job < y.job; });
     journal.sync();
@@ -334,12 +353,14 @@ int cmd_collect(const Args& a, const std::string& command_line) {
   std::vector<std::uint64_t> batch_seed;
   const auto run_batch = [&] {
     if (batch.empty()) return;
+    const auto t_pool = Clock::now();
     pool.run(batch, [&](const ds::JobResult& r, std::size_t) {
       const auto pos = static_cast<std::size_t>(r.index);
       ds::Attempt at;
       at.job = batch_job[pos];
       at.condition = batch[pos].condition;
       at.guess = static_cast<std::int32_t>(at.job % m);
+      at.proposer = proposer_of(at.guess);
       at.guess_seed = batch_seed[pos];
       at.objective = r.final.objective;
       at.max_violation = r.final.max_violation;
@@ -358,7 +379,10 @@ int cmd_collect(const Args& a, const std::string& command_line) {
         auto& f = failures[std::string(ds::to_string(r.result.status))];
         if (f.first++ == 0) f.second = r.error.empty() ? r.result.solver_message : r.error;
       }
+      if (std::isfinite(r.result.wall_time_s)) solve_s += r.result.wall_time_s;
+      const auto t_journal = Clock::now();
       journal.append(at);
+      journal_s += std::chrono::duration<double>(Clock::now() - t_journal).count();
       dirty = true;
       successes += at.verified ? 1 : 0;
       done.insert(at.job);
@@ -366,9 +390,14 @@ int cmd_collect(const Args& a, const std::string& command_line) {
       ++shard_done;
       ++new_attempts;
       bar.update(shard_done, shard_jobs, successes);
-      if (std::chrono::duration<double>(Clock::now() - last_checkpoint).count() >= checkpoint_every)
+      if (std::chrono::duration<double>(Clock::now() - last_checkpoint).count() >=
+          checkpoint_every) {
+        const double before = checkpoint_s;
         checkpoint();
+        checkpoint_in_pool_s += checkpoint_s - before;
+      }
     });
+    pool_s += std::chrono::duration<double>(Clock::now() - t_pool).count();
     batch.clear();
     batch_job.clear();
     batch_seed.clear();
@@ -388,7 +417,9 @@ int cmd_collect(const Args& a, const std::string& command_line) {
       }
       if (todo.empty()) continue;
       const std::uint64_t gseed = ds::derive_seed(a.seed, c);
+      const auto t_gen = Clock::now();
       const ds::Mat guesses = generator->generate(*task, conditions[c], a.guesses, gseed);
+      sampling_s += std::chrono::duration<double>(Clock::now() - t_gen).count();
       if (guesses.rows() != a.guesses || guesses.cols() != n)
         throw ds::InvalidInput("generator '" + gd.name + "' returned a " +
                                std::to_string(guesses.rows()) + "x" +
@@ -440,6 +471,31 @@ int cmd_collect(const Args& a, const std::string& command_line) {
     for (const auto& [status, f] : failures)
       std::fprintf(stderr, "  failed: %d %s (first cause: %s)\n", f.first, status.c_str(),
                    f.second.substr(0, 160).c_str());
+    if (new_attempts > 0) {
+      // pool_s includes the journal appends and checkpoints of the result callback.
+      const double in_pool = std::max(0.0, pool_s - checkpoint_in_pool_s - journal_s);
+      std::fprintf(stderr,
+                   "  time: wall %.1f s = sampling %.1f s + solving in %d worker(s) %.1f s + "
+                   "journal %.2f s + checkpoints %.2f s + other %.1f s; the solvers' own time "
+                   "is %.1f core-s, %.0f%% of the workers' %.1f core-s in the pool (the rest: "
+                   "verification, process start, waiting for a batch's last solve)\n",
+                   wall, sampling_s, workers, in_pool, journal_s, checkpoint_s,
+                   std::max(0.0, wall - sampling_s - in_pool - journal_s - checkpoint_s), solve_s,
+                   in_pool > 0 ? 100.0 * solve_s / (workers * in_pool) : 0.0, workers * in_pool);
+    }
+    if (mixture) {
+      const auto& comps = mixture->components();
+      std::vector<std::size_t> tried(comps.size()), ok(comps.size());
+      for (const auto& at : state.attempts) {
+        const auto i = static_cast<std::size_t>(at.proposer);
+        if (i < comps.size()) ++tried[i], ok[i] += at.verified ? 1 : 0;
+      }
+      for (std::size_t i = 0; i < comps.size(); ++i)
+        std::fprintf(
+            stderr, "  proposed by %s: %zu attempts, %zu verified (%.1f%%)\n",
+            comps[i].name.c_str(), tried[i], ok[i],
+            tried[i] ? 100.0 * static_cast<double>(ok[i]) / static_cast<double>(tried[i]) : 0.0);
+    }
   }
 
   // MPI: rank 0 merges the rank files once every rank completed its share.

@@ -15,6 +15,7 @@ int cmd_data_info(const Args& a);
 int cmd_data_seal(const Args& a);
 int cmd_data_merge(const Args& a, const std::string& command_line);
 int cmd_data_filter(const Args& a, const std::string& command_line);
+int cmd_data_compare(const Args& a);
 
 /// `dsrun train`: fits a trainable generator to a dataset.
 int cmd_train(const Args& a, const std::string& command_line);

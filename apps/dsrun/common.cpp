@@ -1,4 +1,5 @@
 #include "common.hpp"
+#include "mixture.hpp"
 
 #include <cmath>
 #include <cstdio>
@@ -33,7 +34,17 @@ Loaded load_plugins(const Args& a) {
       a.has_solver || spec.protocol_solver.empty() ? a.solver : spec.protocol_solver,
       &l.solver_info);
   l.time_limit = a.has_time_limit ? a.time_limit : spec.protocol_time_limit;
-  l.generator = ds::load_generator(a.generator, &l.generator_info);
+  if (is_mixture_spec(a.generator)) {  // --generator uniform:0.3,dm:0.7
+    auto mix = std::make_shared<MixtureGenerator>(a.generator);
+    l.generator_info.kind = DS_PLUGIN_GENERATOR;
+    l.generator_info.name = mix->name();
+    l.generator_info.description = "a mixture of generators";
+    for (const auto& c : mix->components())
+      l.generator_info.path += (l.generator_info.path.empty() ? "" : ",") + c.info.path;
+    l.generator = std::move(mix);
+  } else {
+    l.generator = ds::load_generator(a.generator, &l.generator_info);
+  }
   apply_options(*l.task, a.task_opts, "--task-opt");
   apply_options(*l.solver, a.solver_opts, "--solver-opt");
   apply_options(*l.generator, a.generator_opts, "--generator-opt");

@@ -3,6 +3,7 @@
 #include <cmath>
 #include <cstdio>
 #include <fstream>
+#include <limits>
 #include <map>
 #include <set>
 #include <unordered_set>
@@ -15,6 +16,7 @@
 #include "diffusolve/model_file.hpp"
 #include "diffusolve/provenance.hpp"
 #include "diffusolve/seal.hpp"
+#include "mixture.hpp"
 
 using nlohmann::json;
 
@@ -75,6 +77,28 @@ int cmd_data_info(const Args& a) {
     empty_conditions += per_cond_ok[c] == 0 ? 1 : 0;
   }
   const ds::Stats os = ds::describe(obj), rs = ds::describe(ratios);
+  // Solver time and, for a mixture generator, what each component proposed.
+  std::vector<std::string> proposers{i.generator};
+  if (is_mixture_spec(i.generator)) {
+    proposers.clear();
+    for (const auto& [name, w] : parse_mixture_spec(i.generator)) proposers.push_back(name);
+  }
+  std::vector<std::size_t> by_n(proposers.size()), by_ok(proposers.size());
+  std::vector<double> by_time(proposers.size());
+  double solver_s = 0;
+  for (const auto& at : d.attempts) {
+    const double t = std::isfinite(at.time_s) ? at.time_s : 0.0;
+    solver_s += t;
+    const auto p = static_cast<std::size_t>(at.proposer);
+    if (p >= proposers.size()) continue;
+    ++by_n[p], by_ok[p] += at.verified ? 1 : 0, by_time[p] += t;
+  }
+  json by_proposer = json::array();
+  for (std::size_t p = 0; p < proposers.size(); ++p)
+    by_proposer.push_back({{"generator", proposers[p]},
+                           {"attempts", by_n[p]},
+                           {"verified", by_ok[p]},
+                           {"solver_time_s", by_time[p]}});
 
   json st = json::object();
   for (const auto& [k, v] : status) st[status_name(k)] = v;
@@ -104,7 +128,11 @@ int cmd_data_info(const Args& a) {
             {"created_utc", i.created_utc},
             {"command", i.command},
             {"filter", i.filter},
-            {"collection_key", i.collection_key}};
+            {"collection_key", i.collection_key},
+            {"solver_time_s", solver_s},
+            {"verified_per_solver_core_hour",
+             solver_s > 0 ? json(static_cast<double>(nv) / (solver_s / 3600.0)) : json(nullptr)},
+            {"by_proposer", by_proposer}};
   if (!a.json_file.empty()) ds::write_text_atomic(a.json_file, j.dump(2) + "\n");
   if (a.quiet) return 0;
 
@@ -128,6 +156,15 @@ int cmd_data_info(const Args& a) {
               i.time_limit_s);
   std::printf("  git %s, created %s\n  command: %s\n", i.git_revision.c_str(),
               i.created_utc.c_str(), i.command.c_str());
+  std::printf("  solver time %.1f core-s: %.0f verified per solver core-hour\n", solver_s,
+              solver_s > 0 ? static_cast<double>(nv) / (solver_s / 3600.0) : 0.0);
+  if (proposers.size() > 1)
+    for (std::size_t p = 0; p < proposers.size(); ++p)
+      std::printf(
+          "  proposed by %s: %zu attempts, %zu verified (%.1f%%), %.3f s per solve\n",
+          proposers[p].c_str(), by_n[p], by_ok[p],
+          by_n[p] ? 100.0 * static_cast<double>(by_ok[p]) / static_cast<double>(by_n[p]) : 0.0,
+          by_n[p] ? by_time[p] / static_cast<double>(by_n[p]) : 0.0);
   if (!obj.empty()) {
     std::printf("  objective J of verified attempts: min %.6g  q25 %.6g  median %.6g  max %.6g\n",
                 os.min, os.q25, os.median, os.max);
@@ -254,6 +291,38 @@ int cmd_data_merge(const Args& a, const std::string& command_line) {
   return 0;
 }
 
+/// Removes identical optima of a condition -- max_i |x_i - x'_i| / range_i <= tol -- keeping the
+/// lowest J of each group; returns how many were removed. `kept` ends sorted by job.
+static std::size_t dedupe_optima(std::vector<ds::Attempt>& kept, const ds::Vec& range, double tol) {
+  std::size_t n_dupes = 0;
+  std::stable_sort(kept.begin(), kept.end(), [](const ds::Attempt& x, const ds::Attempt& y) {
+    return x.condition != y.condition ? x.condition < y.condition : x.objective < y.objective;
+  });
+  std::vector<ds::Attempt> unique;
+  std::size_t cond_start = 0;
+  for (auto& at : kept) {
+    if (unique.empty() || unique.back().condition != at.condition) cond_start = unique.size();
+    bool dup = false;
+    // Identical optima have (nearly) identical J: scan back while J is within reach.
+    for (std::size_t q = unique.size(); q-- > cond_start;) {
+      const ds::Attempt& u = unique[q];
+      if (std::abs(at.objective - u.objective) > 1e-6 * (1.0 + std::abs(at.objective))) break;
+      if (((at.x - u.x).cwiseAbs().cwiseQuotient(range)).maxCoeff() <= tol) {
+        dup = true;
+        break;
+      }
+    }
+    if (dup)
+      ++n_dupes;
+    else
+      unique.push_back(std::move(at));
+  }
+  kept = std::move(unique);
+  std::sort(kept.begin(), kept.end(),
+            [](const ds::Attempt& x, const ds::Attempt& y) { return x.job < y.job; });
+  return n_dupes;
+}
+
 int cmd_data_filter(const Args& a, const std::string& command_line) {
   if (a.inputs.size() != 1) throw ds::InvalidInput("dsrun data filter needs one input dataset");
   if (a.out.empty()) throw ds::InvalidInput("dsrun data filter needs --out FILE");
@@ -275,34 +344,8 @@ int cmd_data_filter(const Args& a, const std::string& command_line) {
   }
   // De-duplicate identical optima within a condition: max_i |x_i - x'_i| / range_i <= tol.
   std::size_t n_dupes = 0;
-  if (!a.no_dedupe) {
-    const ds::Vec range = (d.info.upper - d.info.lower).cwiseMax(1e-300);
-    std::stable_sort(kept.begin(), kept.end(), [](const ds::Attempt& x, const ds::Attempt& y) {
-      return x.condition != y.condition ? x.condition < y.condition : x.objective < y.objective;
-    });
-    std::vector<ds::Attempt> unique;
-    std::size_t cond_start = 0;
-    for (auto& at : kept) {
-      if (unique.empty() || unique.back().condition != at.condition) cond_start = unique.size();
-      bool dup = false;
-      // Identical optima have (nearly) identical J: scan back while J is within reach.
-      for (std::size_t q = unique.size(); q-- > cond_start;) {
-        const ds::Attempt& u = unique[q];
-        if (std::abs(at.objective - u.objective) > 1e-6 * (1.0 + std::abs(at.objective))) break;
-        if (((at.x - u.x).cwiseAbs().cwiseQuotient(range)).maxCoeff() <= a.dedupe_tol) {
-          dup = true;
-          break;
-        }
-      }
-      if (dup)
-        ++n_dupes;
-      else
-        unique.push_back(std::move(at));
-    }
-    kept = std::move(unique);
-    std::sort(kept.begin(), kept.end(),
-              [](const ds::Attempt& x, const ds::Attempt& y) { return x.job < y.job; });
-  }
+  if (!a.no_dedupe)
+    n_dupes = dedupe_optima(kept, (d.info.upper - d.info.lower).cwiseMax(1e-300), a.dedupe_tol);
   char desc[256];
   std::snprintf(
       desc, sizeof desc, "%s, J <= %.10g, %s", a.all_attempts ? "all attempts" : "verified only",
@@ -327,6 +370,124 @@ int cmd_data_filter(const Args& a, const std::string& command_line) {
         "wrote %s%s\n",
         in.c_str(), n_in, n_verified, a.all_attempts ? "kept" : "verified", n_threshold, threshold,
         out.attempts.size(), n_dupes, a.out.c_str(), a.float32 ? " (float32)" : "");
+  return 0;
+}
+
+/// dsrun data compare BASE.h5 OTHER.h5: two collections of the same task over the same
+/// conditions (e.g. a uniform-only and a bootstrapped one), per condition: distinct verified
+/// optima (de-duplicated as `data filter` does), their Vendi score (the protocol's kernel) and
+/// the best J; then, condition by condition, where OTHER lost a mode (best J worse, fewer
+/// distinct optima) or gained one.
+int cmd_data_compare(const Args& a) {
+  if (a.inputs.size() != 2)
+    throw ds::InvalidInput("dsrun data compare needs two dataset files: BASE OTHER");
+  if (!(a.dedupe_tol >= 0)) throw ds::InvalidInput("--dedupe-tol: expected a number >= 0");
+  const ds::Dataset base = ds::read_dataset(a.inputs[0]);
+  const ds::Dataset other = ds::read_dataset(a.inputs[1], base.info.task);
+  if (other.info.num_variables != base.info.num_variables)
+    throw ds::InvalidInput("dsrun data compare: " + a.inputs[1] +
+                           " has n = " + std::to_string(other.info.num_variables) + ", " +
+                           a.inputs[0] + " has " + std::to_string(base.info.num_variables));
+  const ds::Vec range = (base.info.upper - base.info.lower).cwiseMax(1e-300);
+  const ds::VendiKernel kernel = ds::vendi_kernel(base.info.lower, base.info.upper);
+  struct PerCondition {
+    int distinct = 0;
+    double best = std::numeric_limits<double>::quiet_NaN(), vendi = 0;
+  };
+  struct Side {
+    std::map<std::vector<double>, PerCondition> by_y;
+    std::size_t attempts = 0, verified = 0;
+    double solver_s = 0;
+  };
+  const auto summary_of = [&](const ds::Dataset& d) {
+    Side side;
+    side.attempts = d.attempts.size();
+    std::vector<ds::Attempt> ok;
+    for (const auto& at : d.attempts) {
+      side.solver_s += std::isfinite(at.time_s) ? at.time_s : 0.0;
+      if (at.verified) ok.push_back(at);
+    }
+    side.verified = ok.size();
+    dedupe_optima(ok, range, a.dedupe_tol);
+    std::map<int, std::vector<const ds::Attempt*>> per;
+    for (const auto& at : ok) per[at.condition].push_back(&at);
+    for (std::size_t c = 0; c < d.conditions.size(); ++c) {
+      const ds::Vec& y = d.conditions[c];
+      PerCondition& pc = side.by_y[std::vector<double>(y.data(), y.data() + y.size())];
+      const auto it = per.find(static_cast<int>(c));
+      if (it == per.end()) continue;
+      ds::Mat xs(static_cast<Eigen::Index>(it->second.size()), d.info.num_variables);
+      for (std::size_t r = 0; r < it->second.size(); ++r) {
+        xs.row(static_cast<Eigen::Index>(r)) = it->second[r]->x.transpose();
+        const double j = it->second[r]->objective;
+        if (!(pc.best <= j)) pc.best = j;
+      }
+      pc.distinct = static_cast<int>(it->second.size());
+      pc.vendi = ds::vendi_score(xs, kernel);
+    }
+    return side;
+  };
+  const Side sb = summary_of(base), so = summary_of(other);
+  int common = 0, worse_j = 0, better_j = 0, fewer = 0, more = 0, lost_all = 0;
+  double sum_d[2] = {0, 0}, sum_v[2] = {0, 0};
+  for (const auto& [y, pb] : sb.by_y) {
+    const auto it = so.by_y.find(y);
+    if (it == so.by_y.end()) continue;
+    const PerCondition& po = it->second;
+    ++common;
+    sum_d[0] += pb.distinct, sum_d[1] += po.distinct, sum_v[0] += pb.vendi, sum_v[1] += po.vendi;
+    fewer += po.distinct<pb.distinct, more += po.distinct> pb.distinct;
+    if (std::isnan(pb.best)) continue;
+    if (std::isnan(po.best)) {
+      ++lost_all, ++worse_j;
+      continue;
+    }
+    const double tol = 1e-6 * (1.0 + std::abs(pb.best));
+    worse_j += po.best > pb.best + tol, better_j += po.best < pb.best - tol;
+  }
+  if (common == 0)
+    throw ds::InvalidInput("dsrun data compare: " + a.inputs[0] + " and " + a.inputs[1] +
+                           " have no condition in common");
+  const auto side_json = [&](const Side& s, const ds::Dataset& d, int k) {
+    return json{{"file", a.inputs[static_cast<std::size_t>(k)]},
+                {"generator", d.info.generator},
+                {"attempts", s.attempts},
+                {"verified", s.verified},
+                {"solver_time_s", s.solver_s},
+                {"verified_per_solver_core_hour",
+                 s.solver_s > 0 ? json(static_cast<double>(s.verified) / (s.solver_s / 3600.0))
+                                : json(nullptr)},
+                {"distinct_optima_per_condition", sum_d[k] / common},
+                {"vendi_solutions_per_condition", sum_v[k] / common}};
+  };
+  const json j = {{"base", side_json(sb, base, 0)},
+                  {"other", side_json(so, other, 1)},
+                  {"conditions_compared", common},
+                  {"dedupe_tol", a.dedupe_tol},
+                  {"other_best_j_worse", worse_j},
+                  {"other_best_j_better", better_j},
+                  {"other_no_optimum_where_base_has_one", lost_all},
+                  {"other_fewer_distinct", fewer},
+                  {"other_more_distinct", more}};
+  if (!a.json_file.empty()) ds::write_text_atomic(a.json_file, j.dump(2) + "\n");
+  if (a.quiet) return 0;
+  for (const char* k : {"base", "other"}) {
+    const json& s = j[k];
+    std::printf(
+        "%-5s %s (%s): %zu attempts, %zu verified, %.0f per solver core-hour, %.2f "
+        "distinct optima and Vendi %.3f per condition\n",
+        k, s["file"].get<std::string>().c_str(), s["generator"].get<std::string>().c_str(),
+        s["attempts"].get<std::size_t>(), s["verified"].get<std::size_t>(),
+        s["verified_per_solver_core_hour"].is_null()
+            ? 0.0
+            : s["verified_per_solver_core_hour"].get<double>(),
+        s["distinct_optima_per_condition"].get<double>(),
+        s["vendi_solutions_per_condition"].get<double>());
+  }
+  std::printf(
+      "over %d common conditions, other vs base: best J worse in %d (no optimum at all "
+      "in %d), better in %d; fewer distinct optima in %d, more in %d\n",
+      common, worse_j, lost_all, better_j, fewer, more);
   return 0;
 }
 

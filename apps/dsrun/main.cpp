@@ -470,8 +470,8 @@ int main(int argc, char** argv) {
   train->add_option("--device", a.device, "cpu or cuda")->capture_default_str();
   train->add_flag("--no-resume", a.no_resume, "Start over even if a checkpoint matches");
 
-  auto* data =
-      app.add_subcommand("data", "Inspect and transform datasets: info, merge, filter, seal");
+  auto* data = app.add_subcommand(
+      "data", "Inspect and transform datasets: info, merge, filter, compare, seal");
   auto* data_info = data->add_subcommand("info", "Summarise a dataset");
   data_info->add_option("file", a.inputs, "Dataset (HDF5)")->required();
   data_info->add_option("--bins", a.bins, "Histogram bins")->capture_default_str();
@@ -494,6 +494,14 @@ int main(int argc, char** argv) {
                    "Identical when max |x - x'| / range <= this (per condition)")
       ->capture_default_str();
   data_filter->add_flag("--float32", a.float32, "Store x as float32 (shipped training sets)");
+  auto* data_compare = data->add_subcommand(
+      "compare",
+      "Two collections of one task, per common condition: distinct optima, Vendi, best J");
+  data_compare->add_option("files", a.inputs, "BASE OTHER (datasets)")->required()->expected(2);
+  data_compare
+      ->add_option("--dedupe-tol", a.dedupe_tol,
+                   "Identical when max |x - x'| / range <= this (per condition)")
+      ->capture_default_str();
   auto* data_seal = data->add_subcommand(
       "seal", "Seal trusted dataset or model files written without an integrity seal (in place)");
   data_seal->add_option("files", a.inputs, "Dataset or model files (HDF5)")->required();
@@ -548,6 +556,7 @@ int main(int argc, char** argv) {
     if (*data_merge) return dsrun::cmd_data_merge(a, command_line);
     if (*data_seal) return dsrun::cmd_data_seal(a);
     if (*data_filter) return dsrun::cmd_data_filter(a, command_line);
+    if (*data_compare) return dsrun::cmd_data_compare(a);
     (void)run;
     return cmd_run(a, command_line);
   } catch (const ds::PluginError& e) {

@@ -304,6 +304,10 @@ Dataset read_dataset_unchecked(const std::string& path, const std::string& expec
   r.read("attempts/time_s", H5T_NATIVE_DOUBLE, time), expect("attempts/time_s", time.size());
   r.read("attempts/verified", H5T_NATIVE_UINT8, verified),
       expect("attempts/verified", verified.size());
+  std::vector<std::int8_t> proposer;  // optional (files before mixtures have none: all 0)
+  if (H5Lexists(r.file, "attempts/proposer", H5P_DEFAULT) > 0)
+    r.read("attempts/proposer", H5T_NATIVE_INT8, proposer),
+        expect("attempts/proposer", proposer.size());
   d.attempts.resize(na);
   for (std::size_t i = 0; i < na; ++i) {
     Attempt& a = d.attempts[i];
@@ -323,6 +327,9 @@ Dataset read_dataset_unchecked(const std::string& path, const std::string& expec
     a.iterations = iters[i];
     a.time_s = time[i];
     a.verified = verified[i] != 0;
+    a.proposer = proposer.empty() ? std::int8_t{0} : proposer[i];
+    if (a.proposer < 0)
+      r.fail("attempt " + std::to_string(i) + " has proposer " + std::to_string(a.proposer));
     a.x = Eigen::Map<Vec>(x.data() + i * n, static_cast<Eigen::Index>(n));
   }
   return d;
@@ -392,7 +399,7 @@ void write_dataset(const std::string& path, const Dataset& d, const WriteOptions
     std::vector<std::uint64_t> job(na), seed(na);
     std::vector<std::int32_t> cond(na), guess(na), iters(na);
     std::vector<double> x(na * n), obj(na), viol(na), time(na);
-    std::vector<std::int8_t> status(na);
+    std::vector<std::int8_t> status(na), proposer(na);
     std::vector<std::uint8_t> verified(na);
     for (std::size_t a = 0; a < na; ++a) {
       const Attempt& t = d.attempts[a];
@@ -403,6 +410,7 @@ void write_dataset(const std::string& path, const Dataset& d, const WriteOptions
       job[a] = t.job, seed[a] = t.guess_seed, cond[a] = t.condition, guess[a] = t.guess;
       iters[a] = t.iterations, obj[a] = t.objective, viol[a] = t.max_violation;
       time[a] = t.time_s, status[a] = t.status, verified[a] = t.verified ? 1 : 0;
+      proposer[a] = t.proposer;
       std::copy(t.x.data(), t.x.data() + n, x.begin() + static_cast<std::ptrdiff_t>(a * n));
     }
     w.group("attempts");
@@ -418,6 +426,7 @@ void write_dataset(const std::string& path, const Dataset& d, const WriteOptions
     w.write("attempts/iterations", H5T_STD_I32LE, H5T_NATIVE_INT32, iters, na, 0);
     w.write("attempts/time_s", H5T_IEEE_F64LE, H5T_NATIVE_DOUBLE, time, na, 0);
     w.write("attempts/verified", H5T_STD_U8LE, H5T_NATIVE_UINT8, verified, na, 0);
+    w.write("attempts/proposer", H5T_STD_I8LE, H5T_NATIVE_INT8, proposer, na, 0);
     // Status names, so that readers need not know the enum.
     std::string names;
     for (int s = 0; s <= static_cast<int>(SolveStatus::kTimedOut); ++s) {

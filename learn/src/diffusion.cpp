@@ -181,6 +181,13 @@ DiffusionGenerator::DiffusionGenerator(bool constrained)
                      {},
                      0.0,
                      1e12});
+    specs.push_back({"violation_schedule",
+                     OptionType::kString,
+                     "inverse_k",
+                     "training: the weight of V(x0_hat) at noise level k of K: inverse_k (1/k, the "
+                     "paper's), alpha_bar (the signal fraction alpha_bar_k: x0_hat is reliable "
+                     "only when it is near 1) or low_noise (1 for k <= K/10, else 0)",
+                     {"inverse_k", "alpha_bar", "low_noise"}});
     specs.push_back({"violation_task_options", OptionType::kString, "{}",
                      "training: JSON object of task options for the LibTorch companion that "
                      "computes V, applied after the dataset's (e.g. {\"fixed_steps\":20} for a "
@@ -304,6 +311,8 @@ void DiffusionGenerator::train(const Task& task, const TrainRequest& req,
   const double lr = req.lr > 0 ? req.lr : 1e-3;
   const double lambda = constrained_ ? (req.lambda >= 0 ? req.lambda : 1.0) : 0.0;
   const double grad_cap = constrained_ ? options_.get_double("violation_grad_cap") : 0.0;
+  const std::string vio_schedule =
+      constrained_ ? options_.get_string("violation_schedule") : std::string();
   set_threads(req.threads);
   const torch::Device device = pick_device(req.device);
 
@@ -362,6 +371,7 @@ void DiffusionGenerator::train(const Task& task, const TrainRequest& req,
   if (constrained_) {
     hyper["violation_task_options"] = options_.get_string("violation_task_options");
     hyper["violation_grad_cap"] = grad_cap;
+    hyper["violation_schedule"] = vio_schedule;
   }
   if (!init.empty()) hyper["init_sha256"] = sha256_file(init);
   const std::string hyper_text = json_text(hyper);
@@ -423,7 +433,15 @@ void DiffusionGenerator::train(const Task& task, const TrainRequest& req,
         torch::Tensor xb = data.norm.x_from_unit(x0_hat.to(torch::kCPU)).to(torch::kFloat64);
         torch::Tensor yb =
             data.norm.y_from_unit(y.index_select(0, keep).to(torch::kCPU)).to(torch::kFloat64);
-        torch::Tensor w = 1.0 / t.index_select(0, keep).to(torch::kCPU).to(torch::kFloat64);
+        // The weight of V at each row's noise level (violation_schedule).
+        const torch::Tensor tk = t.index_select(0, keep).to(torch::kCPU).to(torch::kFloat64);
+        torch::Tensor w;
+        if (vio_schedule == "alpha_bar")
+          w = abt.index_select(0, keep).squeeze(1).to(torch::kCPU).to(torch::kFloat64);
+        else if (vio_schedule == "low_noise")
+          w = (tk <= arch.diffusion_steps / 10.0).to(torch::kFloat64);
+        else
+          w = 1.0 / tk;
         torch::Tensor v = tt->violation(xb, yb);
         // A row whose V is not finite (a rollout through a primary) would poison every gradient
         // (0 * inf in its backward): such rows are left out of the graph altogether.

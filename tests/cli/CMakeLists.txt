@@ -34,6 +34,9 @@ set_tests_properties(Cli.TrainResumeModelsAndErrors PROPERTIES TIMEOUT ${DS_T600
 add_test(NAME Cli.BenchReportResumeAndErrors
   COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/bench_test.sh ${CMAKE_BINARY_DIR} ${DS_DEBIAN_PYTHON})
 set_tests_properties(Cli.BenchReportResumeAndErrors PROPERTIES TIMEOUT ${DS_T600})
+add_test(NAME Cli.FileGeneratorReadsGuessesFromH5py
+  COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/file_generator_test.sh ${CMAKE_BINARY_DIR} ${DS_DEBIAN_PYTHON})
+set_tests_properties(Cli.FileGeneratorReadsGuessesFromH5py PROPERTIES TIMEOUT ${DS_T300})
 add_test(NAME Cli.BenchMpiTwoRanksEqualsOneProcess
   COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/bench_mpi_test.sh ${CMAKE_BINARY_DIR} ${DS_DEBIAN_PYTHON})
 set_tests_properties(Cli.BenchMpiTwoRanksEqualsOneProcess PROPERTIES TIMEOUT ${DS_T300} SKIP_RETURN_CODE 77)

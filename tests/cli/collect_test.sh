@@ -147,6 +147,33 @@ done
 expect 2 "no shipped solution bank" -- env DIFFUSOLVE_DATA_PATH=/nonexistent "$dsrun" \
   --task "$build/tests/plugins/libtoy.so" --generator optimal-uniform --samples 1
 
+# A mixture of generators: each attempt records its proposer; the allocation is fixed per
+# guess index (largest remainder: 5 of 8 guesses from uniform at 0.6, then 3 from dm); data info
+# breaks the attempts down by proposer; data compare sees the same conditions in both files.
+mix=(collect --task "$build/plugins/libtwo_car.so" --solver slsqp --conditions 3 --guesses 8 --seed 4
+     --jobs 2 --time-limit 5 --no-progress)
+"$dsrun" "${mix[@]}" --generator uniform:0.6,dm:0.4 --out "$work/mix.h5" 2> "$work/mix.log" ||
+  { cat "$work/mix.log"; bad "mixture collect"; }
+grep -q "proposed by dm: 9 attempts" "$work/mix.log" && grep -q "time: wall" "$work/mix.log" &&
+  ok "mixture collect: 9 dm attempts reported, time breakdown printed" || { bad "mixture log"; cat "$work/mix.log"; }
+"$py" - "$work/mix.h5" <<'PY' && ok "mixture: proposer = component of guess index (0 for g < 5)" || bad "mixture proposer"
+import sys, h5py, numpy as np
+f = h5py.File(sys.argv[1])
+assert f.attrs["generator"] in ("uniform:0.6,dm:0.4", b"uniform:0.6,dm:0.4"), f.attrs["generator"]
+g, p = f["attempts/guess"][:], f["attempts/proposer"][:]
+assert len(g) == 24 and np.array_equal(p, (g >= 5).astype(p.dtype)), (g, p)
+PY
+"$dsrun" data info "$work/mix.h5" | grep -q "proposed by uniform: 15 attempts" &&
+  ok "data info: by proposer" || bad "data info by proposer"
+"$dsrun" "${mix[@]}" --generator uniform --out "$work/mixu.h5" 2> /dev/null
+"$dsrun" data compare "$work/mixu.h5" "$work/mix.h5" --json "$work/cmp.json" > "$work/cmp.txt" &&
+  "$py" -c "import json,sys; j=json.load(open(sys.argv[1])); assert j['conditions_compared'] == 3 and j['base']['attempts'] == j['other']['attempts'] == 24, j" "$work/cmp.json" &&
+  grep -q "over 3 common conditions" "$work/cmp.txt" && ok "data compare: 3 common conditions" ||
+  { bad "data compare"; cat "$work/cmp.txt"; }
+expect 2 "weight 'x' of 'dm' is not a number" -- "$dsrun" "${mix[@]}" --generator uniform:1,dm:x --out "$work/bad.h5"
+expect 2 "'dm' is named twice" -- "$dsrun" "${mix[@]}" --generator dm,dm --out "$work/bad.h5"
+expect 2 "no condition in common" -- "$dsrun" data compare "$work/mix.h5" "$work/ref.h5"
+
 # Bad input.
 head -c 3000 "$work/ref.h5" > "$work/trunc.h5"
 echo "not a dataset" > "$work/text.h5"

@@ -68,6 +68,10 @@ struct Attempt {
   double time_s = 0.0;    ///< solver wall time
   bool verified = false;  ///< converged AND core's verification accepted x
   Vec x;                  ///< final point (size n)
+  /// Which component of a mixture generator proposed the guess (DatasetInfo::generator
+  /// "uniform:0.3,dm:0.7": 0 = uniform, 1 = dm); 0 for a single generator. Dataset
+  /// "attempts/proposer"; files without it read as 0.
+  std::int8_t proposer = 0;
 };
 
 struct Dataset {
