@@ -78,6 +78,7 @@ add_subdirectory(cr3bp)
 add_subdirectory(plugins)
 add_subdirectory(apps/dsrun)
 add_subdirectory(bench)
+add_subdirectory(examples/cartpole_collocation)
 
 if(DS_BUILD_TESTS)
   enable_testing()

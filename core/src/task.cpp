@@ -2,6 +2,7 @@
 
 #include <cmath>
 #include <sstream>
+#include <string>
 
 namespace ds {
 
@@ -45,6 +46,20 @@ void Task::check_condition(const Vec& y) const {
   }
 }
 
+namespace {
+// Each dense/sparse default calls the other one; a task that overrides neither would recurse.
+// The flags (per thread, per kind) turn that into a clear error.
+struct Reentry {
+  bool& flag;
+  explicit Reentry(bool& f) : flag(f) { flag = true; }
+  ~Reentry() { flag = false; }
+  Reentry(const Reentry&) = delete;
+  Reentry& operator=(const Reentry&) = delete;
+};
+thread_local bool in_jacobian_default = false;
+thread_local bool in_hessian_default = false;
+}  // namespace
+
 std::vector<std::pair<int, int>> Task::jacobian_sparsity() const {
   std::vector<std::pair<int, int>> nz;
   const int m = num_constraints(), n = num_variables();
@@ -54,8 +69,57 @@ std::vector<std::pair<int, int>> Task::jacobian_sparsity() const {
   return nz;
 }
 
-void Task::lagrangian_hessian(const Vec&, const Vec&, double, const Vec&, const Vec&, Mat&) const {
-  throw InvalidInput("task '" + name() + "' provides no exact Hessian of the Lagrangian");
+void Task::constraint_jacobian(const Vec& x, const Vec& y, Vec& g, Vec& h, RowMat& jac) const {
+  if (in_jacobian_default)
+    throw InvalidInput("task '" + name() +
+                       "' implements neither constraint_jacobian nor constraint_jacobian_values");
+  Reentry guard(in_jacobian_default);
+  Vec values;
+  constraint_jacobian_values(x, y, g, h, values);
+  const std::vector<std::pair<int, int>> nz = jacobian_sparsity();
+  if (values.size() != static_cast<Eigen::Index>(nz.size()))
+    throw InvalidInput("task '" + name() + "': constraint_jacobian_values returned " +
+                       std::to_string(values.size()) + " values, expected " +
+                       std::to_string(nz.size()) + " (one per jacobian_sparsity() entry)");
+  jac.setZero(num_constraints(), num_variables());
+  for (std::size_t k = 0; k < nz.size(); ++k) jac(nz[k].first, nz[k].second) = values[k];
+}
+
+void Task::constraint_jacobian_values(const Vec& x, const Vec& y, Vec& g, Vec& h,
+                                      Vec& values) const {
+  if (in_jacobian_default)
+    throw InvalidInput("task '" + name() +
+                       "' implements neither constraint_jacobian nor constraint_jacobian_values");
+  Reentry guard(in_jacobian_default);
+  RowMat jac;
+  constraint_jacobian(x, y, g, h, jac);
+  if (jac.rows() != num_constraints() || jac.cols() != num_variables())
+    throw InvalidInput("task '" + name() + "': constraint_jacobian returned a " +
+                       std::to_string(jac.rows()) + " x " + std::to_string(jac.cols()) +
+                       " matrix, expected " + std::to_string(num_constraints()) + " x " +
+                       std::to_string(num_variables()));
+  const std::vector<std::pair<int, int>> nz = jacobian_sparsity();
+  values.resize(static_cast<Eigen::Index>(nz.size()));
+  for (std::size_t k = 0; k < nz.size(); ++k) values[k] = jac(nz[k].first, nz[k].second);
+}
+
+void Task::lagrangian_hessian(const Vec& x, const Vec& y, double sigma, const Vec& lambda_g,
+                              const Vec& lambda_h, Mat& hess) const {
+  if (in_hessian_default || !has_lagrangian_hessian())
+    throw InvalidInput("task '" + name() + "' provides no exact Hessian of the Lagrangian");
+  Reentry guard(in_hessian_default);
+  Vec values;
+  lagrangian_hessian_values(x, y, sigma, lambda_g, lambda_h, values);
+  const std::vector<std::pair<int, int>> nz = hessian_sparsity();
+  if (values.size() != static_cast<Eigen::Index>(nz.size()))
+    throw InvalidInput("task '" + name() + "': lagrangian_hessian_values returned " +
+                       std::to_string(values.size()) + " values, expected " +
+                       std::to_string(nz.size()) + " (one per hessian_sparsity() entry)");
+  hess.setZero(num_variables(), num_variables());
+  for (std::size_t k = 0; k < nz.size(); ++k) {
+    hess(nz[k].first, nz[k].second) = values[k];
+    hess(nz[k].second, nz[k].first) = values[k];
+  }
 }
 
 std::vector<std::pair<int, int>> Task::hessian_sparsity() const {
@@ -64,6 +128,23 @@ std::vector<std::pair<int, int>> Task::hessian_sparsity() const {
   for (int r = 0; r < n; ++r)
     for (int c = 0; c <= r; ++c) nz.emplace_back(r, c);
   return nz;
+}
+
+void Task::lagrangian_hessian_values(const Vec& x, const Vec& y, double sigma, const Vec& lambda_g,
+                                     const Vec& lambda_h, Vec& values) const {
+  if (in_hessian_default || !has_lagrangian_hessian())
+    throw InvalidInput("task '" + name() + "' provides no exact Hessian of the Lagrangian");
+  Reentry guard(in_hessian_default);
+  Mat hess;
+  lagrangian_hessian(x, y, sigma, lambda_g, lambda_h, hess);
+  if (hess.rows() != num_variables() || hess.cols() != num_variables())
+    throw InvalidInput("task '" + name() + "': lagrangian_hessian returned a " +
+                       std::to_string(hess.rows()) + " x " + std::to_string(hess.cols()) +
+                       " matrix, expected " + std::to_string(num_variables()) + " x " +
+                       std::to_string(num_variables()));
+  const std::vector<std::pair<int, int>> nz = hessian_sparsity();
+  values.resize(static_cast<Eigen::Index>(nz.size()));
+  for (std::size_t k = 0; k < nz.size(); ++k) values[k] = hess(nz[k].first, nz[k].second);
 }
 
 Trajectory Task::rollout(const Vec&, const Vec&) const {

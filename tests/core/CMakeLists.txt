@@ -1,3 +1,8 @@
 ds_add_test(core_tests SOURCES loader_test.cpp pipeline_test.cpp metrics_test.cpp
             options_test.cpp verify_test.cpp isolate_test.cpp)
 add_dependencies(core_tests ds_test_plugins)
+
+# Issue 18: colouring, structural probe, sparse values, the collocation example through ipopt and
+# slsqp.
+ds_add_test(sparse_derivatives_test SOURCES sparse_derivatives_test.cpp)
+add_dependencies(sparse_derivatives_test cartpole_collocation solver_ipopt solver_slsqp)

@@ -2,7 +2,8 @@
 # task_conformance.cpp (kTaskPlugins); add the new plugin's target to its add_dependencies().
 ds_uninstrumented_here()  # sanitizer builds: see the top CMakeLists.txt
 ds_add_test(task_conformance SOURCES task_conformance.cpp)
-add_dependencies(task_conformance two_car quadrotor cr3bp_task generator_uniform)
+add_dependencies(task_conformance two_car quadrotor cr3bp_task cartpole_collocation
+                 generator_uniform)
 
 ds_add_test(two_car_test SOURCES two_car_test.cpp)
 add_dependencies(two_car_test two_car generator_uniform)
@@ -17,5 +18,5 @@ add_dependencies(cr3bp_task_test cr3bp_task)
 if(TARGET ds_learn)
   ds_add_test(torch_task_test SOURCES torch_task_test.cpp LIBS ds_learn)
   add_dependencies(torch_task_test two_car two_car_torch quadrotor quadrotor_torch cr3bp_task
-                   cr3bp_task_torch)
+                   cr3bp_task_torch cartpole_collocation cartpole_collocation_torch)
 endif()

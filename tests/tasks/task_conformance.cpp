@@ -26,7 +26,13 @@ const std::vector<std::string> kTaskPlugins = {
     "libtwo_car.so",
     "libquadrotor.so",
     "libcr3bp.so",
+    // The collocation example (examples/cartpole_collocation, n = 5,000), built in-tree into
+    // <build>/examples beside the plugin directory.
+    "../examples/libcartpole_collocation.so",
 };
+
+// Above this many variables the O(n^2)-per-point dense checks run at fewer points.
+constexpr int kLargeTask = 1000;
 
 using ds::test::random_point;
 
@@ -43,6 +49,17 @@ const std::map<std::string, std::vector<std::pair<std::string, std::string>>>
 
 bool all_finite(const ds::Vec& v) {
   return v.allFinite();
+}
+
+/// Entries of `pattern` row-major, unique and inside rows x cols (and lower-triangle).
+void expect_sorted_pattern(const std::vector<std::pair<int, int>>& nz, int rows, int cols,
+                           bool lower, const char* what) {
+  for (std::size_t i = 0; i < nz.size(); ++i) {
+    ASSERT_TRUE(nz[i].first >= 0 && nz[i].first < rows && nz[i].second >= 0 && nz[i].second < cols)
+        << what << " entry (" << nz[i].first << ", " << nz[i].second << ") out of range";
+    if (lower) ASSERT_GE(nz[i].first, nz[i].second) << what << " entry above the diagonal";
+    if (i > 0) ASSERT_LT(nz[i - 1], nz[i]) << what << " entries not unique and row-major";
+  }
 }
 
 /// Expects `f` to throw ds::InvalidInput whose message contains every string in `needles`.
@@ -162,10 +179,12 @@ TEST_P(TaskConformance, JacobianMatchesFiniteDifferences) {
   const ds::Task& t = *task_;
   const int n = t.num_variables(), mi = t.num_inequalities(), m = t.num_constraints();
   ds::Rng rng(12345);
-  const std::vector<ds::Vec> ys = some_conditions();
+  std::vector<ds::Vec> ys = some_conditions();
+  const bool large = n > kLargeTask;
+  if (large) ys.resize(1);
   for (std::size_t yi = 0; yi < ys.size(); ++yi) {
     const ds::Vec& y = ys[yi];
-    for (int pi = 0; pi < 3; ++pi) {
+    for (int pi = 0; pi < (large ? 1 : 3); ++pi) {
       const ds::Vec x = random_point(t, rng);
       ds::Vec g, h, g0, h0;
       ds::RowMat jac;
@@ -232,14 +251,17 @@ TEST_P(TaskConformance, ObjectiveGradientMatchesFiniteDifferences) {
   }
 }
 
-/// sigma * grad J + jac^T [lambda_g; lambda_h], from first derivatives only.
-ds::Vec lagrangian_gradient(const ds::Task& t, const ds::Vec& x, const ds::Vec& y, double sigma,
+/// sigma * grad J + jac^T [lambda_g; lambda_h], from first derivatives only (the sparse
+/// Jacobian values, O(nnz)).
+ds::Vec lagrangian_gradient(const ds::Task& t, const std::vector<std::pair<int, int>>& nz,
+                            const ds::Vec& x, const ds::Vec& y, double sigma,
                             const ds::Vec& lambda) {
-  ds::Vec grad, g, h;
-  ds::RowMat jac;
+  ds::Vec grad, g, h, v;
   t.objective_gradient(x, y, grad);
-  t.constraint_jacobian(x, y, g, h, jac);
-  return sigma * grad + jac.transpose() * lambda;
+  t.constraint_jacobian_values(x, y, g, h, v);
+  ds::Vec out = sigma * grad;
+  for (std::size_t k = 0; k < nz.size(); ++k) out[nz[k].second] += v[k] * lambda[nz[k].first];
+  return out;
 }
 
 TEST_P(TaskConformance, LagrangianHessianMatchesFiniteDifferences) {
@@ -251,7 +273,8 @@ TEST_P(TaskConformance, LagrangianHessianMatchesFiniteDifferences) {
   const std::set<std::pair<int, int>> pattern(nz.begin(), nz.end());
   for (const auto& [r, c] : nz) ASSERT_TRUE(r >= 0 && r < n && c >= 0 && c <= r);
   ds::Rng rng(2718);
-  const std::vector<ds::Vec> ys = t.test_conditions(2);
+  const std::vector<ds::Vec> ys = t.test_conditions(n > kLargeTask ? 1 : 2);
+  const std::vector<std::pair<int, int>> jnz = t.jacobian_sparsity();
   for (std::size_t yi = 0; yi < ys.size(); ++yi) {
     const ds::Vec& y = ys[yi];
     const ds::Vec x = random_point(t, rng);
@@ -265,15 +288,15 @@ TEST_P(TaskConformance, LagrangianHessianMatchesFiniteDifferences) {
     EXPECT_TRUE(hess.allFinite());
     EXPECT_LE((hess - hess.transpose()).cwiseAbs().maxCoeff(),
               1e-12 * (1 + hess.cwiseAbs().maxCoeff()));
-    const ds::Vec gl = lagrangian_gradient(t, x, y, sigma, lambda);
+    const ds::Vec gl = lagrangian_gradient(t, jnz, x, y, sigma, lambda);
     int failures = 0;
     for (int i = 0; i < n; ++i) {
       const double step = 1e-6 * std::max(1.0, std::abs(x[i]));
       ds::Vec xp = x, xm = x;
       xp[i] += step;
       xm[i] -= step;
-      const ds::Vec fd = (lagrangian_gradient(t, xp, y, sigma, lambda) -
-                          lagrangian_gradient(t, xm, y, sigma, lambda)) /
+      const ds::Vec fd = (lagrangian_gradient(t, jnz, xp, y, sigma, lambda) -
+                          lagrangian_gradient(t, jnz, xm, y, sigma, lambda)) /
                          (2 * step);
       for (int r = 0; r < n; ++r) {
         const double tol = 1e-5 * (1 + std::abs(hess(r, i))) + 1e-13 * (1 + std::abs(gl[r])) / step;
@@ -305,7 +328,7 @@ TEST_P(TaskConformance, SparsityCoversEveryNonZero) {
   const std::set<std::pair<int, int>> pattern(nz.begin(), nz.end());
   ds::Rng rng(999);
   ds::Rng crng(4242);
-  for (int trial = 0; trial < 6; ++trial) {
+  for (int trial = 0; trial < (n > kLargeTask ? 2 : 6); ++trial) {
     const ds::Vec y = t.sample_condition(crng);
     const ds::Vec x = random_point(t, rng);
     ds::Vec g, h;
@@ -320,6 +343,54 @@ TEST_P(TaskConformance, SparsityCoversEveryNonZero) {
         }
     EXPECT_EQ(missing, 0);
   }
+}
+
+// The sparse calls (what Ipopt uses) equal the dense ones: the Jacobian values in the order of
+// jacobian_sparsity() (bit for bit: ds::AutoDiffTask's compressed passes do the dense passes'
+// arithmetic), the Hessian's lower triangle in the order of hessian_sparsity(), and both patterns
+// are sorted, unique, in range; the Hessian's covers every non-zero of the dense Hessian.
+TEST_P(TaskConformance, SparseValuesMatchTheDensePath) {
+  const ds::Task& t = *task_;
+  const int n = t.num_variables(), m = t.num_constraints(), mi = t.num_inequalities();
+  const std::vector<std::pair<int, int>> nz = t.jacobian_sparsity();
+  expect_sorted_pattern(nz, m, n, false, "jacobian_sparsity()");
+  ds::Rng rng(4711);
+  const ds::Vec y = t.test_conditions(1).front();
+  const ds::Vec x = random_point(t, rng);
+  ds::Vec g, h, g2, h2, v;
+  ds::RowMat jac;
+  t.constraint_jacobian_values(x, y, g, h, v);
+  t.constraint_jacobian(x, y, g2, h2, jac);
+  ASSERT_EQ(v.size(), static_cast<Eigen::Index>(nz.size()));
+  EXPECT_EQ(g, g2);
+  EXPECT_EQ(h, h2);
+  int bad = 0;
+  for (std::size_t k = 0; k < nz.size(); ++k)
+    if (v[k] != jac(nz[k].first, nz[k].second) && ++bad <= 5)
+      ADD_FAILURE() << "sparse Jacobian entry (" << nz[k].first << ", " << nz[k].second
+                    << ") = " << v[k] << ", dense " << jac(nz[k].first, nz[k].second);
+  EXPECT_EQ(bad, 0);
+  if (!t.has_lagrangian_hessian()) return;
+  const std::vector<std::pair<int, int>> hz = t.hessian_sparsity();
+  expect_sorted_pattern(hz, n, n, true, "hessian_sparsity()");
+  ds::Vec lambda(m);
+  for (int r = 0; r < m; ++r) lambda[r] = r < mi ? rng.uniform(0, 1) : rng.uniform(-1, 1);
+  ds::Mat hess;
+  t.lagrangian_hessian_values(x, y, 0.6, lambda.head(mi), lambda.tail(m - mi), v);
+  t.lagrangian_hessian(x, y, 0.6, lambda.head(mi), lambda.tail(m - mi), hess);
+  ASSERT_EQ(v.size(), static_cast<Eigen::Index>(hz.size()));
+  const double scale = 1 + hess.cwiseAbs().maxCoeff();
+  double inside = 0.0;
+  for (std::size_t k = 0; k < hz.size(); ++k) {
+    const double d = hess(hz[k].first, hz[k].second);
+    if (std::abs(v[k] - d) > 1e-11 * scale && ++bad <= 5)
+      ADD_FAILURE() << "sparse Hessian entry (" << hz[k].first << ", " << hz[k].second
+                    << ") = " << v[k] << ", dense " << d;
+    inside += std::abs(d) * (hz[k].first == hz[k].second ? 1.0 : 2.0);
+  }
+  EXPECT_EQ(bad, 0);
+  EXPECT_NEAR(hess.cwiseAbs().sum(), inside, 1e-12 * (1 + inside))
+      << "the dense Hessian has non-zeros outside hessian_sparsity()";
 }
 
 TEST_P(TaskConformance, ConditionsAreDeterministicAndValid) {
@@ -432,7 +503,7 @@ TEST_P(TaskConformance, SequenceLayoutMatchesTheRollout) {
 }
 
 std::string param_name(const ::testing::TestParamInfo<std::string>& info) {
-  std::string s = info.param;
+  std::string s = info.param.substr(info.param.find_last_of('/') + 1);
   if (s.rfind("lib", 0) == 0) s = s.substr(3);
   if (s.size() > 3 && s.substr(s.size() - 3) == ".so") s = s.substr(0, s.size() - 3);
   for (char& c : s)

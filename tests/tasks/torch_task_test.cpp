@@ -90,14 +90,17 @@ TEST_P(TorchTaskTest, TensorInstantiationMatchesDoubleAndJet) {
   }
 }
 
-INSTANTIATE_TEST_SUITE_P(Tasks, TorchTaskTest,
-                         ::testing::Values(Case{"libtwo_car.so", {}}, Case{"libquadrotor.so", {}},
-                                           Case{"libcr3bp.so",
-                                                {{"integrator", "fixed"}, {"fixed_steps", "12"}}}),
-                         [](const auto& p) {
-                           std::string s = p.param.plugin.substr(3, p.param.plugin.size() - 6);
-                           return s;
-                         });
+INSTANTIATE_TEST_SUITE_P(
+    Tasks, TorchTaskTest,
+    ::testing::Values(Case{"libtwo_car.so", {}}, Case{"libquadrotor.so", {}},
+                      Case{"libcr3bp.so", {{"integrator", "fixed"}, {"fixed_steps", "12"}}},
+                      // tensor_constraints (whole-batch views), issue 18
+                      Case{"../examples/libcartpole_collocation.so", {{"intervals", "30"}}}),
+    [](const auto& p) {
+      const std::string& path = p.param.plugin;
+      const std::string file = path.substr(path.find_last_of('/') + 1);
+      return file.substr(3, file.size() - 6);
+    });
 
 TEST(TorchTask, MissingCompanionNamesTheFixAndFile) {
   try {

@@ -43,14 +43,18 @@
 
 #include <algorithm>
 #include <cmath>
+#include <iterator>
 #include <map>
+#include <memory>
 #include <mutex>
 #include <stdexcept>
 #include <string>
+#include <type_traits>
 #include <utility>
 #include <vector>
 
 #include "diffusolve/isolate.hpp"
+#include "diffusolve/sparsity.hpp"
 #include "diffusolve/task.hpp"
 
 namespace ds {
@@ -72,10 +76,12 @@ T constant(double value, const T& like) {
 }  // namespace ds
 
 #include "diffusolve/detail/reverse_ad.hpp"
+#include "diffusolve/detail/sparse_ad.hpp"
 
 namespace ds {
 
-/// The double value of any scalar a task template sees (double, ceres::Jet, ds::ad::Var), e.g.
+/// The double value of any scalar a task template sees (double, ceres::Jet, ds::ad::Var and the
+/// sparse path's ds::sparse::Dep and ds::sparse::Jet2), e.g.
 /// for an adaptive integrator's step-size control, which must only look at values.
 inline double value_of(double v) {
   return v;
@@ -88,10 +94,32 @@ template <int C>
 double value_of(const ad::Var<C>& v) {
   return v.val.a;
 }
+inline double value_of(const sparse::Dep& v) {
+  return v.a;
+}
+template <int W>
+double value_of(const sparse::Jet2<W>& v) {
+  return v.a;
+}
 
 /// CRTP base that implements the ds::Task derivative interface from the templates of Derived.
-/// kChunk is the number of variables seeded per forward pass (Jet width).
-template <class Derived, int kChunk = 16>
+/// kChunk is the number of directions seeded per forward pass (Jet width). kHessianChunk is the
+/// width of the second-order forward scalar of the sparse Hessian (see lagrangian_hessian_values).
+///
+/// Two derivative paths, both exact:
+///  - dense (constraint_jacobian, lagrangian_hessian): m x n and n x n matrices, ceil(n / kChunk)
+///    passes. For small tasks and dense solvers (SLSQP).
+///  - sparse (jacobian_sparsity + constraint_jacobian_values, hessian_sparsity +
+///    lagrangian_hessian_values): values in the pattern only, costing what the structure costs.
+///    The pattern comes from a structural probe (ds::sparse::Dep: value + dependency set,
+///    O(nnz) per evaluation, no dense accumulator) at a few points, then the entries that are
+///    numerically non-zero there; computed once per option setting. Columns are coloured
+///    (Curtis-Powell-Reid, diffusolve/sparsity.hpp) and one Jet pass per kChunk colours gives
+///    the whole Jacobian: a collocation task of any length needs one or two passes.
+/// A task that overrides the dense constraint_jacobian (hand-written or chained derivatives)
+/// keeps it: the sparse path then gathers from it, and its pattern is probed densely as before.
+/// Likewise for lagrangian_hessian.
+template <class Derived, int kChunk = 16, int kHessianChunk = 8>
 class AutoDiffTask : public Task {
  public:
   using Jet = ceres::Jet<double, kChunk>;
@@ -114,8 +142,11 @@ class AutoDiffTask : public Task {
   // inlining the small Jet kernels once a translation unit's inline budget is spent (the
   // nested-Jet Hessian instantiation spends it), which costs ~4x on the Jacobian. The Hessian
   // path is not flattened: that would multiply compile time by ~10.
+  /// J and its gradient. n <= kChunk: one forward Jet pass; larger n: one reverse sweep over a
+  /// tape of the objective (ds::ad::Var<1>), which costs a few objective evaluations whatever n.
   [[gnu::flatten]] double objective_gradient(const Vec& x, const Vec& y, Vec& grad) const override {
     const int n = spec_.num_variables;
+    if (n > kChunk) return reverse_gradient(x, y, grad);
     grad.resize(n);
     std::vector<Jet> xj(n);
     double value = 0.0;
@@ -187,17 +218,63 @@ class AutoDiffTask : public Task {
     hess = 0.5 * (hess + hess.transpose()).eval();
   }
 
-  /// Structural lower-triangle sparsity of the Hessian, probed like jacobian_sparsity() with
-  /// random multipliers. Computed once per option setting (solvers ask for it every solve).
+  /// Structural lower-triangle sparsity of the Hessian (see the class comment), probed with
+  /// random multipliers at two points. Computed once per option setting.
   std::vector<std::pair<int, int>> hessian_sparsity() const override {
-    return cached(hessian_nz_, [this] { return probe_hessian_sparsity(); });
+    if constexpr (overrides_dense_hessian()) {
+      return cached(hessian_nz_, [this] { return probe_hessian_sparsity(); });
+    } else {
+      return hessian_analysis()->pattern;
+    }
   }
 
-  /// Structural sparsity found by probing: the union of non-zeros of exact Jacobians at three
-  /// pseudo-random points of the box (Jets give exact zeros for independent variables).
+  /// Structural sparsity of the Jacobian of [g; h] (see the class comment): the entries that are
+  /// non-zero at three pseudo-random points of the box among those the structural probe finds.
   /// Computed once per option setting.
   std::vector<std::pair<int, int>> jacobian_sparsity() const override {
-    return cached(jacobian_nz_, [this] { return probe_jacobian_sparsity(); });
+    if constexpr (overrides_dense_jacobian()) {
+      return cached(jacobian_nz_, [this] { return probe_jacobian_sparsity(); });
+    } else {
+      return jacobian_analysis()->pattern;
+    }
+  }
+
+  /// Compressed Jacobian: ceil(colours / kChunk) Jet passes over the constraints, values read
+  /// directly from the seeded components. Bit for bit the entries of the dense path.
+  [[gnu::flatten]] void constraint_jacobian_values(const Vec& x, const Vec& y, Vec& g, Vec& h,
+                                                   Vec& values) const override {
+    if constexpr (overrides_dense_jacobian()) {
+      Task::constraint_jacobian_values(x, y, g, h, values);
+    } else {
+      const auto a = jacobian_analysis();
+      compressed_jacobian(*a, x, y, g, h, values);
+    }
+  }
+
+  /// The lower triangle of H in hessian_sparsity()'s order. When the Jacobian's column colours
+  /// fit in kHessianChunk, one pass of the constraints on a second-order forward scalar
+  /// (ds::sparse::Jet2) seeded with those colours gives every row's own Hessian (each row's
+  /// variables have distinct colours), and the objective's Hessian comes from a tape of the
+  /// objective alone; otherwise forward-over-reverse tapes of the whole Lagrangian, one per
+  /// kChunk colours of the Hessian's own column colouring.
+  void lagrangian_hessian_values(const Vec& x, const Vec& y, double sigma, const Vec& lambda_g,
+                                 const Vec& lambda_h, Vec& values) const override {
+    if constexpr (overrides_dense_hessian()) {
+      Task::lagrangian_hessian_values(x, y, sigma, lambda_g, lambda_h, values);
+    } else {
+      const auto a = hessian_analysis();
+      sparse_hessian(*a, x, y, sigma, lambda_g, lambda_h, values);
+    }
+  }
+
+  /// Number of colours of the Jacobian pattern's columns (the sparse path's Jet passes are
+  /// ceil(colours / kChunk)); 0 when the task keeps its own dense Jacobian. For benchmarks.
+  int jacobian_colours() const {
+    if constexpr (overrides_dense_jacobian()) {
+      return 0;
+    } else {
+      return jacobian_analysis()->colours;
+    }
   }
 
  protected:
@@ -206,6 +283,18 @@ class AutoDiffTask : public Task {
   TaskSpec spec_;
 
  private:
+  // Whether Derived declares its own dense derivatives (the type of &Derived::f names the class
+  // that declares f). Evaluated in member bodies, where Derived is complete.
+  static constexpr bool overrides_dense_jacobian() {
+    using Base = void (AutoDiffTask::*)(const Vec&, const Vec&, Vec&, Vec&, RowMat&) const;
+    return !std::is_same_v<decltype(&Derived::constraint_jacobian), Base>;
+  }
+  static constexpr bool overrides_dense_hessian() {
+    using Base =
+        void (AutoDiffTask::*)(const Vec&, const Vec&, double, const Vec&, const Vec&, Mat&) const;
+    return !std::is_same_v<decltype(&Derived::lagrangian_hessian), Base>;
+  }
+
   struct SparsityCache {
     std::mutex mutex;
     bool valid = false;
@@ -223,6 +312,331 @@ class AutoDiffTask : public Task {
       cache.valid = true;
     }
     return cache.entries;
+  }
+
+  // --- the sparse path ---------------------------------------------------------------------
+
+  struct JacobianAnalysis {
+    SparsityPattern pattern;                   // reported entries, row-major
+    std::vector<int> entry_row, entry_colour;  // per entry: row, colour of its column
+    std::vector<int> colour;                   // per column (structural pattern), -1: none
+    int colours = 0;
+  };
+  struct HessianAnalysis {
+    SparsityPattern pattern;  // reported lower-triangle entries, row-major
+    bool row_wise = false;    // Jet2 over the Jacobian colours (else Lagrangian tapes)
+    // row_wise: Jacobian colouring, and per constraint row the (lane a, lane b, target) triples
+    std::vector<int> jcolour;
+    int jcolours = 0;
+    std::vector<int> pair_ptr, pair_a, pair_b, pair_target;
+    // the objective's (row_wise) or the Lagrangian's (tapes) Hessian column colouring, and per
+    // entry handled by a tape: row, column, target
+    std::vector<int> tcolour;
+    int tcolours = 0;
+    std::vector<int> tape_r, tape_c, tape_target;
+  };
+  template <class A>
+  struct AnalysisCache {
+    std::mutex mutex;
+    std::map<std::string, std::string> options;
+    std::shared_ptr<const A> value;
+  };
+
+  template <class A, class F>
+  std::shared_ptr<const A> analysed(AnalysisCache<A>& cache, F&& compute) const {
+    std::lock_guard<std::mutex> lock(cache.mutex);
+    std::map<std::string, std::string> key = options_.values();
+    if (!cache.value || cache.options != key) {
+      cache.value = std::make_shared<const A>(compute());
+      cache.options = std::move(key);
+    }
+    return cache.value;
+  }
+
+  std::shared_ptr<const JacobianAnalysis> jacobian_analysis() const {
+    return analysed(jacobian_analysis_, [this] { return analyse_jacobian(); });
+  }
+  std::shared_ptr<const HessianAnalysis> hessian_analysis() const {
+    return analysed(hessian_analysis_, [this] { return analyse_hessian(); });
+  }
+
+  // One structural evaluation: merges every output's dependency set into rows (size m).
+  void structural_constraints(const Vec& x, const Vec& y,
+                              std::vector<std::vector<int>>& rows) const {
+    using sparse::Dep;
+    const int n = spec_.num_variables, mi = spec_.num_inequalities, me = spec_.num_equalities;
+    std::vector<Dep> xd(n), gd(mi), hd(me);
+    for (int i = 0; i < n; ++i) xd[i] = Dep::variable(x[i], i);
+    derived().template constraints<Dep, double>(xd.data(), y.data(), gd.data(), hd.data());
+    for (int r = 0; r < mi + me; ++r)
+      rows[r] = Dep::merge(rows[r], r < mi ? gd[r].d : hd[r - mi].d);
+  }
+
+  static SparsityPattern pattern_of_rows(const std::vector<std::vector<int>>& rows) {
+    SparsityPattern p;
+    for (std::size_t r = 0; r < rows.size(); ++r)
+      for (int c : rows[r]) p.emplace_back(static_cast<int>(r), c);
+    return p;
+  }
+
+  JacobianAnalysis analyse_jacobian() const {
+    const int n = spec_.num_variables, m = spec_.num_inequalities + spec_.num_equalities;
+    std::vector<std::vector<int>> rows(m);
+    std::vector<std::pair<Vec, Vec>> points;
+    Rng rng(0x5eed5eedULL);  // the points of the dense probe (probe_jacobian_sparsity)
+    Vec x(n);
+    probe_points(3, [&](const Vec& y) {
+      for (int i = 0; i < n; ++i) x[i] = rng.uniform(spec_.lower[i], spec_.upper[i]);
+      structural_constraints(x, y, rows);
+      points.emplace_back(x, y);
+    });
+    JacobianAnalysis a;
+    a.pattern = pattern_of_rows(rows);
+    const ColumnColouring cc = colour_columns(n, a.pattern);
+    a.colour = cc.colour;
+    a.colours = cc.count;
+    for (const auto& [r, c] : a.pattern) {
+      a.entry_row.push_back(r);
+      a.entry_colour.push_back(a.colour[c]);
+    }
+    // Keep the entries that are non-zero (or not finite) at one of the points.
+    std::vector<char> keep(a.pattern.size(), 0);
+    Vec g, h, v;
+    for (const auto& [px, py] : points) {
+      compressed_jacobian(a, px, py, g, h, v);
+      for (Eigen::Index k = 0; k < v.size(); ++k)
+        if (v[k] != 0.0 || !std::isfinite(v[k])) keep[k] = 1;
+    }
+    JacobianAnalysis out;
+    out.colour = std::move(a.colour);
+    out.colours = a.colours;
+    for (std::size_t k = 0; k < keep.size(); ++k)
+      if (keep[k]) {
+        out.pattern.push_back(a.pattern[k]);
+        out.entry_row.push_back(a.entry_row[k]);
+        out.entry_colour.push_back(a.entry_colour[k]);
+      }
+    return out;
+  }
+
+  void compressed_jacobian(const JacobianAnalysis& a, const Vec& x, const Vec& y, Vec& g, Vec& h,
+                           Vec& values) const {
+    const int n = spec_.num_variables, mi = spec_.num_inequalities, me = spec_.num_equalities;
+    g.resize(mi);
+    h.resize(me);
+    values.resize(static_cast<Eigen::Index>(a.entry_row.size()));
+    thread_local std::vector<Jet> xj, gj, hj;
+    xj.resize(n);
+    gj.resize(mi);
+    hj.resize(me);
+    const int passes = std::max(1, (a.colours + kChunk - 1) / kChunk);
+    for (int pass = 0; pass < passes; ++pass) {
+      const int start = pass * kChunk;
+      for (int i = 0; i < n; ++i) {
+        xj[i] = Jet(x[i]);
+        const int c = a.colour[i] - start;
+        if (c >= 0 && c < kChunk) xj[i].v[c] = 1.0;
+      }
+      derived().template constraints<Jet, double>(xj.data(), y.data(), gj.data(), hj.data());
+      if (pass == 0) {
+        for (int r = 0; r < mi; ++r) g[r] = gj[r].a;
+        for (int r = 0; r < me; ++r) h[r] = hj[r].a;
+      }
+      const std::size_t count = a.entry_row.size();
+      for (std::size_t k = 0; k < count; ++k) {
+        const int c = a.entry_colour[k] - start;
+        if (c < 0 || c >= kChunk) continue;
+        const int r = a.entry_row[k];
+        values[static_cast<Eigen::Index>(k)] = r < mi ? gj[r].v[c] : hj[r - mi].v[c];
+      }
+    }
+  }
+
+  HessianAnalysis analyse_hessian() const {
+    using sparse::Dep;
+    using sparse::Recorder;
+    const int n = spec_.num_variables, mi = spec_.num_inequalities, me = spec_.num_equalities;
+    const int m = mi + me;
+    std::vector<std::vector<int>> rows(m);
+    Recorder rec_objective, rec_constraints;
+    struct Point {
+      Vec x, y, lg, lh;
+    };
+    std::vector<Point> points;
+    Rng rng(0x4e55e5ULL);  // the points of the dense probe (probe_hessian_sparsity)
+    Vec x(n), lg(mi), lh(me);
+    probe_points(2, [&](const Vec& y) {
+      for (int i = 0; i < n; ++i) x[i] = rng.uniform(spec_.lower[i], spec_.upper[i]);
+      for (int i = 0; i < mi; ++i) lg[i] = rng.uniform(0.5, 1.5);
+      for (int i = 0; i < me; ++i) lh[i] = rng.uniform(-1.5, 1.5);
+      {
+        std::vector<Dep> xd(n);
+        for (int i = 0; i < n; ++i) xd[i] = Dep::variable(x[i], i);
+        Recorder::Scope scope(&rec_objective);
+        (void)derived().template objective<Dep, double>(xd.data(), y.data());
+      }
+      {
+        Recorder::Scope scope(&rec_constraints);
+        structural_constraints(x, y, rows);
+      }
+      points.push_back(Point{x, y, lg, lh});
+    });
+    const SparsityPattern obj = rec_objective.lower_pairs(n);
+    const SparsityPattern con = rec_constraints.lower_pairs(n);
+    HessianAnalysis a;
+    std::set_union(obj.begin(), obj.end(), con.begin(), con.end(), std::back_inserter(a.pattern));
+    const auto target = [&](int r, int c) {
+      const auto it = std::lower_bound(a.pattern.begin(), a.pattern.end(), std::make_pair(r, c));
+      return it != a.pattern.end() && *it == std::make_pair(r, c)
+                 ? static_cast<int>(it - a.pattern.begin())
+                 : -1;
+    };
+    const ColumnColouring jc = colour_columns(n, pattern_of_rows(rows));
+    a.row_wise = jc.count <= kHessianChunk;
+    const SparsityPattern& taped = a.row_wise ? obj : a.pattern;
+    if (a.row_wise) {
+      a.jcolour = jc.colour;
+      a.jcolours = jc.count;
+      a.pair_ptr.assign(1, 0);
+      for (int i = 0; i < m; ++i) {
+        const std::vector<int>& vars = rows[i];
+        for (std::size_t p = 0; p < vars.size(); ++p)
+          for (std::size_t q = 0; q <= p; ++q) {
+            const int t = target(vars[p], vars[q]);
+            if (t < 0) continue;
+            a.pair_a.push_back(a.jcolour[vars[p]]);
+            a.pair_b.push_back(a.jcolour[vars[q]]);
+            a.pair_target.push_back(t);
+          }
+        a.pair_ptr.push_back(static_cast<int>(a.pair_target.size()));
+      }
+    }
+    const ColumnColouring tc = colour_columns(n, symmetric_from_lower(taped));
+    a.tcolour = tc.colour;
+    a.tcolours = tc.count;
+    for (const auto& [r, c] : taped) {
+      a.tape_r.push_back(r);
+      a.tape_c.push_back(c);
+      a.tape_target.push_back(target(r, c));
+    }
+    // Keep the entries that are non-zero (or not finite) at one of the points.
+    std::vector<char> keep(a.pattern.size(), 0);
+    Vec v;
+    for (const Point& pt : points) {
+      sparse_hessian(a, pt.x, pt.y, 1.0, pt.lg, pt.lh, v);
+      for (Eigen::Index k = 0; k < v.size(); ++k)
+        if (v[k] != 0.0 || !std::isfinite(v[k])) keep[k] = 1;
+    }
+    std::vector<int> remap(a.pattern.size(), -1);
+    HessianAnalysis out;
+    for (std::size_t k = 0; k < keep.size(); ++k)
+      if (keep[k]) {
+        remap[k] = static_cast<int>(out.pattern.size());
+        out.pattern.push_back(a.pattern[k]);
+      }
+    out.row_wise = a.row_wise;
+    out.jcolour = std::move(a.jcolour);
+    out.jcolours = a.jcolours;
+    out.pair_ptr.assign(1, 0);
+    for (int i = 0; a.row_wise && i < m; ++i) {
+      for (int k = a.pair_ptr[i]; k < a.pair_ptr[i + 1]; ++k) {
+        const int t = remap[a.pair_target[k]];
+        if (t < 0) continue;
+        out.pair_a.push_back(a.pair_a[k]);
+        out.pair_b.push_back(a.pair_b[k]);
+        out.pair_target.push_back(t);
+      }
+      out.pair_ptr.push_back(static_cast<int>(out.pair_target.size()));
+    }
+    out.tcolour = std::move(a.tcolour);
+    out.tcolours = a.tcolours;
+    for (std::size_t k = 0; k < a.tape_target.size(); ++k) {
+      const int t = remap[a.tape_target[k]];
+      if (t < 0) continue;
+      out.tape_r.push_back(a.tape_r[k]);
+      out.tape_c.push_back(a.tape_c[k]);
+      out.tape_target.push_back(t);
+    }
+    return out;
+  }
+
+  void sparse_hessian(const HessianAnalysis& a, const Vec& x, const Vec& y, double sigma,
+                      const Vec& lambda_g, const Vec& lambda_h, Vec& values) const {
+    using V = ad::Var<kChunk>;
+    using J2 = sparse::Jet2<kHessianChunk>;
+    const int n = spec_.num_variables, mi = spec_.num_inequalities, me = spec_.num_equalities;
+    values.setZero(static_cast<Eigen::Index>(a.pattern.size()));
+    if (a.row_wise) {
+      // Every row's own Hessian from one second-order pass seeded with the Jacobian colours.
+      thread_local std::vector<J2> xs, gs, hs;
+      xs.resize(n);
+      gs.resize(mi);
+      hs.resize(me);
+      for (int i = 0; i < n; ++i) {
+        xs[i] = J2(x[i]);
+        if (a.jcolour[i] >= 0) xs[i].g[a.jcolour[i]] = 1.0;
+      }
+      derived().template constraints<J2, double>(xs.data(), y.data(), gs.data(), hs.data());
+      for (int r = 0; r < mi + me; ++r) {
+        const double l = r < mi ? lambda_g[r] : lambda_h[r - mi];
+        if (l == 0.0) continue;
+        const J2& c = r < mi ? gs[r] : hs[r - mi];
+        for (int k = a.pair_ptr[r]; k < a.pair_ptr[r + 1]; ++k)
+          values[a.pair_target[k]] += l * c.h(a.pair_a[k], a.pair_b[k]);
+      }
+    }
+    if (a.tcolours == 0 || (a.row_wise && sigma == 0.0)) return;
+    // Forward-over-reverse tapes, kChunk colours of the taped pattern per pass: the objective
+    // alone (row_wise) or the whole Lagrangian. Entry (r, c) = 0.5 (H(r, c) + H(c, r)).
+    auto& tape = ad::Tape<kChunk>::get();
+    thread_local std::vector<V> xv, gv, hv;
+    xv.resize(n);
+    gv.resize(mi);
+    hv.resize(me);
+    for (int start = 0; start < a.tcolours; start += kChunk) {
+      tape.clear();
+      for (int i = 0; i < n; ++i) {
+        Jet v(x[i]);
+        const int c = a.tcolour[i] - start;
+        if (c >= 0 && c < kChunk) v.v[c] = 1.0;
+        xv[i] = V::input(v);  // tape nodes 0..n-1
+      }
+      V lag = derived().template objective<V, double>(xv.data(), y.data()) * sigma;
+      if (!a.row_wise) {
+        derived().template constraints<V, double>(xv.data(), y.data(), gv.data(), hv.data());
+        for (int r = 0; r < mi; ++r)
+          if (lambda_g[r] != 0.0) lag += gv[r] * lambda_g[r];
+        for (int r = 0; r < me; ++r)
+          if (lambda_h[r] != 0.0) lag += hv[r] * lambda_h[r];
+      }
+      if (lag.idx < 0) continue;  // the Lagrangian does not depend on x
+      const std::vector<Jet> adj = ad::adjoints<kChunk>(lag.idx);
+      for (std::size_t k = 0; k < a.tape_target.size(); ++k) {
+        const int r = a.tape_r[k], c = a.tape_c[k];
+        const int cc = a.tcolour[c] - start, cr = a.tcolour[r] - start;
+        if (cc >= 0 && cc < kChunk) values[a.tape_target[k]] += 0.5 * adj[r].v[cc];
+        if (cr >= 0 && cr < kChunk) values[a.tape_target[k]] += 0.5 * adj[c].v[cr];
+      }
+    }
+    tape.clear();
+  }
+
+  double reverse_gradient(const Vec& x, const Vec& y, Vec& grad) const {
+    using V1 = ad::Var<1>;
+    const int n = spec_.num_variables;
+    auto& tape = ad::Tape<1>::get();
+    tape.clear();
+    thread_local std::vector<V1> xv;
+    xv.resize(n);
+    for (int i = 0; i < n; ++i) xv[i] = V1::input(ceres::Jet<double, 1>(x[i]));
+    const V1 f = derived().template objective<V1, double>(xv.data(), y.data());
+    grad.setZero(n);
+    if (f.idx >= 0) {
+      const std::vector<ceres::Jet<double, 1>> adj = ad::adjoints<1>(f.idx);
+      for (int i = 0; i < n; ++i) grad[i] = adj[i].a;
+    }
+    tape.clear();
+    return f.val.a;
   }
 
   // Calls probe(y) on the first `wanted` test conditions where it works: a task whose evaluation
@@ -289,6 +703,8 @@ class AutoDiffTask : public Task {
   }
 
   mutable SparsityCache jacobian_nz_, hessian_nz_;
+  mutable AnalysisCache<JacobianAnalysis> jacobian_analysis_;
+  mutable AnalysisCache<HessianAnalysis> hessian_analysis_;
 
   static void seed(const Vec& x, int start, std::vector<Jet>& xj) {
     const int n = static_cast<int>(x.size());

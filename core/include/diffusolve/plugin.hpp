@@ -20,7 +20,7 @@
 #include <exception>
 
 /// Bumped whenever the C++ interfaces (Task, Solver, Generator, value types) change layout.
-#define DS_PLUGIN_ABI_VERSION 6u
+#define DS_PLUGIN_ABI_VERSION 7u
 
 extern "C" {
 

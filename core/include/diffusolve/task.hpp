@@ -114,20 +114,41 @@ class Task : public Configurable {
   virtual double objective_gradient(const Vec& x, const Vec& y, Vec& grad) const = 0;
   /// g (size num_inequalities) and h (size num_equalities).
   virtual void constraints(const Vec& x, const Vec& y, Vec& g, Vec& h) const = 0;
-  /// g, h and the dense Jacobian of c = [g; h] (rows: inequalities first), exact.
-  virtual void constraint_jacobian(const Vec& x, const Vec& y, Vec& g, Vec& h,
-                                   RowMat& jac) const = 0;
-  /// Structurally non-zero (row, col) entries of the Jacobian of [g; h], row-major order.
-  /// Default: all entries.
+  /// g, h and the dense Jacobian of c = [g; h] (rows: inequalities first), exact. An m x n
+  /// matrix: meant for small tasks and dense solvers (SLSQP). Default: scattered from
+  /// constraint_jacobian_values (a task implements at least one of the two).
+  virtual void constraint_jacobian(const Vec& x, const Vec& y, Vec& g, Vec& h, RowMat& jac) const;
+  /// Structurally non-zero (row, col) entries of the Jacobian of [g; h], row-major order, unique
+  /// (diffusolve/sparsity.hpp checks it). Default: all m x n entries. ds::AutoDiffTask finds
+  /// the pattern by a structural probe, once per option setting.
   virtual std::vector<std::pair<int, int>> jacobian_sparsity() const;
+  /// The sparse path: g, h and the Jacobian of [g; h] as `values`, one per entry of
+  /// jacobian_sparsity() in its order (triplet form: values[k] = d c[r] / d x[c] for
+  /// (r, c) = jacobian_sparsity()[k]). Costs what the structure costs in ds::AutoDiffTask
+  /// (compressed by column colouring). Default: the dense constraint_jacobian, gathered.
+  ///
+  /// Example (a solver that takes triplets, e.g. Ipopt):
+  ///   const auto nz = task.jacobian_sparsity();     // once per solve
+  ///   ds::Vec g, h, v;
+  ///   task.constraint_jacobian_values(x, y, g, h, v);  // v.size() == nz.size()
+  virtual void constraint_jacobian_values(const Vec& x, const Vec& y, Vec& g, Vec& h,
+                                          Vec& values) const;
 
   /// True when lagrangian_hessian is available (exact second derivatives).
   virtual bool has_lagrangian_hessian() const { return false; }
   /// H = sigma * d2J + sum_i lambda_g[i] d2g_i + sum_j lambda_h[j] d2h_j (dense, symmetric n x n).
+  /// Default: scattered from lagrangian_hessian_values when the task overrides that; otherwise
+  /// throws InvalidInput (no exact Hessian).
   virtual void lagrangian_hessian(const Vec& x, const Vec& y, double sigma, const Vec& lambda_g,
                                   const Vec& lambda_h, Mat& hess) const;
-  /// Structurally non-zero lower-triangle (row >= col) entries of the Hessian. Default: all.
+  /// Structurally non-zero lower-triangle (row >= col) entries of the Hessian, row-major, unique.
+  /// Default: all.
   virtual std::vector<std::pair<int, int>> hessian_sparsity() const;
+  /// The sparse path: the lower triangle of H as values, one per entry of hessian_sparsity()
+  /// in its order. Default: the dense lagrangian_hessian, gathered.
+  virtual void lagrangian_hessian_values(const Vec& x, const Vec& y, double sigma,
+                                         const Vec& lambda_g, const Vec& lambda_h,
+                                         Vec& values) const;
 
   /// State trajectory for plotting (with `paths` naming the position columns). Default: none.
   virtual Trajectory rollout(const Vec& x, const Vec& y) const;

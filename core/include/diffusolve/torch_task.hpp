@@ -15,6 +15,20 @@
 //
 // (cr3bp: the fixed-step RK4 rollout), which the companion then uses instead.
 //
+// Cost: the column instantiation runs every operation of the templates on a (B) tensor, so a
+// batch costs (number of scalar operations) tensor operations, ~10 us each on a CPU: fine for
+// n ~ 100, not for n ~ 5,000 (cartpole_collocation: bench/results/sparse/torch.txt). A task with
+// thousands of variables provides instead
+//
+//   template <class Tensor> void tensor_constraints(const Tensor& x, const Tensor& y, Tensor& g,
+//                                                   Tensor& h) const;
+//
+// on the whole (B, n) and (B, k) tensors (g: (B, inequalities), h: (B, equalities)), written with
+// tensor methods only (x.slice, x.select, copy_, ...: the template must compile, uninstantiated,
+// without LibTorch), which the companion then uses: a collocation task's nodes become one strided
+// view per state component, and a batch costs a few dozen tensor operations at any N
+// (examples/cartpole_collocation).
+//
 // Example (what the cdm generator does):
 //   std::unique_ptr<ds::TorchTask> t = ...;             // from the companion's entry point
 //   torch::Tensor x = ..., y = ...;                     // (B, n), (B, k), requires_grad on x
@@ -82,6 +96,12 @@ class TorchTaskAdapter final : public TorchTask {
     if (x.dim() != 2 || x.size(1) != n || y.dim() != 2 || y.size(1) != k || y.size(0) != x.size(0))
       throw std::invalid_argument("TorchTask " + task_.name() + ": expected x (B, " +
                                   std::to_string(n) + ") and y (B, " + std::to_string(k) + ")");
+    if constexpr (requires(const C& c, const at::Tensor& a, at::Tensor& b) {
+                    c.tensor_constraints(a, a, b, b);
+                  }) {
+      task_.tensor_constraints(x, y, g, h);  // whole-batch tensors, no unbinding
+      return;
+    }
     std::vector<at::Tensor> xs = x.unbind(1), ys = y.unbind(1);
     std::vector<at::Tensor> gs(static_cast<std::size_t>(task_.num_inequalities()));
     std::vector<at::Tensor> hs(static_cast<std::size_t>(task_.num_equalities()));

@@ -2,16 +2,19 @@
 //
 // Solves P_y of a ds::Task as the Ipopt TNLP
 //   min J(x; y)  s.t.  lower <= x <= upper,  [g; h](x; y) in [-inf, 0]^mi x [0, 0]^me
-// with exact first derivatives from the task (objective_gradient, constraint_jacobian with the
-// structure of jacobian_sparsity(), computed once per solve). Second derivatives: a limited-memory
+// with exact first derivatives from the task, sparse end to end: the structure of
+// jacobian_sparsity() (asked once per solve; ds::AutoDiffTask computes it once per option
+// setting) goes to Ipopt as triplets, and each Jacobian is task.constraint_jacobian_values, the
+// values in that pattern (no m x n matrix anywhere). Second derivatives: a limited-memory
 // quasi-Newton approximation by default (option hessian_approximation=limited-memory); with
-// hessian_approximation=exact the task's lagrangian_hessian is used (lower triangle from
-// hessian_sparsity()), and a task without one yields kError.
+// hessian_approximation=exact the task's lagrangian_hessian_values (lower triangle in the order
+// of hessian_sparsity()), and a task without an exact Hessian yields kError.
 //
 // Evaluation: eval_g asks the task for values only (task.constraints; line-search trial points
-// need no Jacobian), eval_jac_g for the Jacobian (task.constraint_jacobian, whose values then
-// serve a later eval_g at the same x); both are cached per x, the objective value and gradient
-// the same way. SolveResult::jacobian_evaluations counts the Jacobians.
+// need no Jacobian), eval_jac_g for the Jacobian values (whose g, h then serve a later eval_g at
+// the same x); both are cached per x, the objective value and gradient the same way.
+// SolveResult::jacobian_evaluations counts the Jacobians. The multiplier estimate of
+// warm_multipliers=estimate works on the sparse rows too (O(nnz + n) memory).
 // Exceptions thrown by the task never reach Ipopt: the callback returns false and the solve
 // reports kError with the task's message.
 //
@@ -155,8 +158,9 @@ class TaskNlp final : public Ipopt::TNLP {
       jac_nz_ = task_.jacobian_sparsity();
       for (const auto& [r, c] : jac_nz_)
         if (r < 0 || r >= m || c < 0 || c >= n)
-          throw ds::InvalidInput("task '" + task_.name() +
-                                 "': jacobian_sparsity() entry out of range");
+          throw ds::InvalidInput("task '" + task_.name() + "': jacobian_sparsity() entry (" +
+                                 std::to_string(r) + ", " + std::to_string(c) + ") outside the " +
+                                 std::to_string(m) + " x " + std::to_string(n) + " Jacobian");
       nnz_jac_g = static_cast<Index>(jac_nz_.size());
       nnz_h_lag = 0;
       if (exact_hessian_) {
@@ -265,7 +269,7 @@ class TaskNlp final : public Ipopt::TNLP {
     }
     return guard("constraint_jacobian", [&] {
       update_jacobian(x);
-      for (Index k = 0; k < nele_jac; ++k) values[k] = jac_(jac_nz_[k].first, jac_nz_[k].second);
+      std::copy(jac_values_.data(), jac_values_.data() + nele_jac, values);
     });
   }
 
@@ -284,11 +288,12 @@ class TaskNlp final : public Ipopt::TNLP {
       ds::Vec lg(mi_), lh(me_);
       for (Index j = 0; j < mi_; ++j) lg[j] = lambda[j];
       for (Index j = 0; j < me_; ++j) lh[j] = lambda[mi_ + j];
-      task_.lagrangian_hessian(map(x), y_, obj_factor, lg, lh, hess_);
-      if (hess_.rows() != n_ || hess_.cols() != n_)
-        throw ds::InvalidInput("lagrangian_hessian returned a matrix of the wrong size");
-      for (Index k = 0; k < nele_hess; ++k)
-        values[k] = hess_(hess_nz_[k].first, hess_nz_[k].second);
+      task_.lagrangian_hessian_values(map(x), y_, obj_factor, lg, lh, hess_values_);
+      if (hess_values_.size() != nele_hess)
+        throw ds::InvalidInput("lagrangian_hessian_values returned " +
+                               std::to_string(hess_values_.size()) + " values, expected " +
+                               std::to_string(nele_hess) + " (one per hessian_sparsity() entry)");
+      std::copy(hess_values_.data(), hess_values_.data() + nele_hess, values);
     });
   }
 
@@ -318,9 +323,13 @@ class TaskNlp final : public Ipopt::TNLP {
     jac_valid_ = false;
     jac_x_ = map(x);
     ++jacobian_evaluations_;
-    task_.constraint_jacobian(jac_x_, y_, g_, h_, jac_);
-    if (g_.size() != mi_ || h_.size() != me_ || jac_.rows() != mi_ + me_ || jac_.cols() != n_)
-      throw ds::InvalidInput("constraint_jacobian returned arrays of the wrong size");
+    task_.constraint_jacobian_values(jac_x_, y_, g_, h_, jac_values_);
+    if (g_.size() != mi_ || h_.size() != me_ ||
+        jac_values_.size() != static_cast<Eigen::Index>(jac_nz_.size()))
+      throw ds::InvalidInput("constraint_jacobian_values returned " +
+                             std::to_string(jac_values_.size()) + " values, expected " +
+                             std::to_string(jac_nz_.size()) +
+                             " (one per jacobian_sparsity() entry), or g / h of the wrong size");
     jac_valid_ = true;
   }
 
@@ -344,14 +353,31 @@ class TaskNlp final : public Ipopt::TNLP {
   // on, free multipliers of the equalities, minimising the stationarity residual
   // || grad J + Jac^T lambda - z_L + z_U || by projected coordinate descent. Inactive bound
   // multipliers start on the central path of mu_init.
+  // Columns are sparse (a Jacobian row's entries, or one +-1 for a bound): O(nnz + n) memory.
   void estimate_multipliers(Number* z_l, Number* z_u, Number* lambda) const {
     const ds::Vec& lo = task_.lower_bounds();
     const ds::Vec& hi = task_.upper_bounds();
     const ds::Vec xc = x0_.cwiseMax(lo).cwiseMin(hi);
-    ds::Vec grad, g, h;
-    ds::RowMat jac;
+    ds::Vec grad, g, h, jv;
     task_.objective_gradient(xc, y_, grad);
-    task_.constraint_jacobian(xc, y_, g, h, jac);
+    task_.constraint_jacobian_values(xc, y_, g, h, jv);
+    if (jv.size() != static_cast<Eigen::Index>(jac_nz_.size()))
+      throw ds::InvalidInput("constraint_jacobian_values returned " + std::to_string(jv.size()) +
+                             " values, expected " + std::to_string(jac_nz_.size()));
+    // Jacobian rows as CSR (the pattern need not be sorted).
+    const int m = mi_ + me_;
+    std::vector<int> ptr(m + 1, 0), idx(jac_nz_.size());
+    std::vector<double> val(jac_nz_.size());
+    for (const auto& e : jac_nz_) ++ptr[e.first + 1];
+    for (int r = 0; r < m; ++r) ptr[r + 1] += ptr[r];
+    {
+      std::vector<int> fill(ptr.begin(), ptr.end() - 1);
+      for (std::size_t k = 0; k < jac_nz_.size(); ++k) {
+        const int at = fill[jac_nz_[k].first]++;
+        idx[at] = jac_nz_[k].second;
+        val[at] = jv[static_cast<Eigen::Index>(k)];
+      }
+    }
     struct Column {
       int kind, index;  // 0 inequality, 1 equality, 2 lower bound, 3 upper bound
     };
@@ -364,29 +390,33 @@ class TaskNlp final : public Ipopt::TNLP {
       if (xc[v] - lo[v] <= tol) cols.push_back({2, v});
       if (hi[v] - xc[v] <= tol) cols.push_back({3, v});
     }
-    const auto column = [&](const Column& c) -> ds::Vec {
-      if (c.kind == 0) return jac.row(c.index).transpose();
-      if (c.kind == 1) return jac.row(mi_ + c.index).transpose();
-      ds::Vec e = ds::Vec::Zero(n_);
-      e[c.index] = c.kind == 2 ? -1.0 : 1.0;
-      return e;
+    // Column k: entries [begin, end) of idx/val for a Jacobian row, or the unit entry of a bound.
+    const auto for_each_entry = [&](const Column& c, auto&& f) {
+      if (c.kind >= 2) {
+        f(c.index, c.kind == 2 ? -1.0 : 1.0);
+        return;
+      }
+      const int r = c.kind == 0 ? c.index : mi_ + c.index;
+      for (int q = ptr[r]; q < ptr[r + 1]; ++q) f(idx[q], val[q]);
     };
-    std::vector<ds::Vec> a;
     std::vector<double> norm2, w(cols.size(), 0.0);
     for (const auto& c : cols) {
-      a.push_back(column(c));
-      norm2.push_back(a.back().squaredNorm());
+      double s2 = 0.0;
+      for_each_entry(c, [&](int, double a) { s2 += a * a; });
+      norm2.push_back(s2);
     }
     ds::Vec res = grad;
     for (int sweep = 0; sweep < 300; ++sweep) {
       double change = 0.0;
       for (std::size_t k = 0; k < cols.size(); ++k) {
         if (norm2[k] <= 0.0) continue;
-        double wn = w[k] - a[k].dot(res) / norm2[k];
+        double dot = 0.0;
+        for_each_entry(cols[k], [&](int i, double a) { dot += a * res[i]; });
+        double wn = w[k] - dot / norm2[k];
         if (cols[k].kind != 1) wn = std::max(0.0, wn);
         const double d = wn - w[k];
         if (d != 0.0) {
-          res += d * a[k];
+          for_each_entry(cols[k], [&](int i, double a) { res[i] += d * a; });
           w[k] = wn;
           change = std::max(change, std::abs(d));
         }
@@ -418,8 +448,7 @@ class TaskNlp final : public Ipopt::TNLP {
   std::vector<std::pair<int, int>> jac_nz_, hess_nz_;
   bool jac_valid_ = false, grad_valid_ = false, val_valid_ = false;
   ds::Vec jac_x_, g_, h_, grad_x_, grad_, val_x_, vg_, vh_;
-  ds::RowMat jac_;
-  ds::Mat hess_;
+  ds::Vec jac_values_, hess_values_;  // in the order of jac_nz_, hess_nz_
   double grad_f_ = 0.0;
 
   ds::Vec x_final_;

@@ -24,10 +24,17 @@
 // reports kError with the task's message. thread_safe(): NLopt keeps all state in the nlopt::opt
 // object, which lives inside solve().
 //
+// Size: SLSQP is dense (O(n^2) workspace, O(n^3) per QP). Tasks with more than max_variables
+// (default 1000) variables are refused up front with kError and a message saying so and naming
+// ipopt; `dsrun info --solver slsqp` shows the limit. A refusal, not a warning: at n = 5,000 the
+// workspace alone is ~1 GB (NLopt's len_w, m = 4,000), and a worker killed by its memory or time
+// cut-off explains nothing.
+//
 // Options (see plugins/solvers/README.md): ftol_rel, xtol_rel, maxeval, constraint_tol, scaling,
-// feasibility_tol, restarts, restart_phase, profile (auto|cold|warm: warm sets ftol_rel and
-// xtol_rel to 1e-8, measured on two_car's warm-start curve: fewer evaluations to the same optima;
-// auto = warm when ctx.hint == kNearOptimal). Explicitly set options override the profile.
+// feasibility_tol, restarts, restart_phase, max_variables, profile (auto|cold|warm: warm sets
+// ftol_rel and xtol_rel to 1e-8, measured on two_car's warm-start curve: fewer evaluations to the
+// same optima; auto = warm when ctx.hint == kNearOptimal). Explicitly set options override the
+// profile.
 //
 // Example:
 //   auto slsqp = ds::load_solver("slsqp");
@@ -261,6 +268,16 @@ std::vector<ds::OptionSpec> slsqp_specs() {
        "centre of the box, then the real problem from there; none = the real problem again "
        "from the final point",
        {"feasibility", "none"}},
+      {"max_variables",
+       T::kInt,
+       "1000",
+       "largest task (number of variables n) slsqp accepts; larger tasks are refused with "
+       "kError and a message, before any work. SLSQP is dense (O(n^2) memory: NLopt's "
+       "workspace alone is ~80 MB at n = 1,000 with m = 500 rows, ~1 GB at n = 5,000 with "
+       "m = 4,000; O(n^3) time per iteration): use ipopt for large sparse tasks. 0 = no limit",
+       {},
+       0,
+       2147483647.0},
       {"profile",
        T::kString,
        "auto",
@@ -284,6 +301,23 @@ class SlsqpSolver final : public ds::Solver {
     const auto elapsed = [&] { return std::chrono::duration<double>(clock::now() - t0).count(); };
     ds::check_point(task, x0, "initial guess");
     task.check_condition(y);
+    const long long max_variables = options_.get_int("max_variables");
+    if (max_variables > 0 && task.num_variables() > max_variables) {
+      // Refused, not warned: SLSQP's workspace is O(n^2) doubles and each QP costs O(n^3)
+      // (NLopt's workspace formula: ~1 GB at n = 5,000, m = 4,000); a worker that runs into its
+      // memory or time cut-off explains nothing.
+      ds::SolveResult refused;
+      refused.status = ds::SolveStatus::kError;
+      refused.x = x0.cwiseMax(task.lower_bounds()).cwiseMin(task.upper_bounds());
+      refused.solver_message =
+          "slsqp refuses task '" + task.name() +
+          "' with n = " + std::to_string(task.num_variables()) +
+          " variables: above max_variables = " + std::to_string(max_variables) +
+          " (SLSQP is dense: O(n^2) memory, O(n^3) time per iteration); use ipopt, which takes "
+          "the sparse Jacobian and Hessian, or raise --solver-opt max_variables=N";
+      refused.wall_time_s = elapsed();
+      return refused;
+    }
 
     const std::string profile = options_.get_string("profile");
     const bool warm =
@@ -491,4 +525,5 @@ class SlsqpSolver final : public ds::Solver {
 }  // namespace
 
 DS_SOLVER_PLUGIN(SlsqpSolver, "slsqp",
-                 "NLopt 2.7 SLSQP (sequential quadratic programming) with a feasibility post-check")
+                 "NLopt 2.7 SLSQP (dense sequential quadratic programming, feasibility post-check; "
+                 "refuses tasks above max_variables = 1000 variables by default)")

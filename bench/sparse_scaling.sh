@@ -1,0 +1,31 @@
+#!/usr/bin/env bash
+# The sparse derivative path as the collocation example grows (issue 18): ds_sparse_scaling at
+# N = 99, 999 and 9,999 intervals (n = 500, 5,000 and 50,000), side by side, with a worker solving
+# each size with Ipopt from a straight-line guess. Writes bench/results/sparse/scaling.txt
+# (OUT overrides bench/results).
+#   Usage: bench/sparse_scaling.sh [sizes]   (default 99,999,9999)   BUILD (default build)
+set -euo pipefail
+cd "$(dirname "$0")/.."
+build=${BUILD:-build}
+out=${OUT:-bench/results}
+source bench/lib.sh
+rev=$(git rev-parse --short HEAD)$(git diff --quiet HEAD -- . ':!bench/results' || echo -dirty)
+machine=$(machine_line)
+sizes=${1:-99,999,9999}
+mkdir -p "$out/sparse"
+{
+  echo "$machine"
+  echo "revision $rev"
+  echo "command: bench/sparse_scaling.sh $sizes (BUILD=$build)"
+  "$build/bench/ds_sparse_scaling" "$build/examples/libcartpole_collocation.so" \
+    --option intervals --sizes "$sizes" --reps 20
+} | tee "$out/sparse/scaling.txt"
+# The LibTorch companion (cdm's violation loss) on the same example.
+if [ -x "$build/bench/ds_torch_collocation" ]; then
+  {
+    echo "$machine"
+    echo "revision $rev"
+    echo "command: bench/sparse_scaling.sh (BUILD=$build): ds_torch_collocation --sizes 99,999 --batch 32"
+    "$build/bench/ds_torch_collocation" --sizes 99,999 --batch 32
+  } | tee "$out/sparse/torch.txt"
+fi
