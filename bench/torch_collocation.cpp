@@ -10,8 +10,10 @@
 // bench/CMakeLists.txt), so both paths are the example's code.
 #include "../examples/cartpole_collocation/cartpole_collocation.cpp"
 
+#include <algorithm>
 #include <chrono>
 #include <cstdio>
+#include <functional>
 #include <sstream>
 
 namespace {

@@ -26,5 +26,27 @@ assert s["feasible_optimal_ratio"] > 0, s["status_counts"]
 print(sys.argv[2], "ratio", s["feasible_optimal_ratio"], "best", s["best_objective"])
 PY
 done
+# The collocation example with thousands of variables (issue 18), built the same way: its
+# structure reaches dsrun, ipopt solves a small instance, slsqp refuses the default n = 5,000.
+cmake -S "$src/examples/cartpole_collocation" -B "$work/cartpole" -G Ninja \
+  -DCMAKE_PREFIX_PATH="$work/prefix" -DCMAKE_BUILD_TYPE=Release > "$work/cp-configure.log"
+cmake --build "$work/cartpole" > "$work/cp-build.log"
+cp_plugin="$work/cartpole/libcartpole_collocation.so"
+bin/dsrun info --task "$cp_plugin" > "$work/cp-info.txt"
+grep -q "variables n = 5000" "$work/cp-info.txt"
+bin/dsrun info --solver slsqp | grep -q "max_variables"
+bin/dsrun --task "$cp_plugin" --task-opt intervals=40 --solver ipopt \
+  --solver-opt hessian_approximation=exact --samples 4 --conditions 1 --seed 2 --jobs 2 \
+  --no-progress -q --json "$work/cp.json"
+"$py" - "$work/cp.json" <<'PY'
+import json, sys
+s = json.load(open(sys.argv[1]))
+assert s["task"] == "cartpole_collocation", s
+assert sum(s["status_counts"].values()) == 4, s["status_counts"]
+print("cartpole_collocation (N = 40) ipopt exact:", s["status_counts"], "ratio", s["feasible_optimal_ratio"])
+PY
+bin/dsrun --task "$cp_plugin" --solver slsqp --samples 1 --conditions 1 --no-progress -q \
+  --out "$work/cp-slsqp" > /dev/null
+grep -q "max_variables = 1000" "$work/cp-slsqp/records.jsonl"
 bin/dsrun --task plugins/libtwo_car.so --samples 2 --conditions 1 --no-progress -q --json "$work/tc.json"
-echo "out-of-tree plugin built against the installed package and solved with ipopt and slsqp"
+echo "out-of-tree plugins (point_mass, cartpole_collocation) built against the installed package and solved"

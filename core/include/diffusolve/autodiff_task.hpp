@@ -19,6 +19,16 @@
 //     tensor the constant must take the batch shape of `like`.
 // Core computes the violation V = sum max(g, 0) + sum |h| itself.
 //
+// Large, structured tasks (issue 18). The same two templates give a sparse path at no extra
+// effort: jacobian_sparsity() / hessian_sparsity() come from a structural probe (the templates
+// on ds::sparse::Dep, a value plus its dependency set: O(nnz), no dense accumulator), once per
+// option setting; constraint_jacobian_values() runs one Jet pass per kChunk column colours
+// (Curtis-Powell-Reid) and lagrangian_hessian_values() one second-order pass per kHessianChunk
+// colours. A collocation or multiple-shooting task of any length needs one pass of each:
+// examples/cartpole_collocation (n = 5,000) has 8 colours, its Jacobian costs ~10 constraint
+// evaluations (bench/results/sparse/scaling.txt). The dense calls stay for small tasks and SLSQP.
+// Solvers that take sparse derivatives (ipopt) use the sparse path for every task.
+//
 // Example (a complete task; see examples/out_of_tree_task/ for it as a plugin):
 //
 //   class Circle final : public ds::AutoDiffTask<Circle> {

@@ -137,8 +137,8 @@ class Task : public Configurable {
   /// True when lagrangian_hessian is available (exact second derivatives).
   virtual bool has_lagrangian_hessian() const { return false; }
   /// H = sigma * d2J + sum_i lambda_g[i] d2g_i + sum_j lambda_h[j] d2h_j (dense, symmetric n x n).
-  /// Default: scattered from lagrangian_hessian_values when the task overrides that; otherwise
-  /// throws InvalidInput (no exact Hessian).
+  /// Default: scattered from lagrangian_hessian_values (a task with has_lagrangian_hessian()
+  /// implements at least one of the two); throws InvalidInput when there is no exact Hessian.
   virtual void lagrangian_hessian(const Vec& x, const Vec& y, double sigma, const Vec& lambda_g,
                                   const Vec& lambda_h, Mat& hess) const;
   /// Structurally non-zero lower-triangle (row >= col) entries of the Hessian, row-major, unique.

@@ -61,10 +61,12 @@ struct Recorder {
   static void couple(const std::vector<int>& a, const std::vector<int>& b) {
     Recorder* r = active();
     if (r == nullptr || a.empty() || b.empty()) return;
-    if (a < b)
-      r->cliques.insert(Clique{a, b});
-    else
-      r->cliques.insert(Clique{b, a});
+    Clique c;
+    const std::vector<int>& lo = a < b ? a : b;
+    const std::vector<int>& hi = a < b ? b : a;
+    for (int i : lo) c.a.push_back(i);
+    for (int i : hi) c.b.push_back(i);
+    r->cliques.insert(std::move(c));
   }
   /// The lower-triangle (row >= col) pairs of all recorded cliques over n variables, sorted
   /// row-major and unique: per variable, the sorted union of its partners (no n x n storage).
@@ -99,13 +101,28 @@ struct Dep {
 
   Dep() = default;
   explicit Dep(double v) : a(v) {}
+  Dep(const Dep& o) : a(o.a), d(copy(o.d)) {}
+  Dep(Dep&&) noexcept = default;
+  Dep& operator=(const Dep& o) {
+    a = o.a;
+    d = copy(o.d);
+    return *this;
+  }
+  Dep& operator=(Dep&&) noexcept = default;
+  ~Dep() = default;
   Dep(double v, std::vector<int> deps) : a(v), d(std::move(deps)) {}
   /// Independent variable i with value v.
   static Dep variable(double v, int i) { return Dep(v, std::vector<int>{i}); }
 
+  // Element-wise copies and merges (GCC 12 reports a false -Wnonnull on the memmove of an
+  // inlined std::vector copy here).
+  static std::vector<int> copy(const std::vector<int>& v) {
+    std::vector<int> out;
+    out.reserve(v.size());
+    for (int i : v) out.push_back(i);
+    return out;
+  }
   static std::vector<int> merge(const std::vector<int>& x, const std::vector<int>& y) {
-    if (x.empty()) return y;
-    if (y.empty() || x == y) return x;
     std::vector<int> out;
     out.reserve(x.size() + y.size());
     std::set_union(x.begin(), x.end(), y.begin(), y.end(), std::back_inserter(out));
@@ -116,7 +133,7 @@ struct Dep {
   // A non-linear unary operation: couples x's set with itself.
   static Dep nonlinear(double v, const Dep& x) {
     Recorder::couple(x.d, x.d);
-    return Dep(v, x.d);
+    return Dep(v, copy(x.d));
   }
   // A non-linear binary operation: couples everything in both sets.
   static Dep nonlinear(double v, const Dep& x, const Dep& y) {
@@ -146,15 +163,15 @@ struct Dep {
     Recorder::couple(y.d, y.d);
     return Dep(x.a / y.a, merge(x.d, y.d));
   }
-  friend Dep operator-(const Dep& x) { return Dep(-x.a, x.d); }
-  friend Dep operator+(const Dep& x) { return x; }
-  friend Dep operator+(const Dep& x, double s) { return Dep(x.a + s, x.d); }
-  friend Dep operator+(double s, const Dep& x) { return Dep(x.a + s, x.d); }
-  friend Dep operator-(const Dep& x, double s) { return Dep(x.a - s, x.d); }
-  friend Dep operator-(double s, const Dep& x) { return Dep(s - x.a, x.d); }
-  friend Dep operator*(const Dep& x, double s) { return Dep(x.a * s, x.d); }
-  friend Dep operator*(double s, const Dep& x) { return Dep(x.a * s, x.d); }
-  friend Dep operator/(const Dep& x, double s) { return Dep(x.a / s, x.d); }
+  friend Dep operator-(const Dep& x) { return Dep(-x.a, copy(x.d)); }
+  friend Dep operator+(const Dep& x) { return Dep(x.a, copy(x.d)); }
+  friend Dep operator+(const Dep& x, double s) { return Dep(x.a + s, copy(x.d)); }
+  friend Dep operator+(double s, const Dep& x) { return Dep(x.a + s, copy(x.d)); }
+  friend Dep operator-(const Dep& x, double s) { return Dep(x.a - s, copy(x.d)); }
+  friend Dep operator-(double s, const Dep& x) { return Dep(s - x.a, copy(x.d)); }
+  friend Dep operator*(const Dep& x, double s) { return Dep(x.a * s, copy(x.d)); }
+  friend Dep operator*(double s, const Dep& x) { return Dep(x.a * s, copy(x.d)); }
+  friend Dep operator/(const Dep& x, double s) { return Dep(x.a / s, copy(x.d)); }
   friend Dep operator/(double s, const Dep& x) { return nonlinear(s / x.a, x); }
 
   friend Dep sin(const Dep& x) { return nonlinear(std::sin(x.a), x); }
@@ -171,9 +188,9 @@ struct Dep {
   friend Dep asin(const Dep& x) { return nonlinear(std::asin(x.a), x); }
   friend Dep acos(const Dep& x) { return nonlinear(std::acos(x.a), x); }
   // |x| is piecewise linear: second derivative zero (as in ds::ad::Var).
-  friend Dep abs(const Dep& x) { return Dep(std::abs(x.a), x.d); }
+  friend Dep abs(const Dep& x) { return Dep(std::abs(x.a), copy(x.d)); }
   friend Dep pow(const Dep& x, double p) {
-    if (p == 1.0) return x;
+    if (p == 1.0) return Dep(x.a, copy(x.d));
     if (p == 0.0) return Dep(1.0);
     return nonlinear(std::pow(x.a, p), x);
   }
