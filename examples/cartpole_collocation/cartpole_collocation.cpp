@@ -14,7 +14,7 @@
 //   h: 4 N trapezoidal defects z_{k+1} - z_k - h/2 (f(z_k) + f(z_{k+1})) = 0, 4 initial and 4
 //      final boundary conditions                               m = 4 N + 8 = 4,004 equalities
 // Every defect row touches at most 8 variables of two neighbouring nodes: the Jacobian has
-// 24 N + 8 non-zeros, and ds::AutoDiffTask finds that pattern by its structural probe and colours
+// 22 N + 8 non-zeros, and ds::AutoDiffTask finds that pattern by its structural probe and colours
 // its columns with 8 colours at any N, so one 16-wide Jet pass gives the whole Jacobian.
 //
 // Build against an installed diffusolve (README.md beside this file has the solve times):

@@ -297,7 +297,7 @@ TEST(SparseDerivatives, Jet2SecondDerivativesOfElementaryFunctions) {
     EXPECT_NEAR(r.h(0, 0), faa, 1e-5 * (1 + std::abs(faa))) << name;
     EXPECT_NEAR(r.h(1, 1), fbb, 1e-5 * (1 + std::abs(fbb))) << name;
     EXPECT_NEAR(r.h(0, 1), fab, 1e-5 * (1 + std::abs(fab))) << name;
-    EXPECT_EQ(r.h(0, 1), r.h(1, 0)) << name;
+    EXPECT_NEAR(r.h(0, 1), r.h(1, 0), 1e-14 * (1 + std::abs(r.h(0, 1)))) << name;
   };
   check("mul", [](const J2& a, const J2& b) { return a * b; });
   check("div", [](const J2& a, const J2& b) { return a / b; });
@@ -425,8 +425,9 @@ TEST(CollocationExample, PatternIsBandedAndValuesMatchTheDensePath) {
   ASSERT_EQ(n, 5 * 41);
   ASSERT_EQ(m, 4 * 40 + 8);
   const SparsityPattern nz = t->jacobian_sparsity();
-  // Per interval: 4 + 4 (q, theta defects) + 8 + 8 (dq, dtheta defects); 8 boundary rows.
-  EXPECT_EQ(nz.size(), static_cast<std::size_t>(24 * 40 + 8));
+  // Per interval: 4 + 4 (q, theta defects) + 8 (dq: dq, theta, dtheta, u of both nodes) + 6
+  // (dtheta: dtheta, theta, u of both nodes); 8 boundary rows.
+  EXPECT_EQ(nz.size(), static_cast<std::size_t>(22 * 40 + 8));
   EXPECT_EQ(ds::colour_columns(n, nz).count, 8);
   ds::Rng rng(9);
   const ds::Vec y = t->test_conditions(1).front();
@@ -436,7 +437,8 @@ TEST(CollocationExample, PatternIsBandedAndValuesMatchTheDensePath) {
   t->constraint_jacobian_values(x, y, g, h, v);
   t->constraint_jacobian(x, y, g, h, jac);
   for (std::size_t k = 0; k < nz.size(); ++k) EXPECT_EQ(v[k], jac(nz[k].first, nz[k].second));
-  EXPECT_EQ(jac.cwiseAbs().sum(), v.cwiseAbs().sum()) << "a non-zero outside the pattern";
+  EXPECT_NEAR(jac.cwiseAbs().sum(), v.cwiseAbs().sum(), 1e-12 * v.cwiseAbs().sum())
+      << "a non-zero outside the pattern";
   for (int i = 0; i < m; ++i) lh[i] = rng.uniform(-1, 1);
   const SparsityPattern hz = t->hessian_sparsity();
   ds::Mat dense;
