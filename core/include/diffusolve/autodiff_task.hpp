@@ -25,8 +25,8 @@
 // option setting; constraint_jacobian_values() runs one Jet pass per kChunk column colours
 // (Curtis-Powell-Reid) and lagrangian_hessian_values() one second-order pass per kHessianChunk
 // colours. A collocation or multiple-shooting task of any length needs one pass of each:
-// examples/cartpole_collocation (n = 5,000) has 8 colours, its Jacobian costs ~10 constraint
-// evaluations (bench/results/sparse/scaling.txt). The dense calls stay for small tasks and SLSQP.
+// examples/cartpole_collocation (n = 5,000) has 8 colours at any N (bench/sparse_scaling.sh
+// measures the costs). The dense calls stay for small tasks and SLSQP.
 // Solvers that take sparse derivatives (ipopt) use the sparse path for every task.
 //
 // Example (a complete task; see examples/out_of_tree_task/ for it as a plugin):
