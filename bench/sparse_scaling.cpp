@@ -5,8 +5,9 @@
 // worker solving the task with Ipopt (exact Hessian) from a straight-line guess: its status,
 // iterations, wall time and peak resident memory (getrusage of a fresh process).
 //
-//   build/bench/ds_sparse_scaling build/examples/libcartpole_collocation.so \
+//   build/bench/ds_sparse_scaling build/examples/libcartpole_collocation.so
 //       --option intervals --sizes 99,999,9999 [--reps 50] [--no-solve] [--dense-up-to 1000]
+//   (one command line)
 //
 // The size option is a task option (the example's `intervals`); the guess is task-agnostic: the
 // midpoint of the box, except for tasks that name their layout (cartpole_collocation: the

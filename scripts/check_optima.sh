@@ -1,26 +1,33 @@
 #!/usr/bin/env bash
-# Same optima before and after (issue 18): runs `dsrun --task T --seed 1 --samples 20` with two
-# builds' dsrun on the same guesses and compares every record: the same verified / not verified
-# outcome and the same objective to 1e-8 (relative to 1 + |J|), plus the median solve time.
-#   Usage: scripts/check_optima.sh BASE_BUILD NEW_BUILD [task ...]   (default: two_car quadrotor cr3bp)
+# Same optima before and after (issue 18): runs `dsrun --task T [--solver S] --seed 1 --samples N`
+# with two builds' dsrun on the same guesses and compares every record: the same verified / not
+# verified outcome and the same objective to 1e-8 (relative to 1 + |J|), plus the median solve time.
+#   Usage: scripts/check_optima.sh BASE_BUILD NEW_BUILD [task[:solver] ...]
+#   (default: two_car two_car:ipopt quadrotor cr3bp; no solver = the task's protocol solver)
+#   SAMPLES (default 20)
 #   Prints one line per task and exits 1 when any record differs.
 set -euo pipefail
 base=$1 new=$2
 shift 2
 tasks=("$@")
-[ ${#tasks[@]} -gt 0 ] || tasks=(two_car quadrotor cr3bp)
+[ ${#tasks[@]} -gt 0 ] || tasks=(two_car two_car:ipopt quadrotor cr3bp)
+samples=${SAMPLES:-20}
 work=$(mktemp -d /tmp/ds_optima_XXXXXX)
 trap 'rm -rf "$work"' EXIT
 status=0
-for t in "${tasks[@]}"; do
+for spec in "${tasks[@]}"; do
+  t=${spec%%:*}
+  solver=()
+  [ "$spec" != "$t" ] && solver=(--solver "${spec#*:}")
+  t_label=${spec/:/.}
   for side in base new; do
     build=$base
     [ "$side" = new ] && build=$new
-    (cd "$build" && ./dsrun --task "$t" --seed 1 --samples 20 --jobs 1 --no-progress -q \
-      --out "$work/$t.$side" > "$work/$t.$side.log" 2>&1) ||
-      { echo "$t: dsrun failed in $build"; cat "$work/$t.$side.log"; status=1; continue 2; }
+    (cd "$build" && ./dsrun --task "$t" "${solver[@]}" --seed 1 --samples "$samples" --jobs 1 \
+      --no-progress -q --out "$work/$t_label.$side" > "$work/$t_label.$side.log" 2>&1) ||
+      { echo "$spec: dsrun failed in $build"; cat "$work/$t_label.$side.log"; status=1; continue 2; }
   done
-  python3 - "$t" "$work/$t.base/records.jsonl" "$work/$t.new/records.jsonl" <<'PY' || status=1
+  python3 - "$spec" "$work/$t_label.base/records.jsonl" "$work/$t_label.new/records.jsonl" <<'PY' || status=1
 import json, statistics, sys
 task, a, b = sys.argv[1:4]
 ra = [json.loads(l) for l in open(a) if l.strip()]

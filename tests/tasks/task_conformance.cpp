@@ -57,8 +57,12 @@ void expect_sorted_pattern(const std::vector<std::pair<int, int>>& nz, int rows,
   for (std::size_t i = 0; i < nz.size(); ++i) {
     ASSERT_TRUE(nz[i].first >= 0 && nz[i].first < rows && nz[i].second >= 0 && nz[i].second < cols)
         << what << " entry (" << nz[i].first << ", " << nz[i].second << ") out of range";
-    if (lower) ASSERT_GE(nz[i].first, nz[i].second) << what << " entry above the diagonal";
-    if (i > 0) ASSERT_LT(nz[i - 1], nz[i]) << what << " entries not unique and row-major";
+    if (lower) {
+      ASSERT_GE(nz[i].first, nz[i].second) << what << " entry above the diagonal";
+    }
+    if (i > 0) {
+      ASSERT_LT(nz[i - 1], nz[i]) << what << " entries not unique and row-major";
+    }
   }
 }
 
