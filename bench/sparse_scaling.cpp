@@ -3,7 +3,8 @@
 // evaluation), lagrangian_hessian_values (ratio), objective_gradient, the first sparsity probe
 // (jacobian_sparsity, then hessian_sparsity, on a freshly loaded plugin), the non-zeros, and a
 // worker solving the task with Ipopt (exact Hessian) from a straight-line guess: its status,
-// iterations, wall time and peak resident memory (getrusage of a fresh process).
+// iterations, wall time and peak resident memory (getrusage of a fresh process, one BLAS thread
+// as in dsrun's workers).
 //
 //   build/bench/ds_sparse_scaling build/examples/libcartpole_collocation.so
 //       --option intervals --sizes 99,999,9999 [--reps 50] [--no-solve] [--dense-up-to 1000]
@@ -97,6 +98,8 @@ WorkerResult run_worker(const char* self, const std::string& plugin, const std::
     dup2(fd[1], 1);
     close(fd[0]);
     close(fd[1]);
+    // One BLAS thread, as in dsrun's workers (apps/dsrun sets the same default).
+    ::setenv("OPENBLAS_NUM_THREADS", "1", 0);
     execl(self, self, "--worker", plugin.c_str(), option.c_str(), size.c_str(), hessian.c_str(),
           static_cast<char*>(nullptr));
     _exit(127);
