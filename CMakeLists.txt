@@ -47,6 +47,12 @@ set(DS_PLUGIN_OUTPUT_DIR ${CMAKE_BINARY_DIR}/plugins)
 add_library(ds_warnings INTERFACE)
 target_compile_options(ds_warnings INTERFACE -Wall -Wextra -Wpedantic -Wshadow
                        -Wno-unused-parameter -Wno-missing-field-initializers $<$<BOOL:${DS_WERROR}>:-Werror>)
+# GCC 12 reports false -Wrestrict positives inside std::string's operator+ / operator= at -O3
+# (GCC bug 105651), and which translation unit trips them depends on inlining decisions far
+# away (the Jet templates' sizes): off for GCC < 13.
+if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU" AND CMAKE_CXX_COMPILER_VERSION VERSION_LESS 13)
+  target_compile_options(ds_warnings INTERFACE -Wno-restrict)
+endif()
 
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_path(DS_CERES_INCLUDE_DIR ceres/jet.h REQUIRED)

@@ -17,6 +17,10 @@ if(TARGET torch)
   target_compile_definitions(ds_torch_collocation PRIVATE DS_TORCH_COMPANION=1)
   target_compile_options(ds_torch_collocation PRIVATE -include diffusolve/torch_task.hpp)
   target_link_libraries(ds_torch_collocation PRIVATE torch ds_core ds_warnings)
+  if(DS_SANITIZE)
+    # The example's Jet-heavy numerics: as ds_uninstrumented_here() (top CMakeLists.txt).
+    target_compile_options(ds_torch_collocation PRIVATE -fno-sanitize=all)
+  endif()
   set_target_properties(ds_torch_collocation PROPERTIES RUNTIME_OUTPUT_DIRECTORY
                                                         ${CMAKE_BINARY_DIR}/bench)
 endif()

@@ -19,6 +19,7 @@ if(NOT TARGET ds_core)
   diffusolve_add_plugin(cartpole_collocation KIND task SOURCES cartpole_collocation.cpp)
   target_compile_options(cartpole_collocation PRIVATE -Wall -Wextra)
 else()
+  ds_uninstrumented_here()  # Jet-heavy numerics: see the top CMakeLists.txt
   add_library(cartpole_collocation MODULE cartpole_collocation.cpp)
   target_link_libraries(cartpole_collocation PRIVATE ds_core ds_warnings)
   set_target_properties(cartpole_collocation PROPERTIES PREFIX "lib" SUFFIX ".so"

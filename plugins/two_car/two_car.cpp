@@ -285,9 +285,8 @@ class TwoCar final : public ds::AutoDiffTask<TwoCar> {
   ds::Scene scene(const ds::Vec& y) const override {
     ds::Scene s;
     s.dims = 2;
-    // Move-assigned: GCC 12 at -O3 reports a false -Wrestrict in operator=(const char*) here.
-    s.axis_unit = std::string("m");
-    s.title = std::string("two_car");
+    s.axis_unit = "m";
+    s.title = "two_car";
     for (int o = 0; o < 2; ++o)
       s.items.push_back(ds::SceneItem::disc("obstacle " + std::to_string(o + 1), "obstacle",
                                             Eigen::Vector2d(y[2 * o], y[2 * o + 1]), y[4 + o]));

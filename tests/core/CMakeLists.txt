@@ -6,3 +6,8 @@ add_dependencies(core_tests ds_test_plugins)
 # slsqp.
 ds_add_test(sparse_derivatives_test SOURCES sparse_derivatives_test.cpp)
 add_dependencies(sparse_derivatives_test cartpole_collocation solver_ipopt solver_slsqp)
+if(DS_SANITIZE)
+  # Its test tasks instantiate the Jet / Jet2 / tape numerics (minutes per file under the
+  # sanitizers, like ds_uninstrumented_here()); ds_core's colouring it calls stays instrumented.
+  target_compile_options(sparse_derivatives_test PRIVATE -fno-sanitize=all)
+endif()

@@ -267,8 +267,9 @@ class AutoDiffTask : public Task {
   /// variables have distinct colours), and the objective's Hessian comes from a tape of the
   /// objective alone; otherwise forward-over-reverse tapes of the whole Lagrangian, one per
   /// kChunk colours of the Hessian's own column colouring.
-  void lagrangian_hessian_values(const Vec& x, const Vec& y, double sigma, const Vec& lambda_g,
-                                 const Vec& lambda_h, Vec& values) const override {
+  [[gnu::flatten]] void lagrangian_hessian_values(const Vec& x, const Vec& y, double sigma,
+                                                  const Vec& lambda_g, const Vec& lambda_h,
+                                                  Vec& values) const override {
     if constexpr (overrides_dense_hessian()) {
       Task::lagrangian_hessian_values(x, y, sigma, lambda_g, lambda_h, values);
     } else {

@@ -6,7 +6,7 @@
 //                        gives the Hessian pattern). Cost: O(size of the sets) per operation, no
 //                        dense accumulator anywhere.
 //   ds::sparse::Jet2<W>  a second-order forward Taylor scalar over W seeded directions: value,
-//                        gradient (W) and symmetric Hessian (W x W). Seeded with the column
+//                        gradient (W) and symmetric Hessian (W x W, packed). Seeded with the column
 //                        colours of a Jacobian pattern (every row's variables in distinct
 //                        colours), one evaluation of the constraints gives every row's own
 //                        Hessian exactly.
@@ -200,25 +200,49 @@ struct Dep {
   friend Dep hypot(const Dep& x, const Dep& y) { return nonlinear(std::hypot(x.a, y.a), x, y); }
 };
 
-/// Second-order forward Taylor scalar over W directions (see the file comment).
+/// Second-order forward Taylor scalar over W directions (see the file comment). The symmetric
+/// Hessian is stored packed (lower triangle, row by row: W (W + 1) / 2 numbers instead of W^2),
+/// which halves the work of every operation; h(i, j) reads it either way round.
 template <int W>
 struct Jet2 {
+  static constexpr int kPacked = W * (W + 1) / 2;
   using G = Eigen::Matrix<double, W, 1>;
-  using H = Eigen::Matrix<double, W, W>;
+  using P = Eigen::Matrix<double, kPacked, 1>;
   double a = 0.0;
   G g = G::Zero();
-  H h = H::Zero();
+  P hp = P::Zero();  // H(i, j), i >= j, at i (i + 1) / 2 + j
 
   Jet2() = default;
   explicit Jet2(double v) : a(v) {}
-  Jet2(double v, const G& gv, const H& hv) : a(v), g(gv), h(hv) {}
+  Jet2(double v, const G& gv, const P& hv) : a(v), g(gv), hp(hv) {}
+
+  /// The second derivative along directions i and j (either order).
+  double h(int i, int j) const {
+    return i >= j ? hp[i * (i + 1) / 2 + j] : hp[j * (j + 1) / 2 + i];
+  }
+
+  // hp += s u u^T and hp += s (u v^T + v u^T), packed.
+  static void add_square(P& out, double s, const G& u) {
+    int k = 0;
+    for (int i = 0; i < W; ++i) {
+      const double su = s * u[i];
+      for (int j = 0; j <= i; ++j) out[k++] += su * u[j];
+    }
+  }
+  static void add_cross(P& out, double s, const G& u, const G& v) {
+    int k = 0;
+    for (int i = 0; i < W; ++i) {
+      const double su = s * u[i], sv = s * v[i];
+      for (int j = 0; j <= i; ++j) out[k++] += su * v[j] + sv * u[j];
+    }
+  }
 
   // f(x) with f' = d1, f'' = d2.
   static Jet2 chain(const Jet2& x, double v, double d1, double d2) {
     Jet2 r(v);
     r.g.noalias() = d1 * x.g;
-    r.h.noalias() = d1 * x.h;
-    if (d2 != 0.0) r.h.noalias() += d2 * x.g * x.g.transpose();
+    r.hp.noalias() = d1 * x.hp;
+    if (d2 != 0.0) add_square(r.hp, d2, x.g);
     return r;
   }
   // f(x, y) with first partials fx, fy and second partials fxx, fxy, fyy.
@@ -226,26 +250,23 @@ struct Jet2 {
                     double fxy, double fyy) {
     Jet2 r(v);
     r.g.noalias() = fx * x.g + fy * y.g;
-    r.h.noalias() = fx * x.h + fy * y.h;
-    if (fxx != 0.0) r.h.noalias() += fxx * x.g * x.g.transpose();
-    if (fyy != 0.0) r.h.noalias() += fyy * y.g * y.g.transpose();
-    if (fxy != 0.0) {
-      r.h.noalias() += fxy * x.g * y.g.transpose();
-      r.h.noalias() += fxy * y.g * x.g.transpose();
-    }
+    r.hp.noalias() = fx * x.hp + fy * y.hp;
+    if (fxx != 0.0) add_square(r.hp, fxx, x.g);
+    if (fyy != 0.0) add_square(r.hp, fyy, y.g);
+    if (fxy != 0.0) add_cross(r.hp, fxy, x.g, y.g);
     return r;
   }
 
   Jet2& operator+=(const Jet2& o) {
     a += o.a;
     g += o.g;
-    h += o.h;
+    hp += o.hp;
     return *this;
   }
   Jet2& operator-=(const Jet2& o) {
     a -= o.a;
     g -= o.g;
-    h -= o.h;
+    hp -= o.hp;
     return *this;
   }
   Jet2& operator*=(const Jet2& o) { return *this = *this * o; }
@@ -261,7 +282,7 @@ struct Jet2 {
   Jet2& operator*=(double s) {
     a *= s;
     g *= s;
-    h *= s;
+    hp *= s;
     return *this;
   }
   Jet2& operator/=(double s) { return *this *= 1.0 / s; }
@@ -271,21 +292,20 @@ struct Jet2 {
   friend Jet2 operator*(const Jet2& x, const Jet2& y) {
     Jet2 r(x.a * y.a);
     r.g.noalias() = x.a * y.g + y.a * x.g;
-    r.h.noalias() = x.a * y.h + y.a * x.h;
-    r.h.noalias() += x.g * y.g.transpose();
-    r.h.noalias() += y.g * x.g.transpose();
+    r.hp.noalias() = x.a * y.hp + y.a * x.hp;
+    add_cross(r.hp, 1.0, x.g, y.g);
     return r;
   }
   friend Jet2 operator/(const Jet2& x, const Jet2& y) {
     const double inv = 1.0 / y.a, q = x.a * inv;
     return chain(x, y, q, inv, -q * inv, 0.0, -inv * inv, 2.0 * q * inv * inv);
   }
-  friend Jet2 operator-(const Jet2& x) { return Jet2(-x.a, -x.g, -x.h); }
+  friend Jet2 operator-(const Jet2& x) { return Jet2(-x.a, -x.g, -x.hp); }
   friend Jet2 operator+(const Jet2& x) { return x; }
   friend Jet2 operator+(Jet2 x, double s) { return x += s; }
   friend Jet2 operator+(double s, Jet2 x) { return x += s; }
   friend Jet2 operator-(Jet2 x, double s) { return x -= s; }
-  friend Jet2 operator-(double s, const Jet2& x) { return Jet2(s - x.a, -x.g, -x.h); }
+  friend Jet2 operator-(double s, const Jet2& x) { return Jet2(s - x.a, -x.g, -x.hp); }
   friend Jet2 operator*(Jet2 x, double s) { return x *= s; }
   friend Jet2 operator*(double s, Jet2 x) { return x *= s; }
   friend Jet2 operator/(Jet2 x, double s) { return x /= s; }
