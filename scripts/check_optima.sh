@@ -12,6 +12,8 @@ shift 2
 tasks=("$@")
 [ ${#tasks[@]} -gt 0 ] || tasks=(two_car two_car:ipopt quadrotor cr3bp)
 samples=${SAMPLES:-20}
+echo "base: $base (dsrun $("$base/dsrun" --version)), new: $new (dsrun $("$new/dsrun" --version))"
+echo "command: scripts/check_optima.sh $base $new ${tasks[*]} (SAMPLES=$samples)"
 work=$(mktemp -d /tmp/ds_optima_XXXXXX)
 trap 'rm -rf "$work"' EXIT
 status=0
