@@ -26,7 +26,7 @@ case $task in
 esac
 source bench/lib.sh
 mkdir -p "$out"
-rev=$(git rev-parse --short HEAD)$(git diff --quiet HEAD -- . ':!bench/results' || echo -dirty)
+rev=$(revision)
 w=$(awk -v u="$u" 'BEGIN { printf "%g", 1 - u }')
 collect() {  # SEED GENERATOR FILE [extra flags]
   local seed=$1 gen=$2 file=$3

@@ -18,7 +18,7 @@ dm=${DM:-data/$task/dm.h5} out=${OUT:-/work/cdm_violation/$task}
 mkdir -p "$out"
 source bench/lib.sh
 machine_line
-echo "revision $(git rev-parse --short HEAD)$(git diff --quiet HEAD -- . ':!bench/results' || echo -dirty)"
+echo "revision $(revision)"
 echo "task $task, data data/$task/train.h5, $epochs epochs, batch $batch, $samples raw samples (seed 1)"
 printf "%-26s %10s %12s %10s %10s\n" model "train [s]" "raw V mean" "raw V q25" "raw V med"
 rawv() {  # NAME MODEL GENERATOR SECONDS

@@ -17,7 +17,7 @@ source bench/lib.sh
 mkdir -p "$out"
 tmp=$(mktemp -d /tmp/ds_cr3bp_XXXXXX)
 trap 'rm -rf "$tmp"' EXIT
-rev=$(git rev-parse --short HEAD)$(git diff --quiet HEAD -- . ':!bench/results' || echo -dirty)
+rev=$(revision)
 machine=$(machine_line)  # once: the revision must not move while the benchmark runs
 
 { echo "$machine"; echo "revision $rev"; "$build/bench/ds_task_eval" cr3bp --reps 100; } \

@@ -11,7 +11,7 @@ cd "$(dirname "$0")/.."
 build=${BUILD:-build}
 out=${OUT:-bench/results}
 source bench/lib.sh
-rev=$(git rev-parse --short HEAD)$(git diff --quiet HEAD -- . ':!bench/results' || echo -dirty)
+rev=$(revision)
 machine=$(machine_line)
 sizes=${1:-99,999,9999}
 mkdir -p "$out/sparse"

@@ -9,7 +9,7 @@ cd "$(dirname "$0")/.."
 build=${BUILD:-build}
 out=${OUT:-bench/results}
 source bench/lib.sh
-rev=$(git rev-parse --short HEAD)$(git diff --quiet HEAD -- . ':!bench/results' || echo -dirty)
+rev=$(revision)
 machine=$(machine_line)
 tasks=("$@")
 [ ${#tasks[@]} -gt 0 ] || tasks=(two_car quadrotor)
