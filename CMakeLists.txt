@@ -30,7 +30,7 @@ endif()
 # runtime still checks the framework code that calls them (scripts/sanitize.sh).
 macro(ds_uninstrumented_here)
   if(DS_SANITIZE)
-    add_compile_options(-fno-sanitize=all)
+    add_compile_options(-fno-sanitize=all -O3)
   endif()
 endmacro()
 set(DS_INSTALL_PLUGINDIR "plugins" CACHE STRING

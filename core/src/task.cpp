@@ -91,7 +91,7 @@ void Task::constraint_jacobian_values(const Vec& x, const Vec& y, Vec& g, Vec& h
     throw InvalidInput("task '" + name() +
                        "' implements neither constraint_jacobian nor constraint_jacobian_values");
   Reentry guard(in_jacobian_default);
-  RowMat jac;
+  thread_local RowMat jac;  // kept: a fresh m x n matrix per call costs its page faults
   constraint_jacobian(x, y, g, h, jac);
   if (jac.rows() != num_constraints() || jac.cols() != num_variables())
     throw InvalidInput("task '" + name() + "': constraint_jacobian returned a " +
@@ -135,7 +135,7 @@ void Task::lagrangian_hessian_values(const Vec& x, const Vec& y, double sigma, c
   if (in_hessian_default || !has_lagrangian_hessian())
     throw InvalidInput("task '" + name() + "' provides no exact Hessian of the Lagrangian");
   Reentry guard(in_hessian_default);
-  Mat hess;
+  thread_local Mat hess;  // kept, as the Jacobian above
   lagrangian_hessian(x, y, sigma, lambda_g, lambda_h, hess);
   if (hess.rows() != num_variables() || hess.cols() != num_variables())
     throw InvalidInput("task '" + name() + "': lagrangian_hessian returned a " +

@@ -15,7 +15,9 @@ set_tests_properties(Cli.RunListInfoAndErrors PROPERTIES TIMEOUT ${DS_T300})
 add_test(NAME Cli.InstalledPackageOutOfTreePlugin
   COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/out_of_tree_test.sh ${CMAKE_BINARY_DIR}
           ${PROJECT_SOURCE_DIR} ${Python3_EXECUTABLE})
-set_tests_properties(Cli.InstalledPackageOutOfTreePlugin PROPERTIES TIMEOUT ${DS_T600} RUN_SERIAL TRUE)
+# Not RUN_SERIAL: its example builds run one compile at a time (out_of_tree_test.sh), so it takes
+# one of ctest's slots like any other test instead of idling the other for ~4 minutes.
+set_tests_properties(Cli.InstalledPackageOutOfTreePlugin PROPERTIES TIMEOUT ${DS_T600})
 add_test(NAME Style.ClangFormat COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/format_test.sh ${PROJECT_SOURCE_DIR})
 # Dataset tests read HDF5 with Debian's python3-h5py (the interpreter apt installs it for).
 find_program(DS_DEBIAN_PYTHON python3 PATHS /usr/bin NO_DEFAULT_PATH)

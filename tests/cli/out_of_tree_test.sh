@@ -11,7 +11,7 @@ test -f "$work/prefix/plugins/libtwo_car.so"
 test -f "$work/prefix/include/diffusolve/autodiff_task.hpp"
 cmake -S "$src/examples/out_of_tree_task" -B "$work/example" -G Ninja \
   -DCMAKE_PREFIX_PATH="$work/prefix" -DCMAKE_BUILD_TYPE=Release > "$work/configure.log"
-cmake --build "$work/example" > "$work/build.log"
+cmake --build "$work/example" -j 1 > "$work/build.log"
 # The documented invocation works from the prefix: plugins/ beside the directory we run from.
 cd "$work/prefix"
 bin/dsrun list | grep -q two_car
@@ -30,7 +30,7 @@ done
 # structure reaches dsrun, ipopt solves a small instance, slsqp refuses the default n = 5,000.
 cmake -S "$src/examples/cartpole_collocation" -B "$work/cartpole" -G Ninja \
   -DCMAKE_PREFIX_PATH="$work/prefix" -DCMAKE_BUILD_TYPE=Release > "$work/cp-configure.log"
-cmake --build "$work/cartpole" > "$work/cp-build.log"
+cmake --build "$work/cartpole" -j 1 > "$work/cp-build.log"
 cp_plugin="$work/cartpole/libcartpole_collocation.so"
 bin/dsrun info --task "$cp_plugin" > "$work/cp-info.txt"
 grep -q "variables n = 5000" "$work/cp-info.txt"

@@ -219,7 +219,7 @@ class AutoDiffTask : public Task {
       for (int r = 0; r < me; ++r)
         if (lambda_h[r] != 0.0) lag += hv[r] * lambda_h[r];
       if (lag.idx < 0) continue;  // the Lagrangian does not depend on x
-      const std::vector<Jet> adj = ad::adjoints<kChunk>(lag.idx);
+      const std::vector<Jet>& adj = ad::adjoints<kChunk>(lag.idx);
       const int width = std::min(kChunk, n - start);
       for (int i = 0; i < n; ++i)
         for (int k = 0; k < width; ++k) hess(i, start + k) = adj[i].v[k];
@@ -232,7 +232,7 @@ class AutoDiffTask : public Task {
   /// random multipliers at two points. Computed once per option setting.
   std::vector<std::pair<int, int>> hessian_sparsity() const override {
     if constexpr (overrides_dense_hessian()) {
-      return cached(hessian_nz_, [this] { return probe_hessian_sparsity(); });
+      return *dense_hessian_pattern();
     } else {
       return hessian_analysis()->pattern;
     }
@@ -243,7 +243,7 @@ class AutoDiffTask : public Task {
   /// Computed once per option setting.
   std::vector<std::pair<int, int>> jacobian_sparsity() const override {
     if constexpr (overrides_dense_jacobian()) {
-      return cached(jacobian_nz_, [this] { return probe_jacobian_sparsity(); });
+      return *dense_jacobian_pattern();
     } else {
       return jacobian_analysis()->pattern;
     }
@@ -251,10 +251,10 @@ class AutoDiffTask : public Task {
 
   /// Compressed Jacobian: ceil(colours / kChunk) Jet passes over the constraints, values read
   /// directly from the seeded components. Bit for bit the entries of the dense path.
-  [[gnu::flatten]] void constraint_jacobian_values(const Vec& x, const Vec& y, Vec& g, Vec& h,
-                                                   Vec& values) const override {
+  void constraint_jacobian_values(const Vec& x, const Vec& y, Vec& g, Vec& h,
+                                  Vec& values) const override {
     if constexpr (overrides_dense_jacobian()) {
-      Task::constraint_jacobian_values(x, y, g, h, values);
+      gather_dense_jacobian(x, y, g, h, values);
     } else {
       const auto a = jacobian_analysis();
       compressed_jacobian(*a, x, y, g, h, values);
@@ -267,11 +267,10 @@ class AutoDiffTask : public Task {
   /// variables have distinct colours), and the objective's Hessian comes from a tape of the
   /// objective alone; otherwise forward-over-reverse tapes of the whole Lagrangian, one per
   /// kChunk colours of the Hessian's own column colouring.
-  [[gnu::flatten]] void lagrangian_hessian_values(const Vec& x, const Vec& y, double sigma,
-                                                  const Vec& lambda_g, const Vec& lambda_h,
-                                                  Vec& values) const override {
+  void lagrangian_hessian_values(const Vec& x, const Vec& y, double sigma, const Vec& lambda_g,
+                                 const Vec& lambda_h, Vec& values) const override {
     if constexpr (overrides_dense_hessian()) {
-      Task::lagrangian_hessian_values(x, y, sigma, lambda_g, lambda_h, values);
+      gather_dense_hessian(x, y, sigma, lambda_g, lambda_h, values);
     } else {
       const auto a = hessian_analysis();
       sparse_hessian(*a, x, y, sigma, lambda_g, lambda_h, values);
@@ -310,19 +309,56 @@ class AutoDiffTask : public Task {
     std::mutex mutex;
     bool valid = false;
     std::map<std::string, std::string> options;  // the option values it was computed for
-    std::vector<std::pair<int, int>> entries;
+    std::shared_ptr<const std::vector<std::pair<int, int>>> entries;
   };
 
   template <class F>
-  std::vector<std::pair<int, int>> cached(SparsityCache& cache, F&& compute) const {
+  std::shared_ptr<const std::vector<std::pair<int, int>>> cached(SparsityCache& cache,
+                                                                 F&& compute) const {
     std::lock_guard<std::mutex> lock(cache.mutex);
     std::map<std::string, std::string> key = options_.values();
     if (!cache.valid || cache.options != key) {
-      cache.entries = compute();
+      cache.entries = std::make_shared<const std::vector<std::pair<int, int>>>(compute());
       cache.options = std::move(key);
       cache.valid = true;
     }
     return cache.entries;
+  }
+
+  std::shared_ptr<const std::vector<std::pair<int, int>>> dense_jacobian_pattern() const {
+    return cached(jacobian_nz_, [this] { return probe_jacobian_sparsity(); });
+  }
+  std::shared_ptr<const std::vector<std::pair<int, int>>> dense_hessian_pattern() const {
+    return cached(hessian_nz_, [this] { return probe_hessian_sparsity(); });
+  }
+
+  // The sparse values of a task with its own dense derivatives: the dense matrix (in a buffer
+  // kept per thread: a fresh m x n matrix per call costs its page faults, and an mmap/munmap
+  // pair under AddressSanitizer) gathered at the cached pattern (not copied per call).
+  void gather_dense_jacobian(const Vec& x, const Vec& y, Vec& g, Vec& h, Vec& values) const {
+    thread_local RowMat jac;
+    derived().constraint_jacobian(x, y, g, h, jac);
+    check_dense_shape(jac, spec_.num_inequalities + spec_.num_equalities, "constraint_jacobian");
+    const auto nz = dense_jacobian_pattern();
+    values.resize(static_cast<Eigen::Index>(nz->size()));
+    for (std::size_t k = 0; k < nz->size(); ++k) values[k] = jac((*nz)[k].first, (*nz)[k].second);
+  }
+  void gather_dense_hessian(const Vec& x, const Vec& y, double sigma, const Vec& lambda_g,
+                            const Vec& lambda_h, Vec& values) const {
+    thread_local Mat hess;
+    derived().lagrangian_hessian(x, y, sigma, lambda_g, lambda_h, hess);
+    check_dense_shape(hess, spec_.num_variables, "lagrangian_hessian");
+    const auto nz = dense_hessian_pattern();
+    values.resize(static_cast<Eigen::Index>(nz->size()));
+    for (std::size_t k = 0; k < nz->size(); ++k) values[k] = hess((*nz)[k].first, (*nz)[k].second);
+  }
+  template <class M>
+  void check_dense_shape(const M& m, int rows, const char* what) const {
+    if (m.rows() != rows || m.cols() != spec_.num_variables)
+      throw InvalidInput("task '" + spec_.name + "': " + what + " returned a " +
+                         std::to_string(m.rows()) + " x " + std::to_string(m.cols()) +
+                         " matrix, expected " + std::to_string(rows) + " x " +
+                         std::to_string(spec_.num_variables));
   }
 
   // --- the sparse path ---------------------------------------------------------------------
@@ -430,8 +466,11 @@ class AutoDiffTask : public Task {
     return out;
   }
 
-  void compressed_jacobian(const JacobianAnalysis& a, const Vec& x, const Vec& y, Vec& g, Vec& h,
-                           Vec& values) const {
+  // Flattened, as the dense first-order path; the callers are not, since flattening a caller
+  // also inlines the structural probe it may run (jacobian_analysis): that made two_car.cpp's
+  // compile 10x longer (13 -> 130 s).
+  [[gnu::flatten]] void compressed_jacobian(const JacobianAnalysis& a, const Vec& x, const Vec& y,
+                                            Vec& g, Vec& h, Vec& values) const {
     const int n = spec_.num_variables, mi = spec_.num_inequalities, me = spec_.num_equalities;
     g.resize(mi);
     h.resize(me);
@@ -571,31 +610,38 @@ class AutoDiffTask : public Task {
     return out;
   }
 
+  // Every row's own Hessian from one second-order pass seeded with the Jacobian colours, added
+  // into values. Flattened, as the first-order paths, for the Jet2 kernels; the taped pass below
+  // is not (flattening the whole Hessian made a task's compile ~10x longer: quadrotor.cpp 35 s
+  // -> 340 s at -O3).
+  [[gnu::flatten]] void row_hessians(const HessianAnalysis& a, const Vec& x, const Vec& y,
+                                     const Vec& lambda_g, const Vec& lambda_h, Vec& values) const {
+    using J2 = sparse::Jet2<kHessianChunk>;
+    const int n = spec_.num_variables, mi = spec_.num_inequalities, me = spec_.num_equalities;
+    thread_local std::vector<J2> xs, gs, hs;
+    xs.resize(n);
+    gs.resize(mi);
+    hs.resize(me);
+    for (int i = 0; i < n; ++i) {
+      xs[i] = J2(x[i]);
+      if (a.jcolour[i] >= 0) xs[i].g[a.jcolour[i]] = 1.0;
+    }
+    derived().template constraints<J2, double>(xs.data(), y.data(), gs.data(), hs.data());
+    for (int r = 0; r < mi + me; ++r) {
+      const double l = r < mi ? lambda_g[r] : lambda_h[r - mi];
+      if (l == 0.0) continue;
+      const J2& c = r < mi ? gs[r] : hs[r - mi];
+      for (int k = a.pair_ptr[r]; k < a.pair_ptr[r + 1]; ++k)
+        values[a.pair_target[k]] += l * c.h(a.pair_a[k], a.pair_b[k]);
+    }
+  }
+
   void sparse_hessian(const HessianAnalysis& a, const Vec& x, const Vec& y, double sigma,
                       const Vec& lambda_g, const Vec& lambda_h, Vec& values) const {
     using V = ad::Var<kChunk>;
-    using J2 = sparse::Jet2<kHessianChunk>;
     const int n = spec_.num_variables, mi = spec_.num_inequalities, me = spec_.num_equalities;
     values.setZero(static_cast<Eigen::Index>(a.pattern.size()));
-    if (a.row_wise) {
-      // Every row's own Hessian from one second-order pass seeded with the Jacobian colours.
-      thread_local std::vector<J2> xs, gs, hs;
-      xs.resize(n);
-      gs.resize(mi);
-      hs.resize(me);
-      for (int i = 0; i < n; ++i) {
-        xs[i] = J2(x[i]);
-        if (a.jcolour[i] >= 0) xs[i].g[a.jcolour[i]] = 1.0;
-      }
-      derived().template constraints<J2, double>(xs.data(), y.data(), gs.data(), hs.data());
-      for (int r = 0; r < mi + me; ++r) {
-        const double l = r < mi ? lambda_g[r] : lambda_h[r - mi];
-        if (l == 0.0) continue;
-        const J2& c = r < mi ? gs[r] : hs[r - mi];
-        for (int k = a.pair_ptr[r]; k < a.pair_ptr[r + 1]; ++k)
-          values[a.pair_target[k]] += l * c.h(a.pair_a[k], a.pair_b[k]);
-      }
-    }
+    if (a.row_wise) row_hessians(a, x, y, lambda_g, lambda_h, values);
     if (a.tcolours == 0 || (a.row_wise && sigma == 0.0)) return;
     // Forward-over-reverse tapes, kChunk colours of the taped pattern per pass: the objective
     // alone (row_wise) or the whole Lagrangian. Entry (r, c) = 0.5 (H(r, c) + H(c, r)).
@@ -621,7 +667,7 @@ class AutoDiffTask : public Task {
           if (lambda_h[r] != 0.0) lag += hv[r] * lambda_h[r];
       }
       if (lag.idx < 0) continue;  // the Lagrangian does not depend on x
-      const std::vector<Jet> adj = ad::adjoints<kChunk>(lag.idx);
+      const std::vector<Jet>& adj = ad::adjoints<kChunk>(lag.idx);
       for (std::size_t k = 0; k < a.tape_target.size(); ++k) {
         const int r = a.tape_r[k], c = a.tape_c[k];
         const int cc = a.tcolour[c] - start, cr = a.tcolour[r] - start;
@@ -643,7 +689,7 @@ class AutoDiffTask : public Task {
     const V1 f = derived().template objective<V1, double>(xv.data(), y.data());
     grad.setZero(n);
     if (f.idx >= 0) {
-      const std::vector<ceres::Jet<double, 1>> adj = ad::adjoints<1>(f.idx);
+      const std::vector<ceres::Jet<double, 1>>& adj = ad::adjoints<1>(f.idx);
       for (int i = 0; i < n; ++i) grad[i] = adj[i].a;
     }
     tape.clear();

@@ -23,6 +23,7 @@ struct Tape {
     J da, db;            // d(node)/d(parent)
   };
   std::vector<Node> nodes;
+  std::vector<J> adjoint;  // adjoints()'s result, reused from sweep to sweep
   static Tape& get() {
     thread_local Tape tape;
     return tape;
@@ -183,16 +184,21 @@ struct Var {
   }
 };
 
-/// Reverse sweep from node `out` with seed adjoint 1: returns the adjoints of every tape node.
+/// Reverse sweep from node `out` with seed adjoint 1: the adjoints of every tape node. The result
+/// lives in the thread's tape and stays valid until the next sweep on this thread: it is reused,
+/// not allocated, since a fresh multi-megabyte buffer per sweep costs a page fault per 4 KiB
+/// touched (and an mmap/munmap pair under AddressSanitizer, which made quadrotor's Hessian ~20x
+/// slower there).
 template <int C>
-std::vector<ceres::Jet<double, C>> adjoints(int out) {
+const std::vector<ceres::Jet<double, C>>& adjoints(int out) {
   using J = ceres::Jet<double, C>;
-  auto& nodes = Tape<C>::get().nodes;
-  std::vector<J> adj(nodes.size(), J(0.0));
+  auto& tape = Tape<C>::get();
+  auto& adj = tape.adjoint;
+  adj.assign(tape.nodes.size(), J(0.0));
   if (out < 0) return adj;
   adj[out] = J(1.0);
   for (int i = out; i >= 0; --i) {
-    const auto& n = nodes[i];
+    const auto& n = tape.nodes[i];
     if (n.a < 0) continue;
     const J& w = adj[i];
     if (w.a == 0.0 && w.v.isZero()) continue;
