@@ -27,7 +27,9 @@ if(DS_SANITIZE)
 endif()
 # ds_uninstrumented_here(): sanitizer builds leave the calling directory's sources (the Jet-heavy
 # task numerics) uninstrumented: with the sanitizers GCC takes 8 to 15 minutes per such file. The
-# runtime still checks the framework code that calls them (scripts/sanitize.sh).
+# runtime still checks the framework code that calls them (scripts/sanitize.sh). They are built at
+# -O3, as in the normal build: at the sanitizer build's -O1 Eigen and Jet code runs 2-20x slower,
+# and the suite's solves (the quick sweep's above all) with it.
 macro(ds_uninstrumented_here)
   if(DS_SANITIZE)
     add_compile_options(-fno-sanitize=all -O3)

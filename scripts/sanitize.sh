@@ -9,7 +9,9 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/install-deps.sh
 BUILD_DIR=${BUILD_DIR:-build-asan}
-# -O1: sanitizer builds of the Jet-heavy task sources take many minutes per file at -O3
+# -O1 for the instrumented code (instrumented Jet-heavy sources take many minutes per file at
+# -O3); the uninstrumented task numerics (ds_uninstrumented_here) are compiled at -O3, so solves
+# in the sanitizer suite run at the normal build's speed.
 # (CMakeLists.txt, DS_SANITIZE_EXCLUDE, says which UBSan checks are left out and why).
 cmake -S . -B "$BUILD_DIR" -G Ninja -DCMAKE_BUILD_TYPE=Release -DCMAKE_CXX_FLAGS_RELEASE="-O1 -DNDEBUG" \
   -DCMAKE_C_FLAGS_RELEASE="-O1 -DNDEBUG" -DDS_SANITIZE=address,undefined \

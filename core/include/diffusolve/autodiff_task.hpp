@@ -150,8 +150,9 @@ class AutoDiffTask : public Task {
 
   // First-order paths are flattened (everything inlined into one function): GCC otherwise stops
   // inlining the small Jet kernels once a translation unit's inline budget is spent (the
-  // nested-Jet Hessian instantiation spends it), which costs ~4x on the Jacobian. The Hessian
-  // path is not flattened: that would multiply compile time by ~10.
+  // nested-Jet Hessian instantiation spends it), which costs ~4x on the Jacobian. Only the
+  // functions that hold a Jet pass are flattened, never one that may run a structural probe or a
+  // tape of the whole Lagrangian: either multiplies a task's compile time by ~10.
   /// J and its gradient. n <= kChunk: one forward Jet pass; larger n: one reverse sweep over a
   /// tape of the objective (ds::ad::Var<1>), which costs a few objective evaluations whatever n.
   [[gnu::flatten]] double objective_gradient(const Vec& x, const Vec& y, Vec& grad) const override {
