@@ -399,8 +399,10 @@ class Quadrotor final : public ds::AutoDiffTask<Quadrotor> {
   /// d(state_{k+1}) / d(state_k, u_k, h) come from small Jets through the same templated
   /// lateral_step / vertical_step as constraints(); they are chained in double. Row k of the
   /// clearance block depends on t_f and the controls of intervals 0..k only.
-  void sensitivity_jacobian(const ds::Vec& x, const ds::Vec& y, ds::Vec& g, ds::Vec& h,
-                            ds::RowMat& jac) const {
+  // Flattened: its small Jet kernels are otherwise left out of line once the translation unit's
+  // inline budget is spent by the Hessian's tape instantiation (41 -> 111 us).
+  [[gnu::flatten]] void sensitivity_jacobian(const ds::Vec& x, const ds::Vec& y, ds::Vec& g,
+                                             ds::Vec& h, ds::RowMat& jac) const {
     using J6 = ceres::Jet<double, 6>;  // seeds: p, v, th, w, u, h
     using J4 = ceres::Jet<double, 4>;  // seeds: p, v, az, h
     g.resize(kNumInequalities);
