@@ -75,6 +75,21 @@ add_custom_target(ds_git_revision BYPRODUCTS ${CMAKE_BINARY_DIR}/generated/ds_gi
   COMMAND ${CMAKE_COMMAND} -DSRC=${CMAKE_CURRENT_SOURCE_DIR}
           -DOUT=${CMAKE_BINARY_DIR}/generated/ds_git_revision.h -P ${CMAKE_CURRENT_SOURCE_DIR}/cmake/GitRevision.cmake)
 
+# The public headers' hash for the plugin ABI guard (cmake/AbiHash.cmake, diffusolve/plugin.hpp),
+# written at configure time. Every public header is a configure dependency, so an edit re-runs
+# CMake (and the hash) before anything compiles: no plugin can be built with a stale hash.
+set(DS_ABI_HASH_HEADER ${CMAKE_BINARY_DIR}/generated/include/diffusolve/abi_hash.hpp)
+file(GLOB_RECURSE DS_PUBLIC_HEADERS CONFIGURE_DEPENDS
+     ${CMAKE_CURRENT_SOURCE_DIR}/core/include/diffusolve/*.hpp)
+set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS ${DS_PUBLIC_HEADERS}
+             ${CMAKE_CURRENT_SOURCE_DIR}/cmake/AbiHash.cmake)
+execute_process(COMMAND ${CMAKE_COMMAND} -DHEADERS=${CMAKE_CURRENT_SOURCE_DIR}/core/include
+                -DOUT=${DS_ABI_HASH_HEADER} -P ${CMAKE_CURRENT_SOURCE_DIR}/cmake/AbiHash.cmake
+                RESULT_VARIABLE ds_abi_hash_rc)
+if(NOT ds_abi_hash_rc EQUAL 0)
+  message(FATAL_ERROR "cmake/AbiHash.cmake failed (${ds_abi_hash_rc})")
+endif()
+
 include(DiffusolvePlugin)
 
 add_subdirectory(core)

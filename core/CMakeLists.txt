@@ -7,6 +7,7 @@ set_target_properties(ds_core PROPERTIES EXPORT_NAME core VERSION ${PROJECT_VERS
   SOVERSION ${PROJECT_VERSION_MAJOR})
 target_include_directories(ds_core PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
+  $<BUILD_INTERFACE:${CMAKE_BINARY_DIR}/generated/include>
   $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>
   ${DS_CERES_INCLUDE_DIR})
 target_link_libraries(ds_core PUBLIC Eigen3::Eigen PRIVATE ds_warnings ${CMAKE_DL_LIBS})
@@ -18,6 +19,7 @@ target_compile_definitions(ds_core PRIVATE
 install(TARGETS ds_core EXPORT diffusolveTargets
         LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR})
 install(DIRECTORY include/diffusolve DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
+install(FILES ${DS_ABI_HASH_HEADER} DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/diffusolve)
 add_dependencies(ds_core ds_git_revision)
 target_include_directories(ds_core PRIVATE ${CMAKE_BINARY_DIR}/generated)
 # Sanitizer builds: Eigen assumes malloc is 16-byte aligned except under AddressSanitizer, so code

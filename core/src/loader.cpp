@@ -10,6 +10,9 @@
 #include <cstdlib>
 #include <cstring>
 #include <set>
+#include <string>
+#include <utility>
+#include <vector>
 
 #ifndef DS_INSTALL_PLUGIN_DIR
 #define DS_INSTALL_PLUGIN_DIR ""
@@ -30,6 +33,41 @@ std::string_view to_string(ds_plugin_kind kind) {
 }
 
 namespace {
+
+// The keys of two ABI guards (DS_PLUGIN_ABI_GUARD, "key=value;...") that differ, as
+// "key VALUE (this diffusolve: VALUE)", comma-separated; header hashes shortened to 12 digits.
+std::string guard_differences(const std::string& plugin, const std::string& host) {
+  using Pairs = std::vector<std::pair<std::string, std::string>>;
+  auto parse = [](const std::string& g) {
+    Pairs kv;
+    for (std::size_t start = 0; start < g.size();) {
+      const std::size_t end = std::min(g.find(';', start), g.size());
+      const std::string item = g.substr(start, end - start);
+      const std::size_t eq = item.find('=');
+      if (!item.empty())
+        kv.emplace_back(item.substr(0, eq), eq == std::string::npos ? "" : item.substr(eq + 1));
+      start = end + 1;
+    }
+    return kv;
+  };
+  auto value = [](const Pairs& kv, const std::string& key) -> std::string {
+    for (const auto& [k, v] : kv)
+      if (k == key) return k == "headers" ? v.substr(0, 12) : v;
+    return "(none)";
+  };
+  const Pairs a = parse(plugin), b = parse(host);
+  std::set<std::string> keys;
+  for (const auto& kv : {a, b})
+    for (const auto& [k, v] : kv) keys.insert(k);
+  std::string out;
+  for (const auto& k : keys) {
+    const std::string va = value(a, k), vb = value(b, k);
+    if (va == vb) continue;
+    if (!out.empty()) out += ", ";
+    out += k + " " + va + " (this diffusolve: " + vb + ")";
+  }
+  return out.empty() ? "the guards differ" : out;
+}
 
 // Only a string with a '/' is a path (like dlopen): a bare "libx.so" is a file name looked up
 // on the search path, never in the current directory.
@@ -148,6 +186,14 @@ OpenPlugin open_plugin(const std::string& name_or_path, std::uint32_t kind) {
         "plugin " + p.path + " was built for diffusolve plugin ABI version " +
             std::to_string(p.info.abi_version) + ", but this diffusolve uses ABI version " +
             std::to_string(DS_PLUGIN_ABI_VERSION) + "; rebuild the plugin against this diffusolve");
+  const std::string host_guard = DS_PLUGIN_ABI_GUARD;
+  const std::string plugin_guard = p.info.abi_guard == nullptr ? "" : p.info.abi_guard;
+  if (plugin_guard != host_guard)
+    throw PluginError(PluginErrorCode::kAbiMismatch,
+                      "plugin " + p.path +
+                          " was built against other diffusolve headers or another toolchain: " +
+                          guard_differences(plugin_guard, host_guard) +
+                          "; rebuild the plugin against this diffusolve");
   if (p.info.name == nullptr || p.info.create == nullptr || p.info.destroy == nullptr)
     throw PluginError(PluginErrorCode::kNoEntry,
                       "plugin " + p.path + ": entry point filled an incomplete info struct");

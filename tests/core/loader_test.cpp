@@ -89,6 +89,36 @@ TEST(Loader, MissingEntrySymbol) {
   EXPECT_TRUE(contains(e.what(), "diffusolve_plugin")) << e.what();
 }
 
+TEST(Loader, AbiGuardRefusesOtherHeadersNamingTheDifference) {
+  auto e = expect_error([] { ds::load_task(tp("libother_headers.so")); },
+                        ds::PluginErrorCode::kAbiMismatch);
+  const std::string host = DS_PUBLIC_HEADERS_SHA256;
+  EXPECT_TRUE(
+      contains(e.what(), "headers 000000000000 (this diffusolve: " + host.substr(0, 12) + ")"))
+      << e.what();
+  EXPECT_TRUE(contains(e.what(), "rebuild the plugin")) << e.what();
+  // Only what differs is named.
+  EXPECT_FALSE(contains(e.what(), "compiler")) << e.what();
+  EXPECT_FALSE(contains(e.what(), "eigen")) << e.what();
+}
+
+TEST(Loader, AbiGuardRefusesAnotherEigenConfiguration) {
+  auto e = expect_error([] { ds::load_task(tp("libother_eigen.so")); },
+                        ds::PluginErrorCode::kAbiMismatch);
+  EXPECT_TRUE(contains(e.what(), "eigen 3.")) << e.what();
+  EXPECT_TRUE(contains(e.what(), "align 64")) << e.what();
+  EXPECT_FALSE(contains(e.what(), "headers")) << e.what();
+}
+
+TEST(Loader, AbiGuardOfThisBuildNamesItsParts) {
+  const std::string g = DS_PLUGIN_ABI_GUARD;
+  for (const char* key : {"headers=", ";compiler=", ";stdlib=", ";eigen=", ";cxx="})
+    EXPECT_TRUE(contains(g, key)) << g;
+  EXPECT_EQ(std::string(DS_PUBLIC_HEADERS_SHA256).size(), 64u);
+  // The in-tree plugins carry it and load.
+  EXPECT_NO_THROW(ds::load_task(tp("libtoy.so")));
+}
+
 TEST(Loader, AbiMismatchNamesBothVersions) {
   auto e =
       expect_error([] { ds::load_task(tp("libbad_abi.so")); }, ds::PluginErrorCode::kAbiMismatch);

@@ -21,7 +21,19 @@ foreach(fault throw nan inf segv hang)
   list(APPEND DS_FAULTY_TASKS test_faulty_${fault})
 endforeach()
 ds_test_plugin(test_solver_garbage solver_garbage toy_solver.cpp)
+# Plugins the ABI guard refuses (diffusolve/plugin.hpp): one built against other public headers
+# (another DS_PUBLIC_HEADERS_SHA256, as an out-of-tree plugin built against another diffusolve
+# would be), one with another Eigen configuration (its maximum alignment).
+file(WRITE ${CMAKE_CURRENT_BINARY_DIR}/other_headers/diffusolve/abi_hash.hpp
+     "#pragma once\n#define DS_PUBLIC_HEADERS_SHA256 \"0000000000000000000000000000000000000000000000000000000000000000\"\n")
+ds_test_plugin(test_other_headers other_headers toy_task.cpp)
+target_include_directories(test_other_headers BEFORE PRIVATE
+                           ${CMAKE_CURRENT_BINARY_DIR}/other_headers)
+target_compile_definitions(test_other_headers PRIVATE TOY_NAME="other_headers")
+ds_test_plugin(test_other_eigen other_eigen toy_task.cpp)
+target_compile_definitions(test_other_eigen PRIVATE TOY_NAME="other_eigen" EIGEN_MAX_ALIGN_BYTES=64)
 target_compile_definitions(test_solver_garbage PRIVATE TOY_SOLVER_GARBAGE)
 file(WRITE ${TP_DIR}/libnot_a_library.so "this is a text file, not an ELF shared object\n")
 add_custom_target(ds_test_plugins DEPENDS test_toy_task test_toy_solver test_bad_abi test_no_entry
-                  test_throwing_ctor ${DS_FAULTY_TASKS} test_solver_garbage)
+                  test_throwing_ctor ${DS_FAULTY_TASKS} test_solver_garbage test_other_headers
+                  test_other_eigen)
