@@ -29,9 +29,8 @@ file(WRITE ${CMAKE_CURRENT_BINARY_DIR}/other_headers/diffusolve/abi_hash.hpp
 ds_test_plugin(test_other_headers other_headers toy_task.cpp)
 target_include_directories(test_other_headers BEFORE PRIVATE
                            ${CMAKE_CURRENT_BINARY_DIR}/other_headers)
-target_compile_definitions(test_other_headers PRIVATE TOY_NAME="other_headers")
 ds_test_plugin(test_other_eigen other_eigen toy_task.cpp)
-target_compile_definitions(test_other_eigen PRIVATE TOY_NAME="other_eigen" EIGEN_MAX_ALIGN_BYTES=64)
+target_compile_definitions(test_other_eigen PRIVATE EIGEN_MAX_ALIGN_BYTES=64)
 target_compile_definitions(test_solver_garbage PRIVATE TOY_SOLVER_GARBAGE)
 file(WRITE ${TP_DIR}/libnot_a_library.so "this is a text file, not an ELF shared object\n")
 add_custom_target(ds_test_plugins DEPENDS test_toy_task test_toy_solver test_bad_abi test_no_entry
