@@ -107,7 +107,9 @@ TEST(Loader, AbiGuardRefusesAnotherEigenConfiguration) {
                         ds::PluginErrorCode::kAbiMismatch);
   EXPECT_TRUE(contains(e.what(), "eigen 3.")) << e.what();
   EXPECT_TRUE(contains(e.what(), "align 64")) << e.what();
-  EXPECT_FALSE(contains(e.what(), "headers")) << e.what();
+  // The headers are the same: only Eigen is named.
+  EXPECT_TRUE(contains(e.what(), "toolchain: eigen 3.")) << e.what();
+  EXPECT_FALSE(contains(e.what(), "headers 0")) << e.what();
 }
 
 TEST(Loader, AbiGuardOfThisBuildNamesItsParts) {
