@@ -20,8 +20,9 @@ set(SAN -fsanitize=address,undefined -fno-sanitize-recover=all -fno-omit-frame-p
 add_library(fuzz_under_test STATIC ${SRC}/dataset/src/dataset.cpp ${SRC}/dataset/src/journal.cpp
   ${SRC}/dataset/src/model_file.cpp ${SRC}/dataset/src/seal.cpp ${SRC}/apps/dsrun/sweep.cpp)
 target_compile_options(fuzz_under_test PUBLIC ${SAN} -fsanitize=fuzzer-no-link)
+# generated/include: diffusolve/abi_hash.hpp, written by the main build's configure step.
 target_include_directories(fuzz_under_test PUBLIC ${SRC}/core/include ${SRC}/dataset/include
-  ${SRC}/apps/dsrun)
+  ${SRC}/apps/dsrun ${DS_BUILD_DIR}/generated/include)
 target_include_directories(fuzz_under_test SYSTEM PUBLIC ${HDF5_INCLUDE_DIRS})
 target_link_libraries(fuzz_under_test PUBLIC Eigen3::Eigen nlohmann_json::nlohmann_json
   tomlplusplus::tomlplusplus ${DS_BUILD_DIR}/lib/libds_core.so ${HDF5_C_LIBRARIES})
