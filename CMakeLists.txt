@@ -93,6 +93,7 @@ endif()
 include(DiffusolvePlugin)
 
 add_subdirectory(core)
+add_subdirectory(experiment)
 add_subdirectory(dataset)
 if(TARGET torch)
   add_subdirectory(learn)

@@ -19,7 +19,7 @@ function(ds_add_test name)
 endfunction()
 
 add_subdirectory(plugins)
-foreach(dir core dataset solvers tasks cr3bp cli)
+foreach(dir core experiment dataset solvers tasks cr3bp cli)
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${dir}/CMakeLists.txt)
     add_subdirectory(${dir})
   endif()

@@ -1,12 +1,10 @@
 find_package(CLI11 CONFIG QUIET)
 find_package(nlohmann_json 3 REQUIRED)
 find_package(MPI COMPONENTS C QUIET)
-# Sweep files in TOML (used header-only).
-find_package(tomlplusplus 3 REQUIRED)
-add_executable(dsrun main.cpp common.cpp run_output.cpp bench.cpp bench_report.cpp sweep.cpp
-               svg_chart.cpp collect.cpp data.cpp train.cpp mpi_env.cpp svg_plot.cpp
-               mixture.cpp)
-target_link_libraries(dsrun PRIVATE ds_core ds_dataset ds_warnings nlohmann_json::nlohmann_json)
+add_executable(dsrun main.cpp common.cpp bench.cpp bench_report.cpp svg_chart.cpp collect.cpp
+               data.cpp train.cpp mpi_env.cpp svg_plot.cpp)
+target_link_libraries(dsrun PRIVATE ds_core ds_experiment ds_dataset ds_warnings
+                      nlohmann_json::nlohmann_json)
 if(TARGET CLI11::CLI11)
   target_link_libraries(dsrun PRIVATE CLI11::CLI11)
 endif()

@@ -25,7 +25,6 @@
 #include "diffusolve/provenance.hpp"
 #include "mpi_env.hpp"
 #include "progress.hpp"
-#include "run_output.hpp"
 
 using nlohmann::json;
 
@@ -244,7 +243,9 @@ void finish_cell(Pending& p, int workers, double wall_s) {
   for (auto& r : mapped) r.condition = p.condition_map.at(static_cast<std::size_t>(r.condition));
   const ds::VendiKernel kernel =
       ds::vendi_kernel(p.task->task->lower_bounds(), p.task->task->upper_bounds());
-  ds::ExperimentSummary s = ds::summarise(mapped, p.task->conditions, p.req.distinct_tol, &kernel);
+  const ds::SolutionMetric same = ds::solution_metric(
+      p.task->task->lower_bounds(), p.task->task->upper_bounds(), p.req.distinct_tol);
+  ds::ExperimentSummary s = ds::summarise(mapped, p.task->conditions, same, &kernel);
   s.wall_time_s = wall_s;
   ds::replace_file(part, c.dir + "/records.jsonl");
   json summary = {{"task", c.task},

@@ -7,10 +7,11 @@
 #include <string>
 #include <vector>
 
+#include "common.hpp"
 #include "diffusolve/experiment.hpp"
 #include "diffusolve/loader.hpp"
 #include "diffusolve/task.hpp"
-#include "sweep.hpp"
+#include "diffusolve/experiment/sweep.hpp"
 
 namespace dsrun {
 
@@ -52,8 +53,5 @@ struct ReportInput {
 
 /// Writes DIR/report.md, DIR/report.json, DIR/table{1,2,3}.csv and DIR/figures/*.svg.
 void write_report(const ReportInput& in);
-
-/// Two-sided 95% Student-t quantile for `df` degrees of freedom (1.96 for df > 30).
-double t95(int df);
 
 }  // namespace dsrun

@@ -18,8 +18,8 @@
 #include "common.hpp"
 #include "diffusolve/files.hpp"
 #include "diffusolve/loader.hpp"
+#include "diffusolve/experiment/statistics.hpp"
 #include "diffusolve/metrics.hpp"
-#include "run_output.hpp"
 #include "svg_chart.hpp"
 #include "svg_plot.hpp"
 
@@ -27,41 +27,14 @@ using nlohmann::json;
 
 namespace dsrun {
 
-double t95(int df) {
-  static const double t[] = {0,     12.706, 4.303, 3.182, 2.776, 2.571, 2.447, 2.365,
-                             2.306, 2.262,  2.228, 2.201, 2.179, 2.160, 2.145, 2.131,
-                             2.120, 2.110,  2.101, 2.093, 2.086, 2.080, 2.074, 2.069,
-                             2.064, 2.060,  2.056, 2.052, 2.048, 2.045, 2.042};
-  if (df < 1) return std::numeric_limits<double>::quiet_NaN();
-  return df <= 30 ? t[df] : 1.96;
-}
-
 namespace {
 
 const double kNaN = std::numeric_limits<double>::quiet_NaN();
 
-/// Mean and 95% CI half-width over seeds (NaN half-width with fewer than two finite values).
-struct Ci {
-  double mean = kNaN, half = kNaN;
-  int n = 0;
-};
+/// Mean and 95% CI half-width over seeds (the experiment library's statistics).
+using Ci = ds::MeanCi;
 Ci ci_of(const std::vector<double>& v) {
-  std::vector<double> f;
-  for (double x : v)
-    if (std::isfinite(x)) f.push_back(x);
-  Ci c;
-  c.n = static_cast<int>(f.size());
-  if (f.empty()) return c;
-  double m = 0;
-  for (double x : f) m += x;
-  m /= static_cast<double>(f.size());
-  c.mean = m;
-  if (f.size() < 2) return c;
-  double ss = 0;
-  for (double x : f) ss += (x - m) * (x - m);
-  const double sd = std::sqrt(ss / static_cast<double>(f.size() - 1));
-  c.half = t95(c.n - 1) * sd / std::sqrt(static_cast<double>(f.size()));
-  return c;
+  return ds::mean_ci(v);
 }
 
 std::string fmt(double v, const char* f = "%.4g") {
@@ -132,34 +105,6 @@ void write_figure(const std::string& out, Figures& figs, const std::string& name
   figs.items.emplace_back(name, caption);
 }
 
-/// Greedy farthest-point choice of k distinct solutions (normalised distance > 1e-3), starting
-/// from the best; x normalised by the variable box.
-std::vector<const ds::ExperimentRecord*> diverse(std::vector<const ds::ExperimentRecord*> sols,
-                                                 const ds::TaskSpec& spec, int k) {
-  std::sort(sols.begin(), sols.end(), [](const auto* a, const auto* b) {
-    return a->job.final.objective < b->job.final.objective;
-  });
-  std::vector<const ds::ExperimentRecord*> out;
-  if (sols.empty()) return out;
-  const ds::Vec range = (spec.upper - spec.lower).cwiseMax(1e-12);
-  const auto dist = [&](const auto* a, const auto* b) {
-    return ((a->job.result.x - b->job.result.x).cwiseQuotient(range)).norm();
-  };
-  out.push_back(sols.front());
-  while (static_cast<int>(out.size()) < k) {
-    const ds::ExperimentRecord* best = nullptr;
-    double best_d = -1;
-    for (const auto* s : sols) {
-      double dmin = std::numeric_limits<double>::infinity();
-      for (const auto* o : out) dmin = std::min(dmin, dist(s, o));
-      if (dmin > 1e-3 && dmin > best_d) best_d = dmin, best = s;
-    }
-    if (best == nullptr) break;
-    out.push_back(best);
-  }
-  return out;
-}
-
 }  // namespace
 
 void write_report(const ReportInput& in) {
@@ -184,6 +129,8 @@ void write_report(const ReportInput& in) {
   int missing_cells = 0;
   for (const auto& t : in.tasks) {
     const ds::VendiKernel kernel = ds::vendi_kernel(t.task->lower_bounds(), t.task->upper_bounds());
+    const ds::SolutionMetric same =
+        ds::solution_metric(t.task->lower_bounds(), t.task->upper_bounds());
     std::vector<std::pair<std::string, bool>> settings;  // (solver, is a baseline setting)
     for (const auto& s : t.solvers) settings.emplace_back(s, false);
     for (const auto& s : t.baseline_solvers) settings.emplace_back(s, true);
@@ -206,7 +153,7 @@ void write_report(const ReportInput& in) {
           ++r.seeds;
           r.seed_ids.push_back(c.seed);
           r.wall_s += c.summary.value("wall_time_s", 0.0);
-          const ds::ExperimentSummary cs = ds::summarise(c.records, t.conditions, 1e-3, &kernel);
+          const ds::ExperimentSummary cs = ds::summarise(c.records, t.conditions, same, &kernel);
           r.ratio_s.push_back(cs.feasible_optimal_ratio);
           r.q25_s.push_back(cs.time_s.count ? cs.time_s.q25 : kNaN);
           r.median_s.push_back(cs.time_s.count ? cs.time_s.median : kNaN);
@@ -220,7 +167,7 @@ void write_report(const ReportInput& in) {
             if (rec.success) r.times.push_back(rec.sample_time_s + rec.job.result.wall_time_s);
           }
         }
-        r.pooled = ds::summarise(pooled, t.conditions, 1e-3, &kernel);
+        r.pooled = ds::summarise(pooled, t.conditions, same, &kernel);
         r.samples = r.pooled.samples;
         r.successes = r.pooled.successes;
         rows.push_back(std::move(r));
@@ -231,11 +178,7 @@ void write_report(const ReportInput& in) {
   // uniform, the uniform row of the task with the lowest mean-over-seeds q25 over every solver
   // setting the sweep ran (its baseline settings included).
   const auto per_seed_speedups = [](const Row& u, const Row& r) {
-    std::vector<double> ratios;
-    for (std::size_t k = 0; k < r.seed_ids.size(); ++k)
-      for (std::size_t j = 0; j < u.seed_ids.size(); ++j)
-        if (u.seed_ids[j] == r.seed_ids[k]) ratios.push_back(u.q25_s[j] / r.q25_s[k]);
-    return ratios;
+    return ds::matched_ratios(u.seed_ids, u.q25_s, r.seed_ids, r.q25_s);
   };
   std::map<std::string, const Row*> best_uniform;
   for (const auto& u : rows) {
@@ -673,14 +616,10 @@ void write_report(const ReportInput& in) {
 
         // Cut-off curve: with a cut-off T every guess costs min(t, T); solutions found per
         // second of wall time with the sweep's workers = workers * found(T) / sum min(t, T).
-        double tmin = std::numeric_limits<double>::infinity(), tmax = 0;
+        std::vector<const ds::ExperimentRecord*> all;
         for (const auto& r : rows)
-          if (r.task == t.name && r.solver == s)
-            for (const auto* rec : r.records) {
-              const double v = rec->sample_time_s + rec->job.result.wall_time_s;
-              if (v > 0 && std::isfinite(v)) tmin = std::min(tmin, v), tmax = std::max(tmax, v);
-            }
-        const int ng = 48;
+          if (r.task == t.name && r.solver == s) all.insert(all.end(), r.records.begin(), r.records.end());
+        const auto [tmin, tmax] = ds::time_range(all);
         mi = 0;
         for (const auto& r : rows) {
           if (r.task != t.name || r.solver != s) continue;
@@ -689,21 +628,12 @@ void write_report(const ReportInput& in) {
           cs.colour = chart_colour(mi++);
           cs.dashed = r.method == kOracle;
           double best_rate = 0, best_t = kNaN, full_rate = kNaN;
-          for (int k = 0; k <= ng; ++k) {
-            const double T = std::exp(std::log(tmin) + (std::log(tmax) - std::log(tmin)) * k / ng);
-            double cost = 0;
-            int found = 0;
-            for (const auto* rec : r.records) {
-              const double v = rec->sample_time_s + rec->job.result.wall_time_s;
-              if (!std::isfinite(v)) continue;
-              cost += std::min(v, T);
-              if (rec->success && v <= T) ++found;
-            }
-            const double rate = cost > 0 ? in.workers * found / cost : 0.0;
-            cs.x.push_back(T);
-            cs.y.push_back(rate);
-            if (rate > best_rate) best_rate = rate, best_t = T;
-            if (k == ng) full_rate = rate;
+          if (tmax > 0) {
+            const ds::CutoffCurve curve = ds::cutoff_curve(r.records, in.workers, tmin, tmax);
+            cs.x = curve.cutoff_s;
+            cs.y = curve.solutions_per_s;
+            best_rate = curve.best_solutions_per_s, best_t = curve.best_cutoff_s;
+            full_rate = curve.full_solutions_per_s;
           }
           cut.push_back(std::move(cs));
           cutoff_json.push_back({{"task", t.name},
@@ -776,7 +706,8 @@ void write_report(const ReportInput& in) {
             sols.push_back(&r);
             found_by[&r] = c.generator;
           }
-    const auto four = diverse(sols, t.task->spec(), 4);
+    const auto four = ds::diverse_solutions(
+        sols, ds::solution_metric(t.task->lower_bounds(), t.task->upper_bounds()), 4);
     if (!four.empty()) {
       try {
         std::vector<ds::ExperimentRecord> recs;

@@ -32,7 +32,6 @@
 #include "diffusolve/loader.hpp"
 #include "diffusolve/pipeline.hpp"
 #include "diffusolve/provenance.hpp"
-#include "mixture.hpp"
 #include "mpi_env.hpp"
 #include "progress.hpp"
 

@@ -1,5 +1,4 @@
 #include "common.hpp"
-#include "mixture.hpp"
 
 #include <cmath>
 #include <cstdio>
@@ -34,8 +33,8 @@ Loaded load_plugins(const Args& a) {
       a.has_solver || spec.protocol_solver.empty() ? a.solver : spec.protocol_solver,
       &l.solver_info);
   l.time_limit = a.has_time_limit ? a.time_limit : spec.protocol_time_limit;
-  if (is_mixture_spec(a.generator)) {  // --generator uniform:0.3,dm:0.7
-    auto mix = std::make_shared<MixtureGenerator>(a.generator);
+  if (ds::is_mixture_spec(a.generator)) {  // --generator uniform:0.3,dm:0.7
+    auto mix = std::make_shared<ds::MixtureGenerator>(a.generator);
     l.generator_info.kind = DS_PLUGIN_GENERATOR;
     l.generator_info.name = mix->name();
     l.generator_info.description = "a mixture of generators";
@@ -51,30 +50,6 @@ Loaded load_plugins(const Args& a) {
   set_file_option(*l.generator, "data", a.data, "does not read a dataset (optimal-uniform does)");
   set_file_option(*l.generator, "model", a.model, "has no model (dm, cdm and cvae-lstm do)");
   return l;
-}
-
-json stats_json(const ds::Stats& s) {
-  return {{"count", s.count},   {"mean", s.mean}, {"std", s.std}, {"q25", s.q25},
-          {"median", s.median}, {"q75", s.q75},   {"min", s.min}, {"max", s.max}};
-}
-
-json vec_json(const ds::Vec& v) {
-  return std::vector<double>(v.data(), v.data() + v.size());
-}
-
-json options_json(const ds::OptionSet& o) {
-  json j = json::object();
-  for (const auto& [k, v] : o.values()) j[k] = v;
-  return j;
-}
-
-json machine_json() {
-  const ds::MachineInfo m = ds::machine_info();
-  return {{"hostname", m.hostname},
-          {"cpu", m.cpu_model},
-          {"cores", m.cores},
-          {"memory_gib", m.memory_gib},
-          {"os", m.os}};
 }
 
 void apply_options(ds::Configurable& c, const std::vector<std::string>& assignments,

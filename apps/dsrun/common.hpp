@@ -7,6 +7,9 @@
 #include <string>
 #include <vector>
 
+#include "diffusolve/experiment/mixture.hpp"
+#include "diffusolve/experiment/records.hpp"
+#include "diffusolve/experiment/sweep.hpp"
 #include "diffusolve/generator.hpp"
 #include "diffusolve/loader.hpp"
 #include "diffusolve/metrics.hpp"
@@ -49,7 +52,7 @@ struct Args {
   bool concat = false;
   double max_objective = 0.0;
   bool has_max_objective = false, all_attempts = false, no_dedupe = false, float32 = false;
-  double dedupe_tol = 1e-4;
+  double dedupe_tol = ds::kSameSolutionTol;  // "the same solution" (diffusolve/metrics.hpp)
   int bins = 20;
   // dsrun bench
   std::string sweep;  // sweep file or shipped sweep name (default: "default")
@@ -76,10 +79,27 @@ struct Loaded {
 };
 Loaded load_plugins(const Args& a);
 
-nlohmann::json stats_json(const ds::Stats& s);
-nlohmann::json vec_json(const ds::Vec& v);
-nlohmann::json options_json(const ds::OptionSet& o);
-nlohmann::json machine_json();
+// The experiment library's names used unqualified here.
+using ds::BaselineSolver;
+using ds::is_mixture_spec;
+using ds::kOracle;
+using ds::load_sweep;
+using ds::MixtureGenerator;
+using ds::OptionTable;
+using ds::parse_mixture_spec;
+using ds::plugins_provenance;
+using ds::print_failures;
+using ds::read_records;
+using ds::summary_json;
+using ds::Sweep;
+using ds::trajectories_header;
+using ds::trajectory_line;
+using ds::write_trajectories;
+using ds::machine_json;
+using ds::options_json;
+using ds::record_json;
+using ds::stats_json;
+using ds::vec_json;
 
 /// Applies NAME=VALUE assignments; errors name the flag and the assignment.
 void apply_options(ds::Configurable& c, const std::vector<std::string>& assignments,

@@ -16,7 +16,6 @@
 #include "diffusolve/model_file.hpp"
 #include "diffusolve/provenance.hpp"
 #include "diffusolve/seal.hpp"
-#include "mixture.hpp"
 
 using nlohmann::json;
 
@@ -291,9 +290,10 @@ int cmd_data_merge(const Args& a, const std::string& command_line) {
   return 0;
 }
 
-/// Removes identical optima of a condition -- max_i |x_i - x'_i| / range_i <= tol -- keeping the
-/// lowest J of each group; returns how many were removed. `kept` ends sorted by job.
-static std::size_t dedupe_optima(std::vector<ds::Attempt>& kept, const ds::Vec& range, double tol) {
+/// Removes identical optima of a condition ("the same solution", ds::SolutionMetric), keeping
+/// the lowest J of each group; returns how many were removed. `kept` ends sorted by condition,
+/// then J.
+static std::size_t dedupe_optima(std::vector<ds::Attempt>& kept, const ds::SolutionMetric& same) {
   std::size_t n_dupes = 0;
   std::stable_sort(kept.begin(), kept.end(), [](const ds::Attempt& x, const ds::Attempt& y) {
     return x.condition != y.condition ? x.condition < y.condition : x.objective < y.objective;
@@ -303,15 +303,7 @@ static std::size_t dedupe_optima(std::vector<ds::Attempt>& kept, const ds::Vec& 
   for (auto& at : kept) {
     if (unique.empty() || unique.back().condition != at.condition) cond_start = unique.size();
     bool dup = false;
-    // Identical optima have (nearly) identical J: scan back while J is within reach.
-    for (std::size_t q = unique.size(); q-- > cond_start;) {
-      const ds::Attempt& u = unique[q];
-      if (std::abs(at.objective - u.objective) > 1e-6 * (1.0 + std::abs(at.objective))) break;
-      if (((at.x - u.x).cwiseAbs().cwiseQuotient(range)).maxCoeff() <= tol) {
-        dup = true;
-        break;
-      }
-    }
+    for (std::size_t q = cond_start; q < unique.size() && !dup; ++q) dup = same(at.x, unique[q].x);
     if (dup)
       ++n_dupes;
     else
@@ -345,7 +337,7 @@ int cmd_data_filter(const Args& a, const std::string& command_line) {
   // De-duplicate identical optima within a condition: max_i |x_i - x'_i| / range_i <= tol.
   std::size_t n_dupes = 0;
   if (!a.no_dedupe)
-    n_dupes = dedupe_optima(kept, (d.info.upper - d.info.lower).cwiseMax(1e-300), a.dedupe_tol);
+    n_dupes = dedupe_optima(kept, ds::solution_metric(d.info.lower, d.info.upper, a.dedupe_tol));
   char desc[256];
   std::snprintf(
       desc, sizeof desc, "%s, J <= %.10g, %s", a.all_attempts ? "all attempts" : "verified only",
@@ -388,7 +380,7 @@ int cmd_data_compare(const Args& a) {
     throw ds::InvalidInput("dsrun data compare: " + a.inputs[1] +
                            " has n = " + std::to_string(other.info.num_variables) + ", " +
                            a.inputs[0] + " has " + std::to_string(base.info.num_variables));
-  const ds::Vec range = (base.info.upper - base.info.lower).cwiseMax(1e-300);
+  const ds::SolutionMetric same = ds::solution_metric(base.info.lower, base.info.upper, a.dedupe_tol);
   const ds::VendiKernel kernel = ds::vendi_kernel(base.info.lower, base.info.upper);
   struct PerCondition {
     int distinct = 0;
@@ -408,7 +400,7 @@ int cmd_data_compare(const Args& a) {
       if (at.verified) ok.push_back(at);
     }
     side.verified = ok.size();
-    dedupe_optima(ok, range, a.dedupe_tol);
+    dedupe_optima(ok, same);
     std::map<int, std::vector<const ds::Attempt*>> per;
     for (const auto& at : ok) per[at.condition].push_back(&at);
     for (std::size_t c = 0; c < d.conditions.size(); ++c) {

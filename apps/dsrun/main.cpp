@@ -15,6 +15,7 @@
 #include <fstream>
 #include <iostream>
 #include <nlohmann/json.hpp>
+#include <optional>
 #include <sstream>
 
 #include "commands.hpp"
@@ -24,7 +25,6 @@
 #include "diffusolve/loader.hpp"
 #include "diffusolve/provenance.hpp"
 #include "progress.hpp"
-#include "run_output.hpp"
 #include "svg_plot.hpp"
 
 using dsrun::apply_options;
@@ -33,7 +33,7 @@ using dsrun::options_json;
 using dsrun::record_json;
 using dsrun::stats_json;
 using dsrun::vec_json;
-using dsrun::write_trajectories;
+using ds::write_trajectories;
 using nlohmann::json;
 
 namespace {
@@ -82,41 +82,6 @@ int cmd_plot(const Args& a) {
   if (!a.quiet) std::printf("wrote %s\n", a.svg.c_str());
   return 0;
 }
-
-class RecordWriter {
- public:
-  RecordWriter(const std::string& dir, const std::string& format) : format_(format) {
-    if (dir.empty()) return;
-    path_ = dir + "/records." + (format == "csv" ? "csv" : "jsonl");
-    out_.open(path_, std::ios::trunc);
-    if (!out_) throw ds::InvalidInput("--out " + dir + ": cannot write " + path_);
-    if (format_ == "csv")
-      out_ << "index,condition,sample,status,success,feasible,objective,max_violation,violation,"
-              "raw_violation,iterations,solve_time_s,sample_time_s,solver_code,x\n";
-  }
-  void write(const ds::ExperimentRecord& r) {
-    if (!out_.is_open()) return;
-    if (format_ == "csv") {
-      const ds::JobResult& j = r.job;
-      out_.precision(17);
-      out_ << r.index << ',' << r.condition << ',' << r.sample << ','
-           << ds::to_string(j.result.status) << ',' << r.success << ',' << j.final.feasible << ','
-           << j.final.objective << ',' << j.final.max_violation << ',' << j.final.violation << ','
-           << j.raw.violation << ',' << j.result.iterations << ',' << j.result.wall_time_s << ','
-           << r.sample_time_s << ',' << j.result.solver_code << ',';
-      for (int i = 0; i < j.result.x.size(); ++i) out_ << (i ? ";" : "") << j.result.x[i];
-      out_ << '\n';
-    } else {
-      out_ << record_json(r).dump() << '\n';
-    }
-    out_.flush();
-  }
-  const std::string& path() const { return path_; }
-
- private:
-  std::string format_, path_;
-  std::ofstream out_;
-};
 
 void print_options(const ds::OptionSet& o) {
   if (o.specs().empty()) {
@@ -263,8 +228,8 @@ int cmd_run(const Args& a, const std::string& command_line) {
   if (a.save_trajectories && a.out.empty())
     throw ds::InvalidInput(
         "--save-trajectories needs --out DIR (it writes DIR/trajectories.jsonl)");
-  if (a.records_format != "jsonl" && a.records_format != "csv")
-    throw ds::InvalidInput("--records-format " + a.records_format + ": expected jsonl or csv");
+  const ds::RecordFormat format =
+      ds::record_format_from_string(a.records_format, "--records-format");
 
   const dsrun::Loaded loaded = dsrun::load_plugins(a);
   const auto& task = loaded.task;
@@ -297,7 +262,10 @@ int cmd_run(const Args& a, const std::string& command_line) {
     if (::stat(a.out.c_str(), &st) != 0 || !S_ISDIR(st.st_mode))
       throw ds::InvalidInput("--out " + a.out + ": cannot create the directory");
   }
-  RecordWriter writer(a.out, a.records_format);
+  std::optional<ds::RecordWriter> writer;
+  if (!a.out.empty())
+    writer.emplace(a.out + "/records." + (format == ds::RecordFormat::kCsv ? "csv" : "jsonl"),
+                   format);
   const int workers = a.in_process ? 1 : (a.jobs > 0 ? a.jobs : ds::available_cores());
   const std::string header =
       "diffusolve: task " + task->name() + ", generator " + gd.name + ", solver " + sd.name + ", " +
@@ -308,7 +276,10 @@ int cmd_run(const Args& a, const std::string& command_line) {
   ds::ExperimentResult res = ds::run_experiment(
       *task, *generator, *solver, req,
       [&](std::size_t done, std::size_t total, int ok) { bar.update(done, total, ok); },
-      [&](const ds::ExperimentRecord& r) { writer.write(r); });
+      [&](const ds::ExperimentRecord& r) {
+        if (writer) writer->write(r);
+      });
+  if (writer) writer->close();
   const ds::ExperimentSummary& s = res.summary;
 
   json prov = {
@@ -342,7 +313,7 @@ int cmd_run(const Args& a, const std::string& command_line) {
     write_trajectories(a.out + "/trajectories.jsonl", *task, req.conditions, res.records);
   if (!a.json_file.empty()) write_json(a.json_file);
   if (!a.quiet) {
-    if (!writer.path().empty()) std::printf("  records: %s\n", writer.path().c_str());
+    if (writer) std::printf("  records: %s\n", writer->path().c_str());
     if (!a.out.empty()) std::printf("  summary: %s/summary.json\n", a.out.c_str());
     if (a.save_trajectories)
       std::printf("  trajectories: %s/trajectories.jsonl (dsrun plot --trajectories ... --svg F)\n",

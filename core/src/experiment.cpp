@@ -87,14 +87,16 @@ ExperimentResult run_experiment(const Task& task, Generator& generator, const So
     if (progress) progress(done, plan.jobs.size(), successes);
   });
   const VendiKernel kernel = vendi_kernel(task.lower_bounds(), task.upper_bounds());
-  out.summary = summarise(out.records, req.conditions, req.distinct_tol, &kernel);
+  out.summary = summarise(out.records, req.conditions,
+                          solution_metric(task.lower_bounds(), task.upper_bounds(), req.distinct_tol),
+                          &kernel);
   out.summary.wall_time_s =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start).count();
   return out;
 }
 
 ExperimentSummary summarise(const std::vector<ExperimentRecord>& records,
-                            const std::vector<Vec>& conditions, double distinct_tol,
+                            const std::vector<Vec>& conditions, const SolutionMetric& same,
                             const VendiKernel* kernel) {
   const VendiKernel unit;
   const VendiKernel& vk = kernel ? *kernel : unit;
@@ -182,7 +184,7 @@ ExperimentSummary summarise(const std::vector<ExperimentRecord>& records,
       Mat sm(static_cast<Eigen::Index>(sols.size()), n);
       for (std::size_t i = 0; i < sols.size(); ++i)
         sm.row(static_cast<Eigen::Index>(i)) = sols[i].transpose();
-      const Mat distinct = distinct_rows(sm, distinct_tol);
+      const Mat distinct = distinct_rows(sm, same);
       cs.distinct_solutions = static_cast<int>(distinct.rows());
       cs.vendi_solutions = vendi_score(distinct, vk);
       vsol_sum += cs.vendi_solutions;

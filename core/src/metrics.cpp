@@ -3,6 +3,8 @@
 #include <Eigen/Eigenvalues>
 #include <algorithm>
 #include <cmath>
+#include <limits>
+#include <string>
 
 namespace ds {
 namespace {
@@ -71,18 +73,56 @@ double vendi_score(const Mat& points, const VendiKernel& kernel) {
   return std::exp(entropy);
 }
 
-Mat distinct_rows(const Mat& points, double tol) {
+SolutionMetric solution_metric(const Vec& lower, const Vec& upper, double tol) {
+  if (lower.size() != upper.size())
+    throw InvalidInput("solution_metric: lower has " + std::to_string(lower.size()) +
+                       " entries, upper " + std::to_string(upper.size()));
+  if (!(tol >= 0)) throw InvalidInput("solution_metric: expected a tolerance >= 0");
+  SolutionMetric m;
+  m.tol = tol;
+  m.inverse_range.resize(lower.size());
+  for (Eigen::Index i = 0; i < lower.size(); ++i) {
+    const double r = upper[i] - lower[i];
+    m.inverse_range[i] = std::isfinite(r) && r > 0 ? 1.0 / r : 1.0;
+  }
+  return m;
+}
+
+double SolutionMetric::distance(const Vec& a, const Vec& b) const {
+  if (a.size() != b.size() || a.size() != inverse_range.size())
+    throw InvalidInput("SolutionMetric: points of " + std::to_string(a.size()) + " and " +
+                       std::to_string(b.size()) + " variables, metric of " +
+                       std::to_string(inverse_range.size()));
+  double d = 0.0;
+  for (Eigen::Index i = 0; i < a.size(); ++i) {
+    const double di = std::abs(a[i] - b[i]) * inverse_range[i];
+    if (std::isnan(di)) return std::numeric_limits<double>::quiet_NaN();
+    d = std::max(d, di);
+  }
+  return d;
+}
+
+bool SolutionMetric::operator()(const Vec& a, const Vec& b) const {
+  return distance(a, b) <= tol;  // NaN compares false: never the same
+}
+
+std::vector<Eigen::Index> distinct_indices(const Mat& points, const SolutionMetric& same) {
   std::vector<Eigen::Index> keep;
   for (Eigen::Index i = 0; i < points.rows(); ++i) {
+    const Vec p = points.row(i).transpose();
     bool dup = false;
-    for (Eigen::Index j : keep) {
-      if ((points.row(i) - points.row(j)).cwiseAbs().maxCoeff() <= tol) {
+    for (Eigen::Index j : keep)
+      if (same(p, points.row(j).transpose())) {
         dup = true;
         break;
       }
-    }
     if (!dup) keep.push_back(i);
   }
+  return keep;
+}
+
+Mat distinct_rows(const Mat& points, const SolutionMetric& same) {
+  const std::vector<Eigen::Index> keep = distinct_indices(points, same);
   Mat out(static_cast<Eigen::Index>(keep.size()), points.cols());
   for (std::size_t r = 0; r < keep.size(); ++r)
     out.row(static_cast<Eigen::Index>(r)) = points.row(keep[r]);

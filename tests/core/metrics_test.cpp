@@ -1,6 +1,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <limits>
 #include <set>
 
 #include "diffusolve/metrics.hpp"
@@ -66,12 +67,36 @@ TEST(Metrics, VendiKernelDiscriminatesWhereTheUnitKernelSaturates) {
               ds::vendi_score(q, ds::vendi_kernel(lo, hi_q)), 1e-12);
 }
 
-TEST(Metrics, DistinctRows) {
+TEST(Metrics, DistinctRowsByTheSameSolutionMetric) {
   ds::Mat m(4, 2);
   m << 0, 0, 1e-5, 0, 1, 1, 1, 1.0005;
-  EXPECT_EQ(ds::distinct_rows(m, 1e-3).rows(), 2);
-  EXPECT_EQ(ds::distinct_rows(m, 1e-4).rows(), 3);
-  EXPECT_EQ(ds::distinct_rows(m, 1e-6).rows(), 4);
+  const ds::Vec lo = ds::Vec::Zero(2), hi = ds::Vec::Ones(2);
+  EXPECT_EQ(ds::distinct_rows(m, ds::solution_metric(lo, hi, 1e-3)).rows(), 2);
+  EXPECT_EQ(ds::distinct_rows(m, ds::solution_metric(lo, hi, 1e-4)).rows(), 3);
+  EXPECT_EQ(ds::distinct_rows(m, ds::solution_metric(lo, hi, 1e-6)).rows(), 4);
+  const std::vector<Eigen::Index> kept = ds::distinct_indices(m, ds::solution_metric(lo, hi));
+  EXPECT_EQ(kept, (std::vector<Eigen::Index>{0, 2, 3}));  // the first of each group, in order
+}
+
+TEST(Metrics, TheSameSolutionIsRangeNormalised) {
+  // Variable 0 spans 1000 units, variable 1 one unit: 0.05 apart in variable 0 is 5e-5 of its
+  // range (the same), 0.05 apart in variable 1 is not.
+  const ds::Vec lo = ds::Vec::Zero(2), hi = (ds::Vec(2) << 1000.0, 1.0).finished();
+  const ds::SolutionMetric same = ds::solution_metric(lo, hi);
+  EXPECT_DOUBLE_EQ(same.tol, ds::kSameSolutionTol);
+  const ds::Vec a = (ds::Vec(2) << 500.0, 0.5).finished();
+  EXPECT_TRUE(same(a, (ds::Vec(2) << 500.05, 0.5).finished()));
+  EXPECT_FALSE(same(a, (ds::Vec(2) << 500.0, 0.55).finished()));
+  EXPECT_NEAR(same.distance(a, (ds::Vec(2) << 500.0, 0.55).finished()), 0.05, 1e-12);
+  // NaN is never the same; an unbounded variable is compared in its own units.
+  EXPECT_FALSE(same(a, (ds::Vec(2) << std::nan(""), 0.5).finished()));
+  const ds::Vec inf_hi = (ds::Vec(2) << std::numeric_limits<double>::infinity(), 1.0).finished();
+  const ds::SolutionMetric open = ds::solution_metric(lo, inf_hi);
+  EXPECT_FALSE(open(a, (ds::Vec(2) << 501.0, 0.5).finished()));
+  EXPECT_TRUE(open(a, (ds::Vec(2) << 500.00005, 0.5).finished()));
+  EXPECT_THROW(ds::solution_metric(lo, ds::Vec::Ones(3)), ds::InvalidInput);
+  EXPECT_THROW(ds::solution_metric(lo, hi, -1.0), ds::InvalidInput);
+  EXPECT_THROW(same.distance(a, ds::Vec::Zero(3)), ds::InvalidInput);
 }
 
 TEST(Rng, DeterministicAndInRange) {

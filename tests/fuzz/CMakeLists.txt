@@ -1,6 +1,6 @@
 # libFuzzer targets for the loaders of untrusted files: datasets, model files, sweep files.
 # A separate project built with Debian's clang (tests/fuzz/run.sh); the code under test
-# (dataset/src, apps/dsrun/sweep.cpp, toml++ and nlohmann::json) is compiled here with coverage,
+# (dataset/src, experiment/src/sweep.cpp, toml++ and nlohmann::json) is compiled here with coverage,
 # AddressSanitizer and UndefinedBehaviorSanitizer, and linked to the main build's libds_core.
 cmake_minimum_required(VERSION 3.25)
 project(diffusolve_fuzz LANGUAGES C CXX)
@@ -18,11 +18,11 @@ find_package(tomlplusplus 3 REQUIRED)
 
 set(SAN -fsanitize=address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer -g -O1)
 add_library(fuzz_under_test STATIC ${SRC}/dataset/src/dataset.cpp ${SRC}/dataset/src/journal.cpp
-  ${SRC}/dataset/src/model_file.cpp ${SRC}/dataset/src/seal.cpp ${SRC}/apps/dsrun/sweep.cpp)
+  ${SRC}/dataset/src/model_file.cpp ${SRC}/dataset/src/seal.cpp ${SRC}/experiment/src/sweep.cpp)
 target_compile_options(fuzz_under_test PUBLIC ${SAN} -fsanitize=fuzzer-no-link)
 # generated/include: diffusolve/abi_hash.hpp, written by the main build's configure step.
 target_include_directories(fuzz_under_test PUBLIC ${SRC}/core/include ${SRC}/dataset/include
-  ${SRC}/apps/dsrun ${DS_BUILD_DIR}/generated/include)
+  ${SRC}/experiment/include ${DS_BUILD_DIR}/generated/include)
 target_include_directories(fuzz_under_test SYSTEM PUBLIC ${HDF5_INCLUDE_DIRS})
 target_link_libraries(fuzz_under_test PUBLIC Eigen3::Eigen nlohmann_json::nlohmann_json
   tomlplusplus::tomlplusplus ${DS_BUILD_DIR}/lib/libds_core.so ${HDF5_C_LIBRARIES})

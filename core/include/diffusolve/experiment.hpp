@@ -31,7 +31,9 @@ struct ExperimentRequest {
   SolveContext context;  ///< per-solve time limit and hint (hint filled from generator)
   VerifyOptions verify;
   PoolOptions pool;
-  double distinct_tol = 1e-3;  ///< two solutions are the same when max |x - x'| <= this
+  /// Distinct solutions: "the same solution" (SolutionMetric over the task's variable box) at
+  /// this fraction of each variable's range.
+  double distinct_tol = kSameSolutionTol;
   /// false: the raw samples are only verified (raw violation and feasible ratio, the paper's
   /// Table 3), nothing is solved; records get status kNotSolved.
   bool solve = true;
@@ -121,11 +123,12 @@ ExperimentPlan plan_experiment(const Task& task, Generator& generator,
 JobResult run_job(const Task& task, const Solver& solver, const Job& job, const SolveContext& ctx,
                   const ExperimentRequest& request);
 
-/// Summary statistics from records (also used to re-summarise saved records). The Vendi scores
-/// use `kernel` -- pass vendi_kernel(task's lower, upper), the protocol's; nullptr: the unit
-/// kernel exp(-||x - x'||) on raw x.
+/// Summary statistics from records (also used to re-summarise saved records). Distinct
+/// solutions are counted with `same` -- pass solution_metric(task's lower, upper), the one
+/// definition. The Vendi scores use `kernel` -- pass vendi_kernel(task's lower, upper), the
+/// protocol's; nullptr: the unit kernel exp(-||x - x'||) on raw x.
 ExperimentSummary summarise(const std::vector<ExperimentRecord>& records,
-                            const std::vector<Vec>& conditions, double distinct_tol,
+                            const std::vector<Vec>& conditions, const SolutionMetric& same,
                             const VendiKernel* kernel = nullptr);
 
 }  // namespace ds

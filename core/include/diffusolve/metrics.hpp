@@ -44,7 +44,37 @@ VendiKernel vendi_kernel(const Vec& lower, const Vec& upper);
 /// Vendi score with `kernel` (see VendiKernel).
 double vendi_score(const Mat& points, const VendiKernel& kernel);
 
-/// Rows of `points` that differ from every earlier kept row by more than `tol` in the max norm.
-Mat distinct_rows(const Mat& points, double tol);
+/// The default tolerance of "the same solution" (SolutionMetric): 1e-4 of each variable's range.
+inline constexpr double kSameSolutionTol = 1e-4;
+
+/// "The same solution", the one definition diffusolve uses everywhere: the distinct solutions
+/// of a run's summary and of the bench report, the de-duplication of a training set
+/// (`dsrun data filter`), the comparison of two collections (`dsrun data compare`) and the
+/// report's choice of diverse solutions. Two points x, x' of a task are the same solution when
+/// every variable differs by at most `tol` of its range:
+///   distance(x, x') = max_i |x_i - x'_i| / (upper_i - lower_i) <= tol,
+/// so the verdict does not depend on the variables' units. A variable whose range is not finite
+/// and positive is compared in its own units (range 1). NaN in either point: never the same.
+/// Example:
+///   const ds::SolutionMetric same = ds::solution_metric(task.lower_bounds(), task.upper_bounds());
+///   if (same(x, x_other)) { /* one optimum found twice */ }
+///   ds::Mat unique = ds::distinct_rows(solutions, same);  // rows are points
+struct SolutionMetric {
+  Vec inverse_range;  ///< 1 / (upper - lower) per variable
+  double tol = kSameSolutionTol;
+  /// Range-normalised max-norm distance (NaN when a coordinate is NaN); sizes must match.
+  double distance(const Vec& a, const Vec& b) const;
+  /// True when distance(a, b) <= tol.
+  bool operator()(const Vec& a, const Vec& b) const;
+};
+/// The metric of a task's variable box. Throws InvalidInput when the sizes differ or tol < 0.
+SolutionMetric solution_metric(const Vec& lower, const Vec& upper,
+                               double tol = kSameSolutionTol);
+
+/// Indices of the rows of `points` kept when every row that is the same solution as an earlier
+/// kept row is dropped (the first of each group is kept; order preserved).
+std::vector<Eigen::Index> distinct_indices(const Mat& points, const SolutionMetric& same);
+/// Those rows.
+Mat distinct_rows(const Mat& points, const SolutionMetric& same);
 
 }  // namespace ds

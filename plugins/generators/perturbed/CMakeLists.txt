@@ -1,3 +1,3 @@
-find_package(nlohmann_json 3 REQUIRED)
 diffusolve_add_plugin(generator_perturbed KIND generator NAME perturbed SOURCES perturbed.cpp)
-target_link_libraries(generator_perturbed PRIVATE nlohmann_json::nlohmann_json)
+# The reference is a records file: read with the experiment library's one record reader.
+target_link_libraries(generator_perturbed PRIVATE ds_experiment)

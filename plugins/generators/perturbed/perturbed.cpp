@@ -13,12 +13,11 @@
 //   dsrun --task two_car --generator perturbed --generator-opt reference=ref/records.jsonl
 //         --generator-opt sigma=0.01 --solver ipopt --samples 100   (one command line)
 #include <cmath>
-#include <fstream>
 #include <map>
-#include <nlohmann/json.hpp>
 #include <string>
 #include <vector>
 
+#include "diffusolve/experiment/records.hpp"
 #include "diffusolve/generator.hpp"
 #include "diffusolve/plugin.hpp"
 #include "diffusolve/provenance.hpp"
@@ -53,32 +52,24 @@ class Perturbed final : public ds::Generator {
       throw ds::InvalidInput(
           "generator 'perturbed' needs --generator-opt reference=DIR/records.jsonl (the records "
           "of a run with verified solutions)");
-    std::ifstream in(path);
-    if (!in) throw ds::InvalidInput("generator 'perturbed': cannot read reference file " + path);
     optima_.clear();
-    std::string line;
-    int lineno = 0;
-    while (std::getline(in, line)) {
-      ++lineno;
-      if (line.empty()) continue;
-      nlohmann::json r;
-      try {
-        r = nlohmann::json::parse(line);
-      } catch (const std::exception& e) {
-        throw ds::InvalidInput("generator 'perturbed': " + path + " line " +
-                               std::to_string(lineno) + " is not JSON: " + e.what());
-      }
-      if (!r.value("success", false) || !r.contains("x") || !r.contains("y")) continue;
-      const auto x = r["x"].get<std::vector<double>>();
-      const auto y = r["y"].get<std::vector<double>>();
-      if (static_cast<int>(x.size()) != task.num_variables() ||
-          static_cast<int>(y.size()) != task.num_conditions())
+    std::vector<ds::ExperimentRecord> records;
+    try {
+      records = ds::read_records(path);  // the one record schema (diffusolve/experiment/records.hpp)
+    } catch (const ds::InvalidInput& e) {
+      throw ds::InvalidInput(std::string("generator 'perturbed': ") + e.what());
+    }
+    for (const ds::ExperimentRecord& r : records) {
+      const ds::Vec& x = r.job.result.x;
+      if (!r.success || x.size() == 0 || r.y.size() == 0) continue;
+      if (x.size() != task.num_variables() || r.y.size() != task.num_conditions())
         throw ds::InvalidInput(
-            "generator 'perturbed': " + path + " line " + std::to_string(lineno) +
+            "generator 'perturbed': " + path + " record " + std::to_string(r.index) +
             " has x of size " + std::to_string(x.size()) + " and y of size " +
-            std::to_string(y.size()) + ", task '" + task.name() + "' expects " +
+            std::to_string(r.y.size()) + ", task '" + task.name() + "' expects " +
             std::to_string(task.num_variables()) + " and " + std::to_string(task.num_conditions()));
-      optima_[y].push_back(x);
+      optima_[std::vector<double>(r.y.data(), r.y.data() + r.y.size())].emplace_back(
+          x.data(), x.data() + x.size());
     }
     if (optima_.empty())
       throw ds::InvalidInput("generator 'perturbed': " + path +

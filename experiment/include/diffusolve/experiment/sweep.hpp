@@ -1,4 +1,4 @@
-// Benchmark sweeps for `dsrun bench`: the axes (tasks x solvers x generators x seeds), the number
+// diffusolve/experiment/sweep.hpp — benchmark sweeps (`dsrun bench`): the axes (tasks x solvers x generators x seeds), the number
 // of guesses per cell, time limits and plugin options, read from a sweep file (TOML or JSON) and
 // overridden by flags.
 //
@@ -28,6 +28,11 @@
 // some tasks.
 // Unknown keys, wrong types and out-of-range values are refused with a message naming the file
 // and the key.
+//
+// Example:
+//   ds::Sweep s = ds::load_sweep("quick");            // or a path: "my-sweep.toml"
+//   for (const std::string& task : s.tasks)
+//     for (std::uint64_t seed : s.seed_list()) run(task, s.samples_for(task), seed);
 #pragma once
 
 #include <cstdint>
@@ -36,7 +41,7 @@
 #include <string>
 #include <vector>
 
-namespace dsrun {
+namespace ds {
 
 /// NAME -> VALUE option assignments per plugin name.
 using OptionTable = std::map<std::string, std::map<std::string, std::string>>;
@@ -91,4 +96,4 @@ Sweep parse_sweep_text(const std::string& text, const std::string& format,
 /// on the data search path as sweeps/NAME.toml or sweeps/NAME.json).
 Sweep load_sweep(const std::string& path_or_name);
 
-}  // namespace dsrun
+}  // namespace ds

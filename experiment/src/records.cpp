@@ -1,15 +1,40 @@
-#include "run_output.hpp"
+#include "diffusolve/experiment/records.hpp"
 
 #include <fstream>
 #include <limits>
 
-#include "common.hpp"
 #include "diffusolve/files.hpp"
+#include "diffusolve/generator.hpp"
 #include "diffusolve/provenance.hpp"
+#include "diffusolve/solver.hpp"
 
 using nlohmann::json;
 
-namespace dsrun {
+namespace ds {
+
+json stats_json(const Stats& s) {
+  return {{"count", s.count},   {"mean", s.mean}, {"std", s.std}, {"q25", s.q25},
+          {"median", s.median}, {"q75", s.q75},   {"min", s.min}, {"max", s.max}};
+}
+
+json vec_json(const Vec& v) {
+  return std::vector<double>(v.data(), v.data() + v.size());
+}
+
+json options_json(const OptionSet& o) {
+  json j = json::object();
+  for (const auto& [k, v] : o.values()) j[k] = v;
+  return j;
+}
+
+json machine_json() {
+  const MachineInfo m = machine_info();
+  return {{"hostname", m.hostname},
+          {"cpu", m.cpu_model},
+          {"cores", m.cores},
+          {"memory_gib", m.memory_gib},
+          {"os", m.os}};
+}
 
 namespace {
 
@@ -108,7 +133,8 @@ json record_json(const ds::ExperimentRecord& r) {
   const ds::JobResult& j = r.job;
   json d = json::object();
   for (const auto& [k, v] : j.diagnostics) d[k] = v;
-  return {{"index", r.index},
+  return {{"schema", kRecordSchemaVersion},
+          {"index", r.index},
           {"condition", r.condition},
           {"sample", r.sample},
           {"y", vec_json(r.y)},
@@ -158,6 +184,16 @@ ds::Vec vector_or_empty(const json& j, const char* key, const std::string& where
 
 ds::ExperimentRecord record_from_json(const json& j, const std::string& where) {
   if (!j.is_object()) throw ds::InvalidInput(where + ": expected a JSON object (one record)");
+  if (j.contains("schema")) {
+    const json& v = j["schema"];
+    if (!v.is_number_integer() || v.get<long long>() < 1)
+      throw ds::InvalidInput(where + ": 'schema' is not a record schema version (an integer >= 1)");
+    if (v.get<long long>() > kRecordSchemaVersion)
+      throw ds::InvalidInput(where + ": record schema " + std::to_string(v.get<long long>()) +
+                             " is newer than this diffusolve reads (" +
+                             std::to_string(kRecordSchemaVersion) +
+                             "); read it with the diffusolve that wrote it");
+  }
   ds::ExperimentRecord r;
   try {
     r.index = j.at("index").get<int>();
@@ -177,7 +213,7 @@ ds::ExperimentRecord record_from_json(const json& j, const std::string& where) {
   } catch (const ds::InvalidInput& e) {
     throw ds::InvalidInput(where + ": " + e.what());
   } catch (const std::exception& e) {
-    throw ds::InvalidInput(where + ": not a dsrun record (" + e.what() + ")");
+    throw ds::InvalidInput(where + ": not a diffusolve record (" + e.what() + ")");
   }
   r.job.final.objective = number_or_nan(j, "objective", where);
   r.job.final.max_violation = number_or_nan(j, "max_violation", where);
@@ -213,6 +249,45 @@ std::vector<ds::ExperimentRecord> read_records(const std::string& path) {
   return out;
 }
 
+RecordFormat record_format_from_string(const std::string& text, const std::string& flag) {
+  if (text == "jsonl") return RecordFormat::kJsonl;
+  if (text == "csv") return RecordFormat::kCsv;
+  throw InvalidInput(flag + " " + text + ": expected jsonl or csv");
+}
+
+RecordWriter::RecordWriter(std::string path, RecordFormat format, bool append)
+    : path_(std::move(path)), format_(format) {
+  out_.open(path_, append ? std::ios::app : std::ios::trunc);
+  if (!out_) throw InvalidInput("cannot write the records file " + path_);
+  if (format_ == RecordFormat::kCsv && (!append || out_.tellp() == 0))
+    out_ << "index,condition,sample,status,success,feasible,objective,max_violation,violation,"
+            "raw_violation,iterations,solve_time_s,sample_time_s,solver_code,x\n";
+}
+
+void RecordWriter::write(const ExperimentRecord& r) {
+  if (format_ == RecordFormat::kCsv) {
+    const JobResult& j = r.job;
+    out_.precision(17);
+    out_ << r.index << ',' << r.condition << ',' << r.sample << ',' << to_string(j.result.status)
+         << ',' << r.success << ',' << j.final.feasible << ',' << j.final.objective << ','
+         << j.final.max_violation << ',' << j.final.violation << ',' << j.raw.violation << ','
+         << j.result.iterations << ',' << j.result.wall_time_s << ',' << r.sample_time_s << ','
+         << j.result.solver_code << ',';
+    for (int i = 0; i < j.result.x.size(); ++i) out_ << (i ? ";" : "") << j.result.x[i];
+    out_ << '\n';
+  } else {
+    out_ << record_json(r).dump() << '\n';
+  }
+  out_.flush();
+  if (!out_) throw InvalidInput("cannot write the records file " + path_);
+}
+
+void RecordWriter::close() {
+  if (!out_.is_open()) return;
+  out_.close();
+  if (!out_) throw InvalidInput("cannot write the records file " + path_);
+}
+
 json plugins_provenance(const ds::Task& task, const ds::Solver& solver,
                         const ds::Generator& generator, const ds::PluginDescription& td,
                         const ds::PluginDescription& sd, const ds::PluginDescription& gd) {
@@ -226,6 +301,7 @@ json plugins_provenance(const ds::Task& task, const ds::Solver& solver,
           {"generator_provenance", generator.provenance()}};
 }
 
+namespace {
 json failures_json(const std::vector<ds::FailureCause>& failures) {
   json out = json::array();
   for (const auto& f : failures)
@@ -235,6 +311,7 @@ json failures_json(const std::vector<ds::FailureCause>& failures) {
                    {"first_index", f.first_index}});
   return out;
 }
+}  // namespace
 
 void print_failures(const ds::ExperimentSummary& s, std::FILE* out) {
   int failed = 0;
@@ -285,4 +362,4 @@ json summary_json(const ds::ExperimentSummary& s) {
   };
 }
 
-}  // namespace dsrun
+}  // namespace ds

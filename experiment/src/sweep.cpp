@@ -1,4 +1,4 @@
-#include "sweep.hpp"
+#include "diffusolve/experiment/sweep.hpp"
 
 #include <algorithm>
 #include <cmath>
@@ -15,7 +15,7 @@
 
 using nlohmann::json;
 
-namespace dsrun {
+namespace ds {
 
 bool BaselineSolver::applies_to(const std::string& task) const {
   return tasks.empty() || std::find(tasks.begin(), tasks.end(), task) != tasks.end();
@@ -299,4 +299,4 @@ Sweep load_sweep(const std::string& path_or_name) {
   return parse_sweep_text(ss.str(), format, path);
 }
 
-}  // namespace dsrun
+}  // namespace ds

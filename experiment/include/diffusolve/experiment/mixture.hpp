@@ -1,4 +1,5 @@
-// A mixture of generators: `--generator uniform:0.3,dm:0.7` (dsrun run, collect and bench).
+// diffusolve/experiment/mixture.hpp — a mixture of generators: `--generator uniform:0.3,dm:0.7`
+// (dsrun run, collect and bench).
 //
 // Each component is a generator plugin with a weight (weights are normalised to sum to 1; a
 // name without ":W" has weight 1). Of the `count` guesses of a condition, component i proposes
@@ -10,6 +11,12 @@
 // Options: every option NAME of component C is the mixture's option "C.NAME", e.g.
 //   dsrun collect --generator uniform:0.3,dm:0.7 --generator-opt dm.model=round1/dm.h5
 // The hint is near_optimal only when every component's is (one solver profile for all guesses).
+//
+// Example:
+//   ds::MixtureGenerator mix("uniform:0.3,dm:0.7");   // loads both plugins
+//   mix.set_option("dm.model", "round1/dm.h5");
+//   mix.prepare(task);
+//   ds::Mat guesses = mix.generate(task, y, 10, seed);  // rows 0-2 uniform, 3-9 dm
 #pragma once
 
 #include <memory>
@@ -20,7 +27,7 @@
 #include "diffusolve/generator.hpp"
 #include "diffusolve/loader.hpp"
 
-namespace dsrun {
+namespace ds {
 
 /// True when a --generator value names a mixture (has ',' or ':').
 bool is_mixture_spec(const std::string& spec);
@@ -58,4 +65,4 @@ class MixtureGenerator final : public ds::Generator {
   std::vector<Component> components_;
 };
 
-}  // namespace dsrun
+}  // namespace ds

@@ -1,4 +1,4 @@
-#include "mixture.hpp"
+#include "diffusolve/experiment/mixture.hpp"
 
 #include <algorithm>
 #include <cmath>
@@ -8,7 +8,7 @@
 
 #include "diffusolve/rng.hpp"
 
-namespace dsrun {
+namespace ds {
 
 bool is_mixture_spec(const std::string& spec) {
   return spec.find(',') != std::string::npos || spec.find(':') != std::string::npos;
@@ -153,4 +153,4 @@ std::string MixtureGenerator::provenance() const {
   return s;
 }
 
-}  // namespace dsrun
+}  // namespace ds

@@ -1,0 +1,16 @@
+# The experiment library (diffusolve::experiment): the record schema, sweeps, mixtures of
+# generators and the report's statistics, over diffusolve::core. dsrun is a command line over it;
+# any program can link it (examples/experiment_library).
+find_package(nlohmann_json 3 REQUIRED)
+find_package(tomlplusplus 3 REQUIRED)  # sweep files in TOML (used header-only)
+add_library(ds_experiment SHARED src/records.cpp src/sweep.cpp src/mixture.cpp src/statistics.cpp)
+add_library(diffusolve::experiment ALIAS ds_experiment)
+set_target_properties(ds_experiment PROPERTIES EXPORT_NAME experiment VERSION ${PROJECT_VERSION}
+  SOVERSION ${PROJECT_VERSION_MAJOR})
+target_include_directories(ds_experiment PUBLIC
+  $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
+  $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
+target_link_libraries(ds_experiment PUBLIC ds_core nlohmann_json::nlohmann_json
+  PRIVATE ds_warnings)
+install(TARGETS ds_experiment EXPORT diffusolveTargets LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR})
+install(DIRECTORY include/diffusolve DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})

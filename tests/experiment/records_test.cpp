@@ -1,0 +1,219 @@
+// The record schema: one writer and one reader (diffusolve/experiment/records.hpp).
+#include <gtest/gtest.h>
+#include <unistd.h>
+
+#include <cmath>
+#include <cstdio>
+#include <fstream>
+#include <limits>
+#include <string>
+
+#include "diffusolve/experiment/records.hpp"
+
+namespace {
+
+std::string temp_path(const std::string& name) {
+  return ::testing::TempDir() + "/ds_records_" + std::to_string(::getpid()) + "_" + name;
+}
+
+ds::ExperimentRecord sample_record(int index) {
+  ds::ExperimentRecord r;
+  r.index = index;
+  r.condition = index % 2;
+  r.sample = index / 2;
+  r.sample_time_s = 0.25;
+  r.success = index % 3 != 0;
+  r.y = (ds::Vec(2) << 1.5, -2.0).finished();
+  r.x0 = (ds::Vec(3) << 0.1, 0.2, 0.3).finished();
+  r.job.index = index;
+  r.job.result.status = r.success ? ds::SolveStatus::kConverged : ds::SolveStatus::kIterationLimit;
+  r.job.result.x = (ds::Vec(3) << 1.0, std::numeric_limits<double>::quiet_NaN(), 3.0).finished();
+  r.job.result.iterations = 17 + index;
+  r.job.result.evaluations = 40;
+  r.job.result.jacobian_evaluations = 18;
+  r.job.result.wall_time_s = 0.125;
+  r.job.result.solver_code = -1;
+  r.job.result.solver_message = "a message, with \"quotes\"";
+  r.job.final.feasible = r.success;
+  r.job.final.objective = index == 2 ? std::numeric_limits<double>::quiet_NaN() : 4.5 + index;
+  r.job.final.max_violation = 1e-9;
+  r.job.final.violation = 2e-9;
+  r.job.raw.violation = 3.5;
+  r.job.raw.feasible = false;
+  r.job.error = index == 1 ? "worker died" : "";
+  return r;
+}
+
+void expect_same(const ds::ExperimentRecord& a, const ds::ExperimentRecord& b) {
+  const auto same_number = [](double u, double v) {
+    return (std::isnan(u) && std::isnan(v)) || u == v;
+  };
+  const auto same_vec = [&](const ds::Vec& u, const ds::Vec& v) {
+    if (u.size() != v.size()) return false;
+    for (Eigen::Index i = 0; i < u.size(); ++i)
+      if (!same_number(u[i], v[i])) return false;
+    return true;
+  };
+  EXPECT_EQ(a.index, b.index);
+  EXPECT_EQ(a.condition, b.condition);
+  EXPECT_EQ(a.sample, b.sample);
+  EXPECT_EQ(a.success, b.success);
+  EXPECT_EQ(a.job.result.status, b.job.result.status);
+  EXPECT_EQ(a.job.result.iterations, b.job.result.iterations);
+  EXPECT_EQ(a.job.result.evaluations, b.job.result.evaluations);
+  EXPECT_EQ(a.job.result.jacobian_evaluations, b.job.result.jacobian_evaluations);
+  EXPECT_EQ(a.job.result.solver_code, b.job.result.solver_code);
+  EXPECT_EQ(a.job.result.solver_message, b.job.result.solver_message);
+  EXPECT_EQ(a.job.error, b.job.error);
+  EXPECT_EQ(a.job.final.feasible, b.job.final.feasible);
+  EXPECT_EQ(a.job.raw.feasible, b.job.raw.feasible);
+  EXPECT_TRUE(same_number(a.job.final.objective, b.job.final.objective));
+  EXPECT_TRUE(same_number(a.job.final.max_violation, b.job.final.max_violation));
+  EXPECT_TRUE(same_number(a.job.final.violation, b.job.final.violation));
+  EXPECT_TRUE(same_number(a.job.raw.violation, b.job.raw.violation));
+  EXPECT_TRUE(same_number(a.job.result.wall_time_s, b.job.result.wall_time_s));
+  EXPECT_TRUE(same_number(a.sample_time_s, b.sample_time_s));
+  EXPECT_TRUE(same_vec(a.y, b.y));
+  EXPECT_TRUE(same_vec(a.x0, b.x0));
+  EXPECT_TRUE(same_vec(a.job.result.x, b.job.result.x));
+}
+
+TEST(RecordSchema, JsonRoundTripKeepsEveryFieldAndNaN) {
+  for (int i = 0; i < 4; ++i) {
+    const ds::ExperimentRecord r = sample_record(i);
+    const nlohmann::json j = ds::record_json(r);
+    EXPECT_EQ(j.at("schema").get<int>(), ds::kRecordSchemaVersion);
+    // Text and back, as on disk.
+    const ds::ExperimentRecord back =
+        ds::record_from_json(nlohmann::json::parse(j.dump()), "test");
+    expect_same(r, back);
+  }
+}
+
+TEST(RecordSchema, TheKeysUsersScriptAgainstAreAllThere) {
+  const nlohmann::json j = ds::record_json(sample_record(1));
+  for (const char* key :
+       {"schema", "index", "condition", "sample", "y", "status", "success", "feasible",
+        "objective", "max_violation", "violation", "raw_violation", "raw_feasible", "iterations",
+        "evaluations", "jacobian_evaluations", "solve_time_s", "sample_time_s", "solver_code",
+        "solver_message", "error", "diagnostics", "x0", "x"})
+    EXPECT_TRUE(j.contains(key)) << key;
+  EXPECT_EQ(j.at("status").get<std::string>(), "converged");
+}
+
+TEST(RecordSchema, WriterAndReaderAgreeAndAppendKeepsWhatIsThere) {
+  const std::string path = temp_path("records.jsonl");
+  {
+    ds::RecordWriter w(path);
+    w.write(sample_record(0));
+    w.write(sample_record(1));
+    w.close();
+  }
+  {
+    ds::RecordWriter w(path, ds::RecordFormat::kJsonl, /*append=*/true);
+    w.write(sample_record(2));
+  }
+  const std::vector<ds::ExperimentRecord> back = ds::read_records(path);
+  ASSERT_EQ(back.size(), 3u);
+  for (int i = 0; i < 3; ++i) expect_same(sample_record(i), back[static_cast<std::size_t>(i)]);
+  std::remove(path.c_str());
+}
+
+TEST(RecordSchema, CsvHasItsHeaderOnceAndOneRowPerRecord) {
+  const std::string path = temp_path("records.csv");
+  {
+    ds::RecordWriter w(path, ds::RecordFormat::kCsv);
+    w.write(sample_record(0));
+  }
+  {
+    ds::RecordWriter w(path, ds::RecordFormat::kCsv, /*append=*/true);
+    w.write(sample_record(1));
+  }
+  std::ifstream in(path);
+  std::string line;
+  std::vector<std::string> lines;
+  while (std::getline(in, line)) lines.push_back(line);
+  ASSERT_EQ(lines.size(), 3u);
+  EXPECT_EQ(lines[0].rfind("index,condition,sample,status,success", 0), 0u);
+  EXPECT_EQ(lines[2].rfind("1,1,0,converged,1,1,", 0), 0u) << lines[2];
+  std::remove(path.c_str());
+}
+
+TEST(RecordSchema, RecordsWithoutTheSchemaKeyAreSchemaOne) {
+  nlohmann::json j = ds::record_json(sample_record(1));
+  j.erase("schema");
+  expect_same(sample_record(1), ds::record_from_json(j, "old file line 1"));
+}
+
+TEST(RecordSchema, ANewerSchemaIsRefusedByName) {
+  nlohmann::json j = ds::record_json(sample_record(1));
+  j["schema"] = ds::kRecordSchemaVersion + 1;
+  try {
+    ds::record_from_json(j, "new.jsonl line 7");
+    FAIL() << "a newer schema was read";
+  } catch (const ds::InvalidInput& e) {
+    const std::string m = e.what();
+    EXPECT_NE(m.find("new.jsonl line 7"), std::string::npos) << m;
+    EXPECT_NE(m.find("schema " + std::to_string(ds::kRecordSchemaVersion + 1)), std::string::npos)
+        << m;
+  }
+  j["schema"] = "one";
+  EXPECT_THROW(ds::record_from_json(j, "x"), ds::InvalidInput);
+}
+
+TEST(RecordSchema, BadFilesNameTheFileTheLineAndTheKey) {
+  const std::string path = temp_path("bad.jsonl");
+  nlohmann::json j = ds::record_json(sample_record(1));
+  j.erase("objective");
+  {
+    std::ofstream out(path);
+    out << ds::record_json(sample_record(0)).dump() << "\n\n" << j.dump() << "\n";
+  }
+  try {
+    ds::read_records(path);
+    FAIL() << "a record without 'objective' was read";
+  } catch (const ds::InvalidInput& e) {
+    const std::string m = e.what();
+    EXPECT_NE(m.find(path + " line 3"), std::string::npos) << m;
+    EXPECT_NE(m.find("'objective'"), std::string::npos) << m;
+  }
+  {
+    std::ofstream out(path);
+    out << "{not json\n";
+  }
+  EXPECT_THROW(ds::read_records(path), ds::InvalidInput);
+  std::remove(path.c_str());
+  EXPECT_THROW(ds::read_records(path), ds::InvalidInput);  // missing file
+  EXPECT_THROW(ds::record_from_json(nlohmann::json::array(), "x"), ds::InvalidInput);
+}
+
+TEST(RecordSchema, FormatNames) {
+  EXPECT_EQ(ds::record_format_from_string("jsonl", "--records-format"), ds::RecordFormat::kJsonl);
+  EXPECT_EQ(ds::record_format_from_string("csv", "--records-format"), ds::RecordFormat::kCsv);
+  try {
+    ds::record_format_from_string("xml", "--records-format");
+    FAIL();
+  } catch (const ds::InvalidInput& e) {
+    EXPECT_NE(std::string(e.what()).find("--records-format xml"), std::string::npos);
+  }
+}
+
+TEST(RecordSchema, SummaryJsonCarriesTheProtocolKeys) {
+  std::vector<ds::ExperimentRecord> recs;
+  for (int i = 0; i < 6; ++i) {
+    ds::ExperimentRecord r = sample_record(i);
+    r.job.result.x = (ds::Vec(3) << 1.0, 2.0, 3.0 + (i % 2)).finished();
+    recs.push_back(r);
+  }
+  const std::vector<ds::Vec> conds = {recs[0].y, recs[1].y};
+  const ds::SolutionMetric same = ds::solution_metric(ds::Vec::Zero(3), ds::Vec::Constant(3, 10));
+  const nlohmann::json s = ds::summary_json(ds::summarise(recs, conds, same));
+  EXPECT_EQ(s.at("samples").get<int>(), 6);
+  EXPECT_EQ(s.at("successes").get<int>(), 4);
+  EXPECT_EQ(s.at("per_condition").size(), 2u);
+  EXPECT_TRUE(s.at("time_s").contains("q25"));
+  ASSERT_EQ(s.at("failures").size(), 1u);  // records 0 and 3: the same status and message
+  EXPECT_EQ(s.at("failures")[0].at("count").get<int>(), 2);
+}
+
+}  // namespace
