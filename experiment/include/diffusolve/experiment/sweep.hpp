@@ -41,6 +41,8 @@
 #include <string>
 #include <vector>
 
+#include "diffusolve/types.hpp"  // InvalidInput
+
 namespace ds {
 
 /// NAME -> VALUE option assignments per plugin name.
