@@ -3,7 +3,8 @@
 # any program can link it (examples/experiment_library).
 find_package(nlohmann_json 3 REQUIRED)
 find_package(tomlplusplus 3 REQUIRED)  # sweep files in TOML (used header-only)
-add_library(ds_experiment SHARED src/records.cpp src/sweep.cpp src/mixture.cpp src/statistics.cpp)
+add_library(ds_experiment SHARED src/records.cpp src/run.cpp src/bench.cpp src/sweep.cpp src/mixture.cpp
+  src/statistics.cpp)
 add_library(diffusolve::experiment ALIAS ds_experiment)
 set_target_properties(ds_experiment PROPERTIES EXPORT_NAME experiment VERSION ${PROJECT_VERSION}
   SOVERSION ${PROJECT_VERSION_MAJOR})

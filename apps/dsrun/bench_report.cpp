@@ -109,7 +109,7 @@ void write_figure(const std::string& out, Figures& figs, const std::string& name
 
 void write_report(const ReportInput& in) {
   const std::string& out = in.out;
-  ::mkdir((out + "/figures").c_str(), 0755);
+  ds::make_output_dir(out + "/figures");
   json paper;
   if (const std::string pp = ds::find_data_file("paper/diffusolve-paper.json"); !pp.empty()) {
     try {

@@ -100,7 +100,8 @@ struct MpiGuard {
 };
 
 bool file_exists(const std::string& p) {
-  return ::access(p.c_str(), F_OK) == 0;
+  std::error_code ec;
+  return std::filesystem::exists(p, ec);
 }
 
 // FILE.rank<r>-of-<R> files beside FILE (or their journals).

@@ -9,6 +9,7 @@
 
 #include "diffusolve/experiment/mixture.hpp"
 #include "diffusolve/experiment/records.hpp"
+#include "diffusolve/experiment/run.hpp"
 #include "diffusolve/experiment/sweep.hpp"
 #include "diffusolve/generator.hpp"
 #include "diffusolve/loader.hpp"
@@ -69,15 +70,15 @@ struct Args {
 
 /// The task, solver and generator named by the flags, loaded, with their options applied and
 /// --data / --model handed to the generator.
-struct Loaded {
-  std::shared_ptr<ds::Task> task;
-  std::shared_ptr<ds::Solver> solver;
-  std::shared_ptr<ds::Generator> generator;
-  ds::PluginDescription task_info, solver_info, generator_info;
+struct Loaded : ds::Plugins {
   /// --time-limit, else the task's protocol_time_limit.
   double time_limit = 0.0;
 };
 Loaded load_plugins(const Args& a);
+/// The plugins and options named by the flags.
+ds::PluginChoice plugin_choice(const Args& a);
+/// The experiment settings of `dsrun run` named by the flags (conditions left to the caller).
+ds::RunSettings run_settings(const Args& a);
 
 // The experiment library's names used unqualified here.
 using ds::BaselineSolver;
@@ -101,12 +102,12 @@ using ds::record_json;
 using ds::stats_json;
 using ds::vec_json;
 
-/// Applies NAME=VALUE assignments; errors name the flag and the assignment.
-void apply_options(ds::Configurable& c, const std::vector<std::string>& assignments,
-                   const std::string& flag);
+using ds::apply_options;
 /// Parses and checks --condition values (comma-separated numbers) against the task.
-std::vector<ds::Vec> explicit_conditions(const std::vector<std::string>& texts,
-                                         const ds::Task& task);
+inline std::vector<ds::Vec> explicit_conditions(const std::vector<std::string>& texts,
+                                                const ds::Task& task) {
+  return ds::parse_conditions(texts, task);
+}
 /// Common checks of --jobs, --time-limit, --feas-tol.
 void check_run_flags(const Args& a);
 /// Hard cut-off: --hard-timeout, else 1.5 x --time-limit + 1 s, else none.

@@ -6,8 +6,6 @@
 //
 // Exit codes: 0 success, 2 bad input (flags, values, files), 3 plugin could not be loaded,
 // 1 anything else.
-#include <sys/stat.h>
-
 #include <CLI/CLI.hpp>
 #include <cmath>
 #include <cstdio>
@@ -15,7 +13,6 @@
 #include <fstream>
 #include <iostream>
 #include <nlohmann/json.hpp>
-#include <optional>
 #include <sstream>
 
 #include "commands.hpp"
@@ -27,13 +24,7 @@
 #include "progress.hpp"
 #include "svg_plot.hpp"
 
-using dsrun::apply_options;
 using dsrun::Args;
-using dsrun::options_json;
-using dsrun::record_json;
-using dsrun::stats_json;
-using dsrun::vec_json;
-using ds::write_trajectories;
 using nlohmann::json;
 
 namespace {
@@ -145,7 +136,7 @@ int cmd_info(const Args& a, bool task_given, bool solver_given, bool generator_g
   if (task_given) {
     ds::PluginDescription d;
     auto task = ds::load_task(a.task, &d);
-    apply_options(*task, a.task_opts, "--task-opt");
+    ds::apply_options(*task, a.task_opts, "--task-opt");
     const ds::TaskSpec& s = task->spec();
     std::cout << "task " << s.name << " — " << s.description << "\n  plugin: " << d.path
               << "\n  variables n = " << s.num_variables << ", conditions k = " << s.num_conditions
@@ -222,104 +213,38 @@ void print_summary(const ds::ExperimentSummary& s, const std::string& header) {
 int cmd_run(const Args& a, const std::string& command_line) {
   if (a.task.empty())
     throw ds::InvalidInput("--task is required (a path or a name; see dsrun list)");
-  if (a.samples < 1)
-    throw ds::InvalidInput("--samples " + std::to_string(a.samples) + ": expected at least 1");
-  dsrun::check_run_flags(a);
-  if (a.save_trajectories && a.out.empty())
-    throw ds::InvalidInput(
-        "--save-trajectories needs --out DIR (it writes DIR/trajectories.jsonl)");
-  const ds::RecordFormat format =
-      ds::record_format_from_string(a.records_format, "--records-format");
-
+  ds::RunSettings settings = dsrun::run_settings(a);
+  settings.records_format = ds::record_format_from_string(a.records_format, "--records-format");
+  settings.command_line = command_line;
+  ds::check(settings);
   const dsrun::Loaded loaded = dsrun::load_plugins(a);
-  const auto& task = loaded.task;
-  const auto& solver = loaded.solver;
-  const auto& generator = loaded.generator;
-  const ds::PluginDescription &td = loaded.task_info, &sd = loaded.solver_info,
-                              &gd = loaded.generator_info;
-
-  ds::ExperimentRequest req;
   if (!a.condition.empty()) {
     if (a.conditions > 0) throw ds::InvalidInput("--conditions and --condition exclude each other");
-    req.conditions = dsrun::explicit_conditions(a.condition, *task);
+    settings.conditions = ds::parse_conditions(a.condition, *loaded.task);
   } else {
-    if (a.conditions < 0)
-      throw ds::InvalidInput("--conditions " + std::to_string(a.conditions) + ": expected >= 1");
-    req.conditions = task->test_conditions(a.conditions);
+    settings.conditions = loaded.task->test_conditions(a.conditions);
   }
-  req.samples = a.samples;
-  req.seed = a.seed;
-  req.context.time_limit_s = loaded.time_limit;
-  req.verify.constraint_tol = a.feas_tol;
-  req.pool.workers = a.jobs;
-  req.pool.in_process = a.in_process;
-  req.solve = !a.raw_only;
-  req.pool.hard_timeout_s = dsrun::hard_timeout(a, loaded.time_limit);
-
-  if (!a.out.empty()) {
-    ::mkdir(a.out.c_str(), 0755);
-    struct stat st {};
-    if (::stat(a.out.c_str(), &st) != 0 || !S_ISDIR(st.st_mode))
-      throw ds::InvalidInput("--out " + a.out + ": cannot create the directory");
-  }
-  std::optional<ds::RecordWriter> writer;
-  if (!a.out.empty())
-    writer.emplace(a.out + "/records." + (format == ds::RecordFormat::kCsv ? "csv" : "jsonl"),
-                   format);
   const int workers = a.in_process ? 1 : (a.jobs > 0 ? a.jobs : ds::available_cores());
-  const std::string header =
-      "diffusolve: task " + task->name() + ", generator " + gd.name + ", solver " + sd.name + ", " +
-      std::to_string(a.samples) + " samples over " + std::to_string(req.conditions.size()) +
-      " conditions, seed " + std::to_string(a.seed) + ", " + std::to_string(workers) + " worker(s)";
+  const std::string header = "diffusolve: task " + loaded.task->name() + ", generator " +
+                             loaded.generator_info.name + ", solver " + loaded.solver_info.name +
+                             ", " + std::to_string(a.samples) + " samples over " +
+                             std::to_string(settings.conditions.size()) + " conditions, seed " +
+                             std::to_string(a.seed) + ", " + std::to_string(workers) +
+                             " worker(s)";
   if (!a.quiet) std::fprintf(stderr, "%s\n", header.c_str());
   dsrun::ProgressBar bar("solving", !a.no_progress && !a.quiet);
-  ds::ExperimentResult res = ds::run_experiment(
-      *task, *generator, *solver, req,
-      [&](std::size_t done, std::size_t total, int ok) { bar.update(done, total, ok); },
-      [&](const ds::ExperimentRecord& r) {
-        if (writer) writer->write(r);
-      });
-  if (writer) writer->close();
-  const ds::ExperimentSummary& s = res.summary;
-
-  json prov = {
-      {"seed", a.seed},
-      {"git_revision", ds::git_revision()},
-      {"diffusolve_version", ds::version()},
-      {"command", command_line},
-      {"timestamp_utc", ds::utc_timestamp()},
-      {"machine", dsrun::machine_json()},
-      {"workers", workers},
-      {"time_limit_s", loaded.time_limit},
-      {"hard_timeout_s", req.pool.hard_timeout_s},
-      {"verify",
-       {{"constraint_tol", req.verify.constraint_tol}, {"bound_tol", req.verify.bound_tol}}},
-  };
-  prov.update(dsrun::plugins_provenance(*task, *solver, *generator, td, sd, gd));
-  json summary = {{"task", task->name()},
-                  {"generator", gd.name},
-                  {"solver", sd.name},
-                  {"seed", a.seed},
-                  {"conditions", static_cast<int>(req.conditions.size())},
-                  {"raw_only", a.raw_only}};
-  summary.update(dsrun::summary_json(s));
-  summary["provenance"] = prov;
-  if (!a.quiet) print_summary(s, header);
-  const auto write_json = [&](const std::string& path) {
-    ds::write_text_atomic(path, summary.dump(2) + "\n");
-  };
-  if (!a.out.empty()) write_json(a.out + "/summary.json");
+  const ds::RunOutcome out = ds::run(
+      loaded, settings,
+      [&](std::size_t done, std::size_t total, int ok) { bar.update(done, total, ok); });
+  if (!a.json_file.empty()) ds::write_text_atomic(a.json_file, out.summary.dump(2) + "\n");
+  if (a.quiet) return 0;
+  print_summary(out.result.summary, header);
+  if (!out.records_path.empty()) std::printf("  records: %s\n", out.records_path.c_str());
+  if (!a.out.empty()) std::printf("  summary: %s/summary.json\n", a.out.c_str());
   if (a.save_trajectories)
-    write_trajectories(a.out + "/trajectories.jsonl", *task, req.conditions, res.records);
-  if (!a.json_file.empty()) write_json(a.json_file);
-  if (!a.quiet) {
-    if (writer) std::printf("  records: %s\n", writer->path().c_str());
-    if (!a.out.empty()) std::printf("  summary: %s/summary.json\n", a.out.c_str());
-    if (a.save_trajectories)
-      std::printf("  trajectories: %s/trajectories.jsonl (dsrun plot --trajectories ... --svg F)\n",
-                  a.out.c_str());
-    if (!a.json_file.empty()) std::printf("  json: %s\n", a.json_file.c_str());
-  }
+    std::printf("  trajectories: %s/trajectories.jsonl (dsrun plot --trajectories ... --svg F)\n",
+                a.out.c_str());
+  if (!a.json_file.empty()) std::printf("  json: %s\n", a.json_file.c_str());
   return 0;
 }
 

@@ -1,5 +1,6 @@
 #include "diffusolve/experiment/records.hpp"
 
+#include <filesystem>
 #include <fstream>
 #include <limits>
 
@@ -221,6 +222,15 @@ ds::ExperimentRecord record_from_json(const json& j, const std::string& where) {
   r.job.raw.violation = number_or_nan(j, "raw_violation", where);
   r.job.result.wall_time_s = number_or_nan(j, "solve_time_s", where);
   r.sample_time_s = number_or_nan(j, "sample_time_s", where);
+  if (j.contains("diagnostics") && !j["diagnostics"].is_null()) {
+    const json& d = j["diagnostics"];
+    if (!d.is_object()) throw ds::InvalidInput(where + ": 'diagnostics' is not an object");
+    for (const auto& [k, v] : d.items()) {
+      if (!v.is_null() && !v.is_number())
+        throw ds::InvalidInput(where + ": diagnostic '" + k + "' is not a number");
+      r.job.diagnostics[k] = v.is_null() ? std::numeric_limits<double>::quiet_NaN() : v.get<double>();
+    }
+  }
   r.y = vector_or_empty(j, "y", where);
   r.x0 = vector_or_empty(j, "x0", where);
   r.job.result.x = vector_or_empty(j, "x", where);
@@ -247,6 +257,13 @@ std::vector<ds::ExperimentRecord> read_records(const std::string& path) {
     out.push_back(record_from_json(j, where));
   }
   return out;
+}
+
+void make_output_dir(const std::string& dir) {
+  std::error_code ec;
+  std::filesystem::create_directories(dir, ec);
+  if (!std::filesystem::is_directory(dir))
+    throw InvalidInput("--out " + dir + ": cannot create the directory");
 }
 
 RecordFormat record_format_from_string(const std::string& text, const std::string& flag) {

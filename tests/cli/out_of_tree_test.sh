@@ -49,4 +49,29 @@ bin/dsrun --task "$cp_plugin" --solver slsqp --samples 1 --conditions 1 --no-pro
   --out "$work/cp-slsqp" > /dev/null
 grep -q "max_variables = 1000" "$work/cp-slsqp/records.jsonl"
 bin/dsrun --task plugins/libtwo_car.so --samples 2 --conditions 1 --no-progress -q --json "$work/tc.json"
-echo "out-of-tree plugins (point_mass, cartpole_collocation) built against the installed package and solved"
+# Issue 19: a program runs an experiment through the installed experiment library's public
+# headers; its files are those of `dsrun run --out` (the same record schema and summary keys).
+test -f "$work/prefix/include/diffusolve/experiment/run.hpp"
+cmake -S "$src/examples/experiment_library" -B "$work/explib" -G Ninja \
+  -DCMAKE_PREFIX_PATH="$work/prefix" -DCMAKE_BUILD_TYPE=Release > "$work/el-configure.log"
+cmake --build "$work/explib" -j 1 > "$work/el-build.log"
+DIFFUSOLVE_PLUGIN_PATH="$work/prefix/plugins" "$work/explib/experiment_library" two_car 8 \
+  "$work/el-run" | tee "$work/el.out"
+grep -q "^two_car: [1-8] of 8 verified" "$work/el.out"
+grep -q "^condition 0: [1-9][0-9]* distinct optima" "$work/el.out"
+bin/dsrun --task two_car --samples 8 --no-progress -q --out "$work/el-dsrun"
+"$py" - "$work/el-run" "$work/el-dsrun" <<'PY'
+import json, sys
+lib, cli = (json.load(open(d + "/summary.json")) for d in sys.argv[1:3])
+assert set(lib) == set(cli), set(lib) ^ set(cli)
+assert set(lib["provenance"]) == set(cli["provenance"]), set(lib["provenance"]) ^ set(cli["provenance"])
+recs = [json.loads(l) for l in open(sys.argv[1] + "/records.jsonl")]
+assert len(recs) == 8 and all(r["schema"] == 1 for r in recs), recs[0]
+# Same guesses, solver and verification: the same outcomes, record by record.
+cli_recs = [json.loads(l) for l in open(sys.argv[2] + "/records.jsonl")]
+key = lambda r: r["index"]
+assert [(r["success"], r["x0"]) for r in sorted(recs, key=key)] == \
+       [(r["success"], r["x0"]) for r in sorted(cli_recs, key=key)]
+print("experiment library: the same summary keys and records as dsrun run")
+PY
+echo "out-of-tree plugins (point_mass, cartpole_collocation) and the experiment-library program built against the installed package and run"

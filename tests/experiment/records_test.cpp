@@ -41,6 +41,7 @@ ds::ExperimentRecord sample_record(int index) {
   r.job.raw.violation = 3.5;
   r.job.raw.feasible = false;
   r.job.error = index == 1 ? "worker died" : "";
+  r.job.diagnostics = {{"min_distance", 0.5 + index}, {"nan_one", std::nan("")}};
   return r;
 }
 
@@ -76,6 +77,11 @@ void expect_same(const ds::ExperimentRecord& a, const ds::ExperimentRecord& b) {
   EXPECT_TRUE(same_vec(a.y, b.y));
   EXPECT_TRUE(same_vec(a.x0, b.x0));
   EXPECT_TRUE(same_vec(a.job.result.x, b.job.result.x));
+  ASSERT_EQ(a.job.diagnostics.size(), b.job.diagnostics.size());
+  for (const auto& [k, v] : a.job.diagnostics) {
+    ASSERT_TRUE(b.job.diagnostics.count(k)) << k;
+    EXPECT_TRUE(same_number(v, b.job.diagnostics.at(k))) << k;
+  }
 }
 
 TEST(RecordSchema, JsonRoundTripKeepsEveryFieldAndNaN) {
@@ -87,6 +93,9 @@ TEST(RecordSchema, JsonRoundTripKeepsEveryFieldAndNaN) {
     const ds::ExperimentRecord back =
         ds::record_from_json(nlohmann::json::parse(j.dump()), "test");
     expect_same(r, back);
+    // Written again, the text is the same byte for byte (the oracle reference's hash depends on
+    // it whether its cells ran now or were read back).
+    EXPECT_EQ(ds::record_json(back).dump(), j.dump());
   }
 }
 

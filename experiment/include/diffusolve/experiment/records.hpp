@@ -49,6 +49,10 @@ ExperimentRecord record_from_json(const nlohmann::json& j, const std::string& wh
 /// InvalidInput naming the file and line.
 std::vector<ExperimentRecord> read_records(const std::string& path);
 
+/// Creates `dir` and its parents when missing; throws InvalidInput ("--out DIR: cannot create the
+/// directory") when it is not a directory afterwards.
+void make_output_dir(const std::string& dir);
+
 /// records.jsonl (one JSON record per line) or records.csv (one row per solve: index, condition,
 /// sample, status, success, feasible, objective, max_violation, violation, raw_violation,
 /// iterations, solve_time_s, sample_time_s, solver_code, x as ';'-separated numbers).
