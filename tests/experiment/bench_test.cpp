@@ -188,10 +188,14 @@ TEST(BenchCells, TheOracleReferenceHoldsTheVerifiedUniformOptimaOnly) {
                               [&](const ds::BenchCell& c) { return f.key_of(c); });
   cells.resize(2);  // the uniform cells; the dm cells are not run here
   f.run(cells);
+  // The toy solves them all: take two as failed, as a real multi-start would have some.
+  ASSERT_GE(cells[0].records.size(), 2u);
+  cells[0].records[0].success = cells[0].records[1].success = false;
   int successes = 0;
   for (const auto& c : cells)
     for (const auto& r : c.records) successes += r.success ? 1 : 0;
   ASSERT_GT(successes, 0);
+  ASSERT_LT(successes, 14);
   const std::string text = ds::oracle_reference_text(f.task, cells);
   EXPECT_EQ(static_cast<int>(std::count(text.begin(), text.end(), '\n')), successes);
   EXPECT_EQ(text.find("\"success\":false"), std::string::npos);
