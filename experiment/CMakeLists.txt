@@ -1,17 +1,19 @@
-# The experiment library (diffusolve::experiment): the record schema, sweeps, mixtures of
-# generators and the report's statistics, over diffusolve::core. dsrun is a command line over it;
+# The experiment library (diffusolve::experiment): one experiment end to end, the record schema,
+# sweeps and their cells, collection, mixtures of generators and the report's statistics, over
+# diffusolve::core and diffusolve::dataset. dsrun is a command line over it;
 # any program can link it (examples/experiment_library).
 find_package(nlohmann_json 3 REQUIRED)
 find_package(tomlplusplus 3 REQUIRED)  # sweep files in TOML (used header-only)
-add_library(ds_experiment SHARED src/records.cpp src/run.cpp src/bench.cpp src/sweep.cpp src/mixture.cpp
-  src/statistics.cpp)
+add_library(ds_experiment SHARED src/records.cpp src/run.cpp src/bench.cpp src/collect.cpp
+  src/sweep.cpp src/mixture.cpp src/statistics.cpp src/report.cpp src/svg_chart.cpp src/svg_plot.cpp
+  src/datasets.cpp)
 add_library(diffusolve::experiment ALIAS ds_experiment)
 set_target_properties(ds_experiment PROPERTIES EXPORT_NAME experiment VERSION ${PROJECT_VERSION}
   SOVERSION ${PROJECT_VERSION_MAJOR})
 target_include_directories(ds_experiment PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
   $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
-target_link_libraries(ds_experiment PUBLIC ds_core nlohmann_json::nlohmann_json
+target_link_libraries(ds_experiment PUBLIC ds_core ds_dataset nlohmann_json::nlohmann_json
   PRIVATE ds_warnings)
 install(TARGETS ds_experiment EXPORT diffusolveTargets LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR})
 install(DIRECTORY include/diffusolve DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})

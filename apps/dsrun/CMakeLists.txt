@@ -1,8 +1,7 @@
 find_package(CLI11 CONFIG QUIET)
 find_package(nlohmann_json 3 REQUIRED)
 find_package(MPI COMPONENTS C QUIET)
-add_executable(dsrun main.cpp common.cpp bench.cpp bench_report.cpp svg_chart.cpp collect.cpp
-               data.cpp train.cpp mpi_env.cpp svg_plot.cpp)
+add_executable(dsrun main.cpp common.cpp bench.cpp collect.cpp data.cpp train.cpp mpi_env.cpp)
 target_link_libraries(dsrun PRIVATE ds_core ds_experiment ds_dataset ds_warnings
                       nlohmann_json::nlohmann_json)
 if(TARGET CLI11::CLI11)

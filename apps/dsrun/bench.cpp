@@ -18,8 +18,8 @@
 #include <optional>
 #include <set>
 
-#include "bench.hpp"
 #include "commands.hpp"
+#include "diffusolve/experiment/report.hpp"
 #include "diffusolve/files.hpp"
 #include "diffusolve/pipeline.hpp"
 #include "diffusolve/provenance.hpp"
@@ -288,9 +288,10 @@ int cmd_bench(const Args& a, const std::string& command_line) {
         }
         if (a.report_only) continue;
         if (oracle_phase && (cmap.empty() || c.samples == 0)) {
-          ds::write_skipped_cell(c,
-                        "no verified reference optimum for any condition (the uniform cells "
-                        "found none)");
+          ds::write_skipped_cell(
+              c,
+              "no verified reference optimum for any condition (the uniform cells "
+              "found none)");
           continue;
         }
         auto& gen = *pl.generators.at({c.task, c.generator});
@@ -410,7 +411,7 @@ int cmd_bench(const Args& a, const std::string& command_line) {
   for (auto& c : cells)
     if (!c.done) ds::load_done_cell(c);
 
-  ReportInput in;
+  ds::ReportInput in;
   in.sweep = sweep;
   in.out = out;
   in.tasks = tasks;
@@ -439,7 +440,7 @@ int cmd_bench(const Args& a, const std::string& command_line) {
   ds::write_text_atomic(out + "/sweep.json", sweep.to_json().dump(2) + "\n");
   in.invocation_wall_s =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start).count();
-  write_report(in);
+  ds::write_report(in);
   int missing = 0;
   for (const auto& c : cells) missing += c.done ? 0 : 1;
   if (show) {

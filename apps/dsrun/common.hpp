@@ -82,25 +82,27 @@ ds::RunSettings run_settings(const Args& a);
 
 // The experiment library's names used unqualified here.
 using ds::BaselineSolver;
+using ds::BenchCell;
+using ds::BenchTask;
 using ds::is_mixture_spec;
 using ds::kOracle;
 using ds::load_sweep;
+using ds::machine_json;
 using ds::MixtureGenerator;
+using ds::options_json;
 using ds::OptionTable;
 using ds::parse_mixture_spec;
 using ds::plugins_provenance;
 using ds::print_failures;
 using ds::read_records;
+using ds::record_json;
+using ds::stats_json;
 using ds::summary_json;
 using ds::Sweep;
 using ds::trajectories_header;
 using ds::trajectory_line;
-using ds::write_trajectories;
-using ds::machine_json;
-using ds::options_json;
-using ds::record_json;
-using ds::stats_json;
 using ds::vec_json;
+using ds::write_trajectories;
 
 using ds::apply_options;
 /// Parses and checks --condition values (comma-separated numbers) against the task.

@@ -10,6 +10,7 @@
 
 #include "commands.hpp"
 #include "diffusolve/dataset.hpp"
+#include "diffusolve/experiment/datasets.hpp"
 #include "diffusolve/files.hpp"
 #include "diffusolve/loader.hpp"
 #include "diffusolve/metrics.hpp"
@@ -235,51 +236,7 @@ int cmd_data_seal(const Args& a) {
 
 int cmd_data_merge(const Args& a, const std::string& command_line) {
   if (a.out.empty()) throw ds::InvalidInput("dsrun data merge needs --out FILE");
-  if (a.inputs.empty()) throw ds::InvalidInput("dsrun data merge needs input dataset files");
-  ds::Dataset out;
-  std::set<std::uint64_t> seen;
-  std::string sources;
-  bool same = true;
-  for (std::size_t f = 0; f < a.inputs.size(); ++f) {
-    ds::Dataset d = ds::read_dataset(a.inputs[f]);
-    if (f == 0) {
-      out.info = d.info;
-      out.conditions = d.conditions;
-    } else {
-      ds::check_dataset_dims(d.info, out.info.task, out.info.num_variables, out.info.num_conditions,
-                             a.inputs[f]);
-      same = same && d.info.collection_key == out.info.collection_key &&
-             !out.info.collection_key.empty();
-      if (!same && !a.concat)
-        throw ds::InvalidInput(a.inputs[f] + " holds a different collection than " + a.inputs[0] +
-                               " (other seed, conditions, solver or options); pass --concat to "
-                               "concatenate different collections");
-    }
-    sources += (sources.empty() ? "" : " ") + a.inputs[f];
-    if (a.concat) {
-      const auto offset = static_cast<std::int32_t>(f == 0 ? 0 : out.conditions.size());
-      if (f > 0)
-        out.conditions.insert(out.conditions.end(), d.conditions.begin(), d.conditions.end());
-      for (auto& at : d.attempts) {
-        at.condition += offset;
-        at.job = out.attempts.size();
-        out.attempts.push_back(std::move(at));
-      }
-    } else {
-      for (auto& at : d.attempts)
-        if (seen.insert(at.job).second) out.attempts.push_back(std::move(at));
-    }
-  }
-  if (a.concat) {
-    out.info.guesses_per_condition = 0;  // job numbers are positions, not c * M + g
-    out.info.collection_key.clear();
-    out.info.filter = "concatenated: " + sources;
-  } else {
-    std::sort(out.attempts.begin(), out.attempts.end(),
-              [](const ds::Attempt& x, const ds::Attempt& y) { return x.job < y.job; });
-  }
-  out.info.shard_index = 0;
-  out.info.shard_count = 1;
+  ds::Dataset out = ds::merge_datasets(a.inputs, a.concat);
   out.info.created_utc = ds::utc_timestamp();
   out.info.command = command_line;
   out.info.git_revision = ds::git_revision();
@@ -290,177 +247,41 @@ int cmd_data_merge(const Args& a, const std::string& command_line) {
   return 0;
 }
 
-/// Removes identical optima of a condition ("the same solution", ds::SolutionMetric), keeping
-/// the lowest J of each group; returns how many were removed. `kept` ends sorted by condition,
-/// then J.
-static std::size_t dedupe_optima(std::vector<ds::Attempt>& kept, const ds::SolutionMetric& same) {
-  std::size_t n_dupes = 0;
-  std::stable_sort(kept.begin(), kept.end(), [](const ds::Attempt& x, const ds::Attempt& y) {
-    return x.condition != y.condition ? x.condition < y.condition : x.objective < y.objective;
-  });
-  std::vector<ds::Attempt> unique;
-  std::size_t cond_start = 0;
-  for (auto& at : kept) {
-    if (unique.empty() || unique.back().condition != at.condition) cond_start = unique.size();
-    bool dup = false;
-    for (std::size_t q = cond_start; q < unique.size() && !dup; ++q) dup = same(at.x, unique[q].x);
-    if (dup)
-      ++n_dupes;
-    else
-      unique.push_back(std::move(at));
-  }
-  kept = std::move(unique);
-  std::sort(kept.begin(), kept.end(),
-            [](const ds::Attempt& x, const ds::Attempt& y) { return x.job < y.job; });
-  return n_dupes;
-}
-
 int cmd_data_filter(const Args& a, const std::string& command_line) {
   if (a.inputs.size() != 1) throw ds::InvalidInput("dsrun data filter needs one input dataset");
   if (a.out.empty()) throw ds::InvalidInput("dsrun data filter needs --out FILE");
   if (!(a.dedupe_tol >= 0)) throw ds::InvalidInput("--dedupe-tol: expected a number >= 0");
   const std::string& in = a.inputs[0];
   ds::Dataset d = ds::read_dataset(in);
-  const double threshold =
-      a.has_max_objective ? a.max_objective : task_threshold(a, d.info.task, true);
-  if (std::isnan(threshold)) throw ds::InvalidInput("--max-objective: expected a number");
-  const std::size_t n_in = d.attempts.size();
-  std::vector<ds::Attempt> kept;
-  std::size_t n_verified = 0, n_threshold = 0;
-  for (auto& at : d.attempts) {
-    if (!a.all_attempts && !at.verified) continue;
-    ++n_verified;
-    if (!(at.objective <= threshold)) continue;
-    ++n_threshold;
-    kept.push_back(std::move(at));
-  }
-  // De-duplicate identical optima within a condition: max_i |x_i - x'_i| / range_i <= tol.
-  std::size_t n_dupes = 0;
-  if (!a.no_dedupe)
-    n_dupes = dedupe_optima(kept, ds::solution_metric(d.info.lower, d.info.upper, a.dedupe_tol));
-  char desc[256];
-  std::snprintf(
-      desc, sizeof desc, "%s, J <= %.10g, %s", a.all_attempts ? "all attempts" : "verified only",
-      threshold,
-      a.no_dedupe
-          ? "no de-duplication"
-          : ("de-duplicated (normalised tol " + std::to_string(a.dedupe_tol) + ")").c_str());
-  ds::Dataset out;
-  out.info = d.info;
-  out.info.kind = "training";
-  out.info.filter = desc;
+  ds::FilterOptions f;
+  f.max_objective = a.has_max_objective ? a.max_objective : task_threshold(a, d.info.task, true);
+  f.all_attempts = a.all_attempts;
+  f.dedupe = !a.no_dedupe;
+  f.dedupe_tol = a.dedupe_tol;
+  ds::FilterCounts n;
+  ds::Dataset out = ds::filter_dataset(std::move(d), f, &n);
   out.info.source_sha256 = ds::sha256_file(in);
   out.info.created_utc = ds::utc_timestamp();
   out.info.command = command_line;
   out.info.git_revision = ds::git_revision();
-  out.conditions = std::move(d.conditions);
-  out.attempts = std::move(kept);
   ds::write_dataset(a.out, out, {.float32 = a.float32});
   if (!a.quiet)
     std::printf(
         "%s: %zu attempts -> %zu %s -> %zu with J <= %g -> %zu after removing %zu duplicates; "
         "wrote %s%s\n",
-        in.c_str(), n_in, n_verified, a.all_attempts ? "kept" : "verified", n_threshold, threshold,
-        out.attempts.size(), n_dupes, a.out.c_str(), a.float32 ? " (float32)" : "");
+        in.c_str(), n.in, n.verified, a.all_attempts ? "kept" : "verified", n.below_threshold,
+        f.max_objective, out.attempts.size(), n.duplicates, a.out.c_str(),
+        a.float32 ? " (float32)" : "");
   return 0;
 }
 
-/// dsrun data compare BASE.h5 OTHER.h5: two collections of the same task over the same
-/// conditions (e.g. a uniform-only and a bootstrapped one), per condition: distinct verified
-/// optima (de-duplicated as `data filter` does), their Vendi score (the protocol's kernel) and
-/// the best J; then, condition by condition, where OTHER lost a mode (best J worse, fewer
-/// distinct optima) or gained one.
+/// dsrun data compare BASE.h5 OTHER.h5 (ds::compare_collections): where OTHER lost a mode.
 int cmd_data_compare(const Args& a) {
   if (a.inputs.size() != 2)
     throw ds::InvalidInput("dsrun data compare needs two dataset files: BASE OTHER");
-  if (!(a.dedupe_tol >= 0)) throw ds::InvalidInput("--dedupe-tol: expected a number >= 0");
   const ds::Dataset base = ds::read_dataset(a.inputs[0]);
   const ds::Dataset other = ds::read_dataset(a.inputs[1], base.info.task);
-  if (other.info.num_variables != base.info.num_variables)
-    throw ds::InvalidInput("dsrun data compare: " + a.inputs[1] +
-                           " has n = " + std::to_string(other.info.num_variables) + ", " +
-                           a.inputs[0] + " has " + std::to_string(base.info.num_variables));
-  const ds::SolutionMetric same = ds::solution_metric(base.info.lower, base.info.upper, a.dedupe_tol);
-  const ds::VendiKernel kernel = ds::vendi_kernel(base.info.lower, base.info.upper);
-  struct PerCondition {
-    int distinct = 0;
-    double best = std::numeric_limits<double>::quiet_NaN(), vendi = 0;
-  };
-  struct Side {
-    std::map<std::vector<double>, PerCondition> by_y;
-    std::size_t attempts = 0, verified = 0;
-    double solver_s = 0;
-  };
-  const auto summary_of = [&](const ds::Dataset& d) {
-    Side side;
-    side.attempts = d.attempts.size();
-    std::vector<ds::Attempt> ok;
-    for (const auto& at : d.attempts) {
-      side.solver_s += std::isfinite(at.time_s) ? at.time_s : 0.0;
-      if (at.verified) ok.push_back(at);
-    }
-    side.verified = ok.size();
-    dedupe_optima(ok, same);
-    std::map<int, std::vector<const ds::Attempt*>> per;
-    for (const auto& at : ok) per[at.condition].push_back(&at);
-    for (std::size_t c = 0; c < d.conditions.size(); ++c) {
-      const ds::Vec& y = d.conditions[c];
-      PerCondition& pc = side.by_y[std::vector<double>(y.data(), y.data() + y.size())];
-      const auto it = per.find(static_cast<int>(c));
-      if (it == per.end()) continue;
-      ds::Mat xs(static_cast<Eigen::Index>(it->second.size()), d.info.num_variables);
-      for (std::size_t r = 0; r < it->second.size(); ++r) {
-        xs.row(static_cast<Eigen::Index>(r)) = it->second[r]->x.transpose();
-        const double j = it->second[r]->objective;
-        if (!(pc.best <= j)) pc.best = j;
-      }
-      pc.distinct = static_cast<int>(it->second.size());
-      pc.vendi = ds::vendi_score(xs, kernel);
-    }
-    return side;
-  };
-  const Side sb = summary_of(base), so = summary_of(other);
-  int common = 0, worse_j = 0, better_j = 0, fewer = 0, more = 0, lost_all = 0;
-  double sum_d[2] = {0, 0}, sum_v[2] = {0, 0};
-  for (const auto& [y, pb] : sb.by_y) {
-    const auto it = so.by_y.find(y);
-    if (it == so.by_y.end()) continue;
-    const PerCondition& po = it->second;
-    ++common;
-    sum_d[0] += pb.distinct, sum_d[1] += po.distinct, sum_v[0] += pb.vendi, sum_v[1] += po.vendi;
-    fewer += po.distinct<pb.distinct, more += po.distinct> pb.distinct;
-    if (std::isnan(pb.best)) continue;
-    if (std::isnan(po.best)) {
-      ++lost_all, ++worse_j;
-      continue;
-    }
-    const double tol = 1e-6 * (1.0 + std::abs(pb.best));
-    worse_j += po.best > pb.best + tol, better_j += po.best < pb.best - tol;
-  }
-  if (common == 0)
-    throw ds::InvalidInput("dsrun data compare: " + a.inputs[0] + " and " + a.inputs[1] +
-                           " have no condition in common");
-  const auto side_json = [&](const Side& s, const ds::Dataset& d, int k) {
-    return json{{"file", a.inputs[static_cast<std::size_t>(k)]},
-                {"generator", d.info.generator},
-                {"attempts", s.attempts},
-                {"verified", s.verified},
-                {"solver_time_s", s.solver_s},
-                {"verified_per_solver_core_hour",
-                 s.solver_s > 0 ? json(static_cast<double>(s.verified) / (s.solver_s / 3600.0))
-                                : json(nullptr)},
-                {"distinct_optima_per_condition", sum_d[k] / common},
-                {"vendi_solutions_per_condition", sum_v[k] / common}};
-  };
-  const json j = {{"base", side_json(sb, base, 0)},
-                  {"other", side_json(so, other, 1)},
-                  {"conditions_compared", common},
-                  {"dedupe_tol", a.dedupe_tol},
-                  {"other_best_j_worse", worse_j},
-                  {"other_best_j_better", better_j},
-                  {"other_no_optimum_where_base_has_one", lost_all},
-                  {"other_fewer_distinct", fewer},
-                  {"other_more_distinct", more}};
+  const json j = ds::compare_collections(base, other, a.dedupe_tol, a.inputs[0], a.inputs[1]);
   if (!a.json_file.empty()) ds::write_text_atomic(a.json_file, j.dump(2) + "\n");
   if (a.quiet) return 0;
   for (const char* k : {"base", "other"}) {
@@ -479,7 +300,9 @@ int cmd_data_compare(const Args& a) {
   std::printf(
       "over %d common conditions, other vs base: best J worse in %d (no optimum at all "
       "in %d), better in %d; fewer distinct optima in %d, more in %d\n",
-      common, worse_j, lost_all, better_j, fewer, more);
+      j["conditions_compared"].get<int>(), j["other_best_j_worse"].get<int>(),
+      j["other_no_optimum_where_base_has_one"].get<int>(), j["other_best_j_better"].get<int>(),
+      j["other_fewer_distinct"].get<int>(), j["other_more_distinct"].get<int>());
   return 0;
 }
 

@@ -18,11 +18,11 @@
 #include "commands.hpp"
 #include "common.hpp"
 #include "diffusolve/experiment.hpp"
+#include "diffusolve/experiment/svg_plot.hpp"
 #include "diffusolve/files.hpp"
 #include "diffusolve/loader.hpp"
 #include "diffusolve/provenance.hpp"
 #include "progress.hpp"
-#include "svg_plot.hpp"
 
 using dsrun::Args;
 using nlohmann::json;
@@ -56,14 +56,14 @@ int cmd_plot(const Args& a) {
   if (header.is_null())
     throw ds::InvalidInput("--trajectories " + a.trajectories +
                            ": no header line (was it written by dsrun --save-trajectories?)");
-  dsrun::PlotOptions po;
+  ds::PlotOptions po;
   po.condition = a.plot_condition;
   po.max_paths = a.max_paths;
   po.raw = !a.no_raw;
   po.title = "from " + a.trajectories + ", diffusolve " + ds::git_revision();
   std::string svg;
   try {
-    svg = dsrun::render_svg(header, solves, po);
+    svg = ds::render_svg(header, solves, po);
   } catch (const std::exception& e) {
     throw ds::InvalidInput("--trajectories " + a.trajectories + ": " + e.what());
   }
@@ -229,13 +229,12 @@ int cmd_run(const Args& a, const std::string& command_line) {
                              loaded.generator_info.name + ", solver " + loaded.solver_info.name +
                              ", " + std::to_string(a.samples) + " samples over " +
                              std::to_string(settings.conditions.size()) + " conditions, seed " +
-                             std::to_string(a.seed) + ", " + std::to_string(workers) +
-                             " worker(s)";
+                             std::to_string(a.seed) + ", " + std::to_string(workers) + " worker(s)";
   if (!a.quiet) std::fprintf(stderr, "%s\n", header.c_str());
   dsrun::ProgressBar bar("solving", !a.no_progress && !a.quiet);
-  const ds::RunOutcome out = ds::run(
-      loaded, settings,
-      [&](std::size_t done, std::size_t total, int ok) { bar.update(done, total, ok); });
+  const ds::RunOutcome out =
+      ds::run(loaded, settings,
+              [&](std::size_t done, std::size_t total, int ok) { bar.update(done, total, ok); });
   if (!a.json_file.empty()) ds::write_text_atomic(a.json_file, out.summary.dump(2) + "\n");
   if (a.quiet) return 0;
   print_summary(out.result.summary, header);

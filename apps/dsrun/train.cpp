@@ -9,10 +9,10 @@
 #include <sstream>
 
 #include "commands.hpp"
+#include "diffusolve/experiment/svg_chart.hpp"
 #include "diffusolve/files.hpp"
 #include "diffusolve/loader.hpp"
 #include "diffusolve/provenance.hpp"
-#include "svg_chart.hpp"
 
 namespace dsrun {
 namespace {
@@ -37,16 +37,16 @@ void write_loss_svg(const std::string& csv_path, const std::string& svg_path,
       cols[i].push_back(std::strtod(c.c_str(), nullptr));
   }
   if (cols.empty() || cols[0].size() < 1) return;
-  std::vector<ChartSeries> series;
+  std::vector<ds::ChartSeries> series;
   for (int c = 2; c < static_cast<int>(names.size()) && c < static_cast<int>(cols.size()); ++c)
     if (names[c].ends_with("_loss"))  // the loss terms and the validation loss
       series.push_back({names[c], cols[0], cols[c]});
-  ChartOptions o;
+  ds::ChartOptions o;
   o.title = title;
   o.xlabel = "epoch";
   o.ylabel = "loss";
   o.logy = true;
-  ds::write_text_atomic(svg_path, line_chart(series, o));
+  ds::write_text_atomic(svg_path, ds::line_chart(series, o));
 }
 
 }  // namespace

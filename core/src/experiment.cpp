@@ -87,9 +87,9 @@ ExperimentResult run_experiment(const Task& task, Generator& generator, const So
     if (progress) progress(done, plan.jobs.size(), successes);
   });
   const VendiKernel kernel = vendi_kernel(task.lower_bounds(), task.upper_bounds());
-  out.summary = summarise(out.records, req.conditions,
-                          solution_metric(task.lower_bounds(), task.upper_bounds(), req.distinct_tol),
-                          &kernel);
+  out.summary = summarise(
+      out.records, req.conditions,
+      solution_metric(task.lower_bounds(), task.upper_bounds(), req.distinct_tol), &kernel);
   out.summary.wall_time_s =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start).count();
   return out;

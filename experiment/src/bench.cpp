@@ -96,8 +96,8 @@ std::vector<BenchCell> plan_cells(const Sweep& sweep, const std::vector<BenchTas
     if (gen != kOracle) c.key = key_of(c);
     cells.push_back(std::move(c));
   };
-  const bool has_uniform = std::find(sweep.generators.begin(), sweep.generators.end(),
-                                     "uniform") != sweep.generators.end();
+  const bool has_uniform = std::find(sweep.generators.begin(), sweep.generators.end(), "uniform") !=
+                           sweep.generators.end();
   for (const auto& t : tasks) {
     const double limit = sweep.time_limit_for(t.name) >= 0 ? sweep.time_limit_for(t.name)
                                                            : t.task->spec().protocol_time_limit;
@@ -189,8 +189,14 @@ std::string oracle_reference_text(const BenchTask& t, const std::vector<BenchCel
         !main_solver(c))
       continue;
     if (any_uniform && c.generator != "uniform") continue;
+    // In index order: a cell run now holds its records in plan order, one read back in the
+    // order they completed.
+    std::vector<const ExperimentRecord*> ok;
     for (const ExperimentRecord& r : c.records)
-      if (r.success) text += record_json(r).dump() + "\n";
+      if (r.success) ok.push_back(&r);
+    std::sort(ok.begin(), ok.end(),
+              [](const auto* a, const auto* b) { return a->index < b->index; });
+    for (const ExperimentRecord* r : ok) text += record_json(*r).dump() + "\n";
   }
   return text;
 }

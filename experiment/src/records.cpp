@@ -228,7 +228,8 @@ ds::ExperimentRecord record_from_json(const json& j, const std::string& where) {
     for (const auto& [k, v] : d.items()) {
       if (!v.is_null() && !v.is_number())
         throw ds::InvalidInput(where + ": diagnostic '" + k + "' is not a number");
-      r.job.diagnostics[k] = v.is_null() ? std::numeric_limits<double>::quiet_NaN() : v.get<double>();
+      r.job.diagnostics[k] =
+          v.is_null() ? std::numeric_limits<double>::quiet_NaN() : v.get<double>();
     }
   }
   r.y = vector_or_empty(j, "y", where);

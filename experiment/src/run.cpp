@@ -60,7 +60,7 @@ Plugins load_plugins(const PluginChoice& choice) {
   l.task = load_task(choice.task, &l.task_info);
   const TaskSpec& spec = l.task->spec();
   // The task's protocol solver stands in for a solver that was not named.
-  const std::string solver = !choice.solver.empty()           ? choice.solver
+  const std::string solver = !choice.solver.empty()          ? choice.solver
                              : !spec.protocol_solver.empty() ? spec.protocol_solver
                                                              : "ipopt";
   l.solver = load_solver(solver, &l.solver_info);
@@ -107,8 +107,7 @@ void check(const RunSettings& s) {
     throw InvalidInput("--samples " + std::to_string(s.samples) + ": expected at least 1");
   if (s.test_conditions < 0)
     throw InvalidInput("--conditions " + std::to_string(s.test_conditions) + ": expected >= 1");
-  if (s.workers < 0)
-    throw InvalidInput("--jobs " + std::to_string(s.workers) + ": expected >= 1");
+  if (s.workers < 0) throw InvalidInput("--jobs " + std::to_string(s.workers) + ": expected >= 1");
   if (s.time_limit_s && (!(*s.time_limit_s >= 0) || !std::isfinite(*s.time_limit_s)))
     throw InvalidInput("--time-limit: expected a non-negative number of seconds");
   if (!(s.feas_tol > 0)) throw InvalidInput("--feas-tol: expected a positive number");
@@ -140,14 +139,14 @@ RunOutcome run(const Plugins& p, const RunSettings& s, const ProgressFn& progres
   std::optional<RecordWriter> writer;
   if (!s.out_dir.empty()) {
     make_output_dir(s.out_dir);
-    out.records_path = s.out_dir + "/records." +
-                       (s.records_format == RecordFormat::kCsv ? "csv" : "jsonl");
+    out.records_path =
+        s.out_dir + "/records." + (s.records_format == RecordFormat::kCsv ? "csv" : "jsonl");
     writer.emplace(out.records_path, s.records_format);
   }
-  out.result = run_experiment(task, *p.generator, *p.solver, req, progress,
-                              [&](const ExperimentRecord& r) {
-                                if (writer) writer->write(r);
-                              });
+  out.result =
+      run_experiment(task, *p.generator, *p.solver, req, progress, [&](const ExperimentRecord& r) {
+        if (writer) writer->write(r);
+      });
   if (writer) writer->close();
 
   json prov = {

@@ -47,8 +47,7 @@ std::vector<double> matched_ratios(const std::vector<std::uint64_t>& base_seeds,
   if (base_seeds.size() != base.size() || other_seeds.size() != other.size())
     throw InvalidInput("matched_ratios: " + std::to_string(base_seeds.size()) + " seeds for " +
                        std::to_string(base.size()) + " baseline values, " +
-                       std::to_string(other_seeds.size()) + " for " +
-                       std::to_string(other.size()));
+                       std::to_string(other_seeds.size()) + " for " + std::to_string(other.size()));
   std::vector<double> ratios;
   for (std::size_t k = 0; k < other_seeds.size(); ++k)
     for (std::size_t j = 0; j < base_seeds.size(); ++j)
@@ -72,13 +71,13 @@ std::pair<double, double> time_range(const std::vector<const ExperimentRecord*>&
 CutoffCurve cutoff_curve(const std::vector<const ExperimentRecord*>& records, int workers,
                          double t_min, double t_max, int points) {
   if (!(t_min > 0) || !(t_max >= t_min) || !std::isfinite(t_max) || points < 1 || workers < 1)
-    throw InvalidInput("cutoff_curve: expected 0 < t_min <= t_max (finite), points >= 1 and "
-                       "workers >= 1");
+    throw InvalidInput(
+        "cutoff_curve: expected 0 < t_min <= t_max (finite), points >= 1 and "
+        "workers >= 1");
   CutoffCurve c;
   c.best_cutoff_s = kNaN;
   for (int k = 0; k <= points; ++k) {
-    const double T =
-        std::exp(std::log(t_min) + (std::log(t_max) - std::log(t_min)) * k / points);
+    const double T = std::exp(std::log(t_min) + (std::log(t_max) - std::log(t_min)) * k / points);
     double cost = 0;
     int found = 0;
     for (const auto* r : records) {

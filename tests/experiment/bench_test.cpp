@@ -71,8 +71,7 @@ struct Fixture {
     }
     int finished = 0, results = 0;
     ds::run_cells(
-        group, 1, true, 0.0, [&](const ds::PendingCell&) { ++finished; },
-        [&](int) { ++results; });
+        group, 1, true, 0.0, [&](const ds::PendingCell&) { ++finished; }, [&](int) { ++results; });
     EXPECT_EQ(results, finished * 7);
     return finished;
   }
@@ -95,23 +94,22 @@ TEST(BenchCells, PlanCoversEveryCellInRunOrder) {
     EXPECT_EQ(c.samples, 7);
     EXPECT_EQ(c.key.empty(), c.generator == ds::kOracle);
   }
-  EXPECT_EQ(got, (std::vector<std::string>{"toy uniform 1", "toy uniform 2", "toy dm 1",
-                                           "toy dm 2", "toy oracle 1", "toy oracle 2",
-                                           "toy-lbfgs uniform 1", "toy-lbfgs uniform 2"}));
+  EXPECT_EQ(got, (std::vector<std::string>{"toy uniform 1", "toy uniform 2", "toy dm 1", "toy dm 2",
+                                           "toy oracle 1", "toy oracle 2", "toy-lbfgs uniform 1",
+                                           "toy-lbfgs uniform 2"}));
   EXPECT_EQ(keyed, 6);
   EXPECT_EQ(cells.front().dir, "OUT/cells/toy/toy/uniform/seed-1");
   // Without uniform in the sweep there are no baseline cells.
   f.sweep.generators = {"dm"};
-  EXPECT_EQ(ds::plan_cells(f.sweep, {f.task}, "OUT", [](const ds::BenchCell&) { return "k"; })
-                .size(),
-            4u);
+  EXPECT_EQ(
+      ds::plan_cells(f.sweep, {f.task}, "OUT", [](const ds::BenchCell&) { return "k"; }).size(),
+      4u);
 }
 
 TEST(BenchCells, KeysChangeWithWhatTheResultDependsOn) {
   Fixture f;
-  auto cells = ds::plan_cells(f.sweep, {f.task}, f.out, [&](const ds::BenchCell& c) {
-    return f.key_of(c);
-  });
+  auto cells =
+      ds::plan_cells(f.sweep, {f.task}, f.out, [&](const ds::BenchCell& c) { return f.key_of(c); });
   ASSERT_EQ(cells.size(), 2u);
   EXPECT_NE(cells[0].key, cells[1].key);  // another seed
   const std::string before = f.key_of(cells[0]);
@@ -122,15 +120,15 @@ TEST(BenchCells, KeysChangeWithWhatTheResultDependsOn) {
   ds::BenchCell limited = cells[0];
   limited.time_limit = 5.0;
   EXPECT_NE(f.key_of(limited), before);
-  EXPECT_NE(ds::cell_key(ds::cell_key_json(cells[0], f.task, *f.solver, f.solver_info,
-                                           *f.generator, f.generator_info, 1e-6)),
+  EXPECT_NE(ds::cell_key(ds::cell_key_json(cells[0], f.task, *f.solver, f.solver_info, *f.generator,
+                                           f.generator_info, 1e-6)),
             before);  // another verification tolerance
 }
 
 TEST(BenchCells, FinishedCellsResumeAndStaleOnesRunAgain) {
   Fixture f;
-  auto cells = ds::plan_cells(f.sweep, {f.task}, f.out,
-                              [&](const ds::BenchCell& c) { return f.key_of(c); });
+  auto cells =
+      ds::plan_cells(f.sweep, {f.task}, f.out, [&](const ds::BenchCell& c) { return f.key_of(c); });
   EXPECT_EQ(f.run(cells), 2);
   for (const auto& c : cells) {
     EXPECT_TRUE(c.done);
@@ -141,14 +139,17 @@ TEST(BenchCells, FinishedCellsResumeAndStaleOnesRunAgain) {
     EXPECT_TRUE(c.summary.at("provenance").contains("git_revision"));
   }
   // A second run of the same plan runs nothing and reads the same records back.
-  auto again = ds::plan_cells(f.sweep, {f.task}, f.out,
-                              [&](const ds::BenchCell& c) { return f.key_of(c); });
+  auto again =
+      ds::plan_cells(f.sweep, {f.task}, f.out, [&](const ds::BenchCell& c) { return f.key_of(c); });
   EXPECT_EQ(f.run(again), 0);
   ASSERT_EQ(again[0].records.size(), cells[0].records.size());
   for (std::size_t i = 0; i < again[0].records.size(); ++i)
     EXPECT_EQ(ds::record_json(again[0].records[i]).dump(),
               ds::record_json(cells[0].records[i]).dump());
-  // The oracle reference is the same text whether the cells ran now or were read back.
+  // The oracle reference is the same text whether the cells ran now or were read back, and
+  // whatever order the records completed in (read back: the file's order).
+  EXPECT_EQ(ds::oracle_reference_text(f.task, again), ds::oracle_reference_text(f.task, cells));
+  std::reverse(again[0].records.begin(), again[0].records.end());
   EXPECT_EQ(ds::oracle_reference_text(f.task, again), ds::oracle_reference_text(f.task, cells));
   // A changed key, a lost records file or a broken summary: the cell runs again.
   ds::BenchCell stale = again[0];
@@ -163,15 +164,15 @@ TEST(BenchCells, FinishedCellsResumeAndStaleOnesRunAgain) {
   ds::BenchCell broken = again[0];
   broken.done = false;
   EXPECT_FALSE(ds::load_done_cell(broken));
-  auto third = ds::plan_cells(f.sweep, {f.task}, f.out,
-                              [&](const ds::BenchCell& c) { return f.key_of(c); });
+  auto third =
+      ds::plan_cells(f.sweep, {f.task}, f.out, [&](const ds::BenchCell& c) { return f.key_of(c); });
   EXPECT_EQ(f.run(third), 2);
 }
 
 TEST(BenchCells, SkippedCellsResumeAsSkipped) {
   Fixture f;
-  auto cells = ds::plan_cells(f.sweep, {f.task}, f.out,
-                              [&](const ds::BenchCell& c) { return f.key_of(c); });
+  auto cells =
+      ds::plan_cells(f.sweep, {f.task}, f.out, [&](const ds::BenchCell& c) { return f.key_of(c); });
   ds::write_skipped_cell(cells[0], "no reference optimum");
   ds::BenchCell back = cells[0];
   back.done = false;
@@ -184,8 +185,8 @@ TEST(BenchCells, SkippedCellsResumeAsSkipped) {
 TEST(BenchCells, TheOracleReferenceHoldsTheVerifiedUniformOptimaOnly) {
   Fixture f;
   f.sweep.generators = {"uniform", "dm"};
-  auto cells = ds::plan_cells(f.sweep, {f.task}, f.out,
-                              [&](const ds::BenchCell& c) { return f.key_of(c); });
+  auto cells =
+      ds::plan_cells(f.sweep, {f.task}, f.out, [&](const ds::BenchCell& c) { return f.key_of(c); });
   cells.resize(2);  // the uniform cells; the dm cells are not run here
   f.run(cells);
   // The toy solves them all: take two as failed, as a real multi-start would have some.

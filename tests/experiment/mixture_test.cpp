@@ -17,8 +17,8 @@ TEST(Mixture, SpecsAreParsedAndNormalised) {
   EXPECT_EQ(parts[0].first, "uniform");
   EXPECT_DOUBLE_EQ(parts[0].second, 0.25);
   EXPECT_DOUBLE_EQ(parts[1].second, 0.75);
-  for (const char* bad : {"uniform:0", "uniform:-1,dm", "uniform:x", ":1", "uniform,uniform",
-                          "uniform:nan"})
+  for (const char* bad :
+       {"uniform:0", "uniform:-1,dm", "uniform:x", ":1", "uniform,uniform", "uniform:nan"})
     EXPECT_THROW(ds::parse_mixture_spec(bad), ds::InvalidInput) << bad;
 }
 
@@ -29,7 +29,8 @@ TEST(Mixture, EveryGuessHasOneComponentWhateverTheCount) {
     const std::vector<int> alloc = mix.allocation(count);
     EXPECT_EQ(std::accumulate(alloc.begin(), alloc.end(), 0), count) << count;
     std::vector<int> seen(2, 0);
-    for (int row = 0; row < count; ++row) ++seen[static_cast<std::size_t>(mix.component_of(count, row))];
+    for (int row = 0; row < count; ++row)
+      ++seen[static_cast<std::size_t>(mix.component_of(count, row))];
     EXPECT_EQ(seen, alloc) << count;
   }
   EXPECT_EQ(mix.allocation(10), (std::vector<int>{3, 7}));

@@ -90,8 +90,7 @@ TEST(RecordSchema, JsonRoundTripKeepsEveryFieldAndNaN) {
     const nlohmann::json j = ds::record_json(r);
     EXPECT_EQ(j.at("schema").get<int>(), ds::kRecordSchemaVersion);
     // Text and back, as on disk.
-    const ds::ExperimentRecord back =
-        ds::record_from_json(nlohmann::json::parse(j.dump()), "test");
+    const ds::ExperimentRecord back = ds::record_from_json(nlohmann::json::parse(j.dump()), "test");
     expect_same(r, back);
     // Written again, the text is the same byte for byte (the oracle reference's hash depends on
     // it whether its cells ran now or were read back).
@@ -101,11 +100,30 @@ TEST(RecordSchema, JsonRoundTripKeepsEveryFieldAndNaN) {
 
 TEST(RecordSchema, TheKeysUsersScriptAgainstAreAllThere) {
   const nlohmann::json j = ds::record_json(sample_record(1));
-  for (const char* key :
-       {"schema", "index", "condition", "sample", "y", "status", "success", "feasible",
-        "objective", "max_violation", "violation", "raw_violation", "raw_feasible", "iterations",
-        "evaluations", "jacobian_evaluations", "solve_time_s", "sample_time_s", "solver_code",
-        "solver_message", "error", "diagnostics", "x0", "x"})
+  for (const char* key : {"schema",
+                          "index",
+                          "condition",
+                          "sample",
+                          "y",
+                          "status",
+                          "success",
+                          "feasible",
+                          "objective",
+                          "max_violation",
+                          "violation",
+                          "raw_violation",
+                          "raw_feasible",
+                          "iterations",
+                          "evaluations",
+                          "jacobian_evaluations",
+                          "solve_time_s",
+                          "sample_time_s",
+                          "solver_code",
+                          "solver_message",
+                          "error",
+                          "diagnostics",
+                          "x0",
+                          "x"})
     EXPECT_TRUE(j.contains(key)) << key;
   EXPECT_EQ(j.at("status").get<std::string>(), "converged");
 }

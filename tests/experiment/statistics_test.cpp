@@ -45,15 +45,15 @@ TEST(Statistics, MeanAndConfidenceIntervalOverSeeds) {
 }
 
 TEST(Statistics, SpeedupsPairSeedsByTheirNumberNotTheirPosition) {
-  const std::vector<double> r = ds::matched_ratios({1, 2, 3}, {1.0, 2.0, 3.0}, {3, 1, 9}, {1.5, 0.5, 7});
+  const std::vector<double> r =
+      ds::matched_ratios({1, 2, 3}, {1.0, 2.0, 3.0}, {3, 1, 9}, {1.5, 0.5, 7});
   EXPECT_EQ(r, (std::vector<double>{2.0, 2.0}));  // seed 9 has no baseline
   EXPECT_THROW(ds::matched_ratios({1, 2}, {1.0}, {1}, {1.0}), ds::InvalidInput);
 }
 
 TEST(Statistics, CutoffCurveCountsOnlyWhatFinishedByTheCutoff) {
-  const std::vector<ds::ExperimentRecord> recs = {timed(0.5, 0.5, true), timed(1, 1, true),
-                                                  timed(0, 10, false),
-                                                  timed(0, std::nan(""), false)};
+  const std::vector<ds::ExperimentRecord> recs = {
+      timed(0.5, 0.5, true), timed(1, 1, true), timed(0, 10, false), timed(0, std::nan(""), false)};
   std::vector<const ds::ExperimentRecord*> ptr;
   for (const auto& r : recs) ptr.push_back(&r);
   const auto [lo, hi] = ds::time_range(ptr);
@@ -78,7 +78,7 @@ TEST(Statistics, DiverseSolutionsStartFromTheBestAndSkipTheSameSolution) {
   const ds::SolutionMetric same = ds::solution_metric(ds::Vec::Zero(2), ds::Vec::Ones(2));
   const auto pt = [](double a, double b) { return (ds::Vec(2) << a, b).finished(); };
   const std::vector<ds::ExperimentRecord> recs = {
-      timed(0, 1, true, 3.0, pt(0.9, 0.9)),     timed(0, 1, true, 1.0, pt(0.1, 0.1)),
+      timed(0, 1, true, 3.0, pt(0.9, 0.9)), timed(0, 1, true, 1.0, pt(0.1, 0.1)),
       timed(0, 1, true, 1.0, pt(0.10001, 0.1)),  // the same solution as the best
       timed(0, 1, true, 2.0, pt(0.5, 0.5))};
   std::vector<const ds::ExperimentRecord*> ptr;

@@ -68,8 +68,7 @@ struct SolutionMetric {
   bool operator()(const Vec& a, const Vec& b) const;
 };
 /// The metric of a task's variable box. Throws InvalidInput when the sizes differ or tol < 0.
-SolutionMetric solution_metric(const Vec& lower, const Vec& upper,
-                               double tol = kSameSolutionTol);
+SolutionMetric solution_metric(const Vec& lower, const Vec& upper, double tol = kSameSolutionTol);
 
 /// Indices of the rows of `points` kept when every row that is the same solution as an earlier
 /// kept row is dropped (the first of each group is kept; order preserved).

@@ -55,7 +55,8 @@ class Perturbed final : public ds::Generator {
     optima_.clear();
     std::vector<ds::ExperimentRecord> records;
     try {
-      records = ds::read_records(path);  // the one record schema (diffusolve/experiment/records.hpp)
+      records =
+          ds::read_records(path);  // the one record schema (diffusolve/experiment/records.hpp)
     } catch (const ds::InvalidInput& e) {
       throw ds::InvalidInput(std::string("generator 'perturbed': ") + e.what());
     }

@@ -88,8 +88,8 @@ void write_skipped_cell(BenchCell& c, const std::string& why);
 
 /// The oracle's reference optima of a task: the verified records of its uniform cells on the
 /// task's own solvers (every cell of the task when the sweep has no uniform row), one JSON line
-/// each. Written by the one record writer, so cells read back give the same text as cells run
-/// now (and the oracle cells' keys do not depend on which).
+/// each, cell by cell in record-index order. Written by the one record writer, so cells read
+/// back give the same text as cells run now (and the oracle cells' keys do not depend on which).
 std::string oracle_reference_text(const BenchTask& t, const std::vector<BenchCell>& cells);
 
 /// Guesses of an oracle cell: as many per covered condition as the other cells gave it when

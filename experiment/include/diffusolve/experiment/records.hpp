@@ -1,5 +1,5 @@
 // diffusolve/experiment/records.hpp — the record schema: one reader and one writer for what an
-// experiment leaves on disk, used by `dsrun run`, `dsrun collect`, `dsrun bench` and the
+// experiment leaves on disk, used by `dsrun run`, `dsrun bench`, the library's programs and the
 // `perturbed` generator.
 //
 // A records file (records.jsonl) holds one JSON object per line, one per solve:
@@ -18,7 +18,8 @@
 // Example:
 //   ds::RecordWriter out("run/records.jsonl");           // truncates; RecordFormat::kCsv too
 //   ds::ExperimentResult res = ds::run_experiment(task, gen, solver, req, nullptr,
-//                                                 [&](const ds::ExperimentRecord& r) { out.write(r); });
+//                                                 [&](const ds::ExperimentRecord& r) {
+//                                                 out.write(r); });
 //   for (const ds::ExperimentRecord& r : ds::read_records("run/records.jsonl"))
 //     if (r.success) use(r.y, r.job.result.x);
 #pragma once
@@ -80,8 +81,8 @@ class RecordWriter {
 };
 
 // ---- JSON of the core types (the keys of summary.json and the cells' keys)
-nlohmann::json stats_json(const Stats& s);  ///< count, mean, std, q25, median, q75, min, max
-nlohmann::json vec_json(const Vec& v);      ///< an array of numbers (NaN as null)
+nlohmann::json stats_json(const Stats& s);        ///< count, mean, std, q25, median, q75, min, max
+nlohmann::json vec_json(const Vec& v);            ///< an array of numbers (NaN as null)
 nlohmann::json options_json(const OptionSet& o);  ///< NAME -> VALUE of every option
 nlohmann::json machine_json();  ///< hostname, cpu, cores, memory_gib, os of this machine
 

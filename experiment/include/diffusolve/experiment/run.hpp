@@ -70,16 +70,16 @@ struct RunSettings {
   std::uint64_t seed = 1;
   /// The conditions; empty: `test_conditions` of the task's protocol test conditions.
   std::vector<Vec> conditions;
-  int test_conditions = 0;      ///< with `conditions` empty: how many (0: the task's protocol)
+  int test_conditions = 0;  ///< with `conditions` empty: how many (0: the task's protocol)
   /// Per-solve time limit (s; 0: none); unset: the task's protocol limit.
   std::optional<double> time_limit_s;
   /// A worker whose solve runs longer is killed (s; 0: never); unset: default_hard_timeout.
   std::optional<double> hard_timeout_s;
-  double feas_tol = 1e-5;       ///< verification: the largest constraint violation accepted
-  int workers = 0;              ///< worker processes; 0: every core
-  bool in_process = false;      ///< solve in this process (debugging; no crash isolation)
-  bool solve = true;            ///< false: only verify the raw guesses (the paper's Table 3)
-  std::string out_dir;          ///< created if missing; empty: no files
+  double feas_tol = 1e-5;   ///< verification: the largest constraint violation accepted
+  int workers = 0;          ///< worker processes; 0: every core
+  bool in_process = false;  ///< solve in this process (debugging; no crash isolation)
+  bool solve = true;        ///< false: only verify the raw guesses (the paper's Table 3)
+  std::string out_dir;      ///< created if missing; empty: no files
   RecordFormat records_format = RecordFormat::kJsonl;
   bool save_trajectories = false;  ///< also DIR/trajectories.jsonl (needs out_dir)
   std::string command_line;        ///< recorded in the provenance

@@ -1,6 +1,6 @@
-// diffusolve/experiment/sweep.hpp — benchmark sweeps (`dsrun bench`): the axes (tasks x solvers x generators x seeds), the number
-// of guesses per cell, time limits and plugin options, read from a sweep file (TOML or JSON) and
-// overridden by flags.
+// diffusolve/experiment/sweep.hpp — benchmark sweeps (`dsrun bench`): the axes (tasks x solvers x
+// generators x seeds), the number of guesses per cell, time limits and plugin options, read from a
+// sweep file (TOML or JSON) and overridden by flags.
 //
 // A sweep file (JSON; the same keys in TOML):
 //   {

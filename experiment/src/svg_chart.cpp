@@ -1,4 +1,4 @@
-#include "svg_chart.hpp"
+#include "diffusolve/experiment/svg_chart.hpp"
 
 #include <algorithm>
 #include <cmath>
@@ -6,7 +6,7 @@
 #include <limits>
 #include <sstream>
 
-namespace dsrun {
+namespace ds {
 
 namespace {
 
@@ -163,4 +163,4 @@ std::string line_chart(const std::vector<ChartSeries>& series, const ChartOption
   return s.str();
 }
 
-}  // namespace dsrun
+}  // namespace ds

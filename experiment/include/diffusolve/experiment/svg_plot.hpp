@@ -4,7 +4,7 @@
 #include <nlohmann/json.hpp>
 #include <string>
 
-namespace dsrun {
+namespace ds {
 
 struct PlotOptions {
   int condition = 0;     ///< which condition's solves to draw
@@ -21,4 +21,4 @@ struct PlotOptions {
 std::string render_svg(const nlohmann::json& header, const std::vector<nlohmann::json>& solves,
                        const PlotOptions& options);
 
-}  // namespace dsrun
+}  // namespace ds

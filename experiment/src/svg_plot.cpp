@@ -1,6 +1,6 @@
-#include "svg_plot.hpp"
+#include "diffusolve/experiment/svg_plot.hpp"
 
-#include "svg_chart.hpp"
+#include "diffusolve/experiment/svg_chart.hpp"
 
 #include <algorithm>
 #include <array>
@@ -9,7 +9,7 @@
 #include <sstream>
 #include <stdexcept>
 
-namespace dsrun {
+namespace ds {
 namespace {
 
 using nlohmann::json;
@@ -283,4 +283,4 @@ std::string render_svg(const json& header, const std::vector<json>& solves,
   return os.str();
 }
 
-}  // namespace dsrun
+}  // namespace ds

@@ -2,16 +2,16 @@
 // loss curves). No dependencies beyond the STL.
 //
 // Example:
-//   dsrun::ChartSeries s{"uniform", {0.1, 0.2, 0.4}, {3, 5, 2}};
-//   dsrun::ChartOptions o;
+//   ds::ChartSeries s{"uniform", {0.1, 0.2, 0.4}, {3, 5, 2}};
+//   ds::ChartOptions o;
 //   o.title = "time to solution";  o.xlabel = "s";  o.logx = true;
-//   std::string svg = dsrun::line_chart({s}, o);
+//   std::string svg = ds::line_chart({s}, o);
 #pragma once
 
 #include <string>
 #include <vector>
 
-namespace dsrun {
+namespace ds {
 
 struct ChartSeries {
   std::string label;
@@ -39,4 +39,4 @@ std::string chart_colour(int i);
 /// Renders the series; points that are not finite (or <= 0 on a log axis) are left out.
 std::string line_chart(const std::vector<ChartSeries>& series, const ChartOptions& options);
 
-}  // namespace dsrun
+}  // namespace ds

@@ -2,8 +2,6 @@
 // over seeds, the paper's numbers side by side, and the figures (SVG): time-to-solution
 // histograms (paper Fig. 4), raw samples vs refined solutions (Fig. 3), four diverse solutions
 // (Fig. 5) and the cut-off-time curve.
-#include <sys/stat.h>
-
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
@@ -14,18 +12,19 @@
 #include <set>
 #include <sstream>
 
-#include "bench.hpp"
-#include "common.hpp"
+#include "diffusolve/experiment/report.hpp"
+
+#include "diffusolve/experiment/records.hpp"
+#include "diffusolve/experiment/statistics.hpp"
+#include "diffusolve/experiment/svg_chart.hpp"
+#include "diffusolve/experiment/svg_plot.hpp"
 #include "diffusolve/files.hpp"
 #include "diffusolve/loader.hpp"
-#include "diffusolve/experiment/statistics.hpp"
 #include "diffusolve/metrics.hpp"
-#include "svg_chart.hpp"
-#include "svg_plot.hpp"
 
 using nlohmann::json;
 
-namespace dsrun {
+namespace ds {
 
 namespace {
 
@@ -618,7 +617,8 @@ void write_report(const ReportInput& in) {
         // second of wall time with the sweep's workers = workers * found(T) / sum min(t, T).
         std::vector<const ds::ExperimentRecord*> all;
         for (const auto& r : rows)
-          if (r.task == t.name && r.solver == s) all.insert(all.end(), r.records.begin(), r.records.end());
+          if (r.task == t.name && r.solver == s)
+            all.insert(all.end(), r.records.begin(), r.records.end());
         const auto [tmin, tmax] = ds::time_range(all);
         mi = 0;
         for (const auto& r : rows) {
@@ -809,4 +809,4 @@ void write_report(const ReportInput& in) {
   ds::write_text_atomic(out + "/report.json", report.dump(2) + "\n");
 }
 
-}  // namespace dsrun
+}  // namespace ds

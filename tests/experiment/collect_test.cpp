@@ -1,0 +1,135 @@
+// Collections (diffusolve/experiment/collect.hpp): resume after a stop, shards, refusals. On the
+// test plugins toy + solver_toy, solved in process.
+#include <gtest/gtest.h>
+#include <unistd.h>
+
+#include <atomic>
+#include <filesystem>
+#include <map>
+#include <string>
+
+#include "diffusolve/experiment/collect.hpp"
+#include "diffusolve/provenance.hpp"
+#include "test_support.hpp"
+
+namespace {
+
+struct Fixture {
+  ds::Plugins plugins;
+  ds::CollectSettings settings;
+  std::string dir;
+
+  Fixture() {
+    ds::PluginChoice c;
+    c.task = ds::test::test_plugin_path("libtoy.so");
+    c.solver = ds::test::test_plugin_path("libsolver_toy.so");
+    plugins = ds::load_plugins(c);
+    dir = ::testing::TempDir() + "/ds_collect_test_" + std::to_string(::getpid()) + "_" +
+          ::testing::UnitTest::GetInstance()->current_test_info()->name();
+    std::filesystem::remove_all(dir);
+    std::filesystem::create_directories(dir);
+    settings.conditions = ds::sampled_conditions(*plugins.task, 3, 3);
+    settings.guesses = 4;
+    settings.seed = 3;
+    settings.in_process = true;
+    settings.out = dir + "/toy.h5";
+  }
+  ~Fixture() { std::filesystem::remove_all(dir); }
+};
+
+/// job -> (verified, x0 of the solve's final x) of a dataset file.
+std::map<std::uint64_t, std::pair<bool, double>> attempts_of(const std::string& path) {
+  std::map<std::uint64_t, std::pair<bool, double>> out;
+  for (const auto& a : ds::read_dataset(path).attempts) out[a.job] = {a.verified, a.x[0]};
+  return out;
+}
+
+TEST(Collect, ARunStoppedHalfwayContinuesToTheSameFile) {
+  Fixture whole;
+  const ds::CollectReport all = ds::collect(whole.plugins, whole.settings);
+  EXPECT_TRUE(all.complete);
+  EXPECT_EQ(all.new_attempts, 12u);
+  EXPECT_EQ(all.attempts, 12u);
+  EXPECT_FALSE(std::filesystem::exists(whole.settings.out + ".journal"));
+
+  Fixture f;
+  std::atomic<bool> stop{false};
+  f.settings.stop = &stop;
+  const ds::CollectReport first =
+      ds::collect(f.plugins, f.settings, [&](std::size_t done, std::size_t, int) {
+        if (done == 5) stop.store(true);
+      });
+  EXPECT_TRUE(first.interrupted);
+  EXPECT_FALSE(first.complete);
+  EXPECT_GE(first.new_attempts, 5u);
+  EXPECT_LT(first.new_attempts, 12u);
+  stop.store(false);
+  std::size_t started_with = 0;
+  const ds::CollectReport second =
+      ds::collect(f.plugins, f.settings, nullptr,
+                  [&](const ds::CollectReport& r) { started_with = r.recovered; });
+  EXPECT_EQ(started_with, first.new_attempts);
+  EXPECT_TRUE(second.complete);
+  EXPECT_EQ(second.new_attempts, 12u - first.new_attempts);
+  EXPECT_EQ(attempts_of(f.settings.out), attempts_of(whole.settings.out));
+
+  // A rerun of a complete collection solves nothing and leaves the file as it is.
+  const std::string sha = ds::sha256_file(f.settings.out);
+  const ds::CollectReport third = ds::collect(f.plugins, f.settings);
+  EXPECT_EQ(third.new_attempts, 0u);
+  EXPECT_EQ(third.recovered, 12u);
+  EXPECT_EQ(ds::sha256_file(f.settings.out), sha);
+}
+
+TEST(Collect, ShardsSplitTheJobsAndMergeToTheWholeRun) {
+  Fixture whole;
+  ds::collect(whole.plugins, whole.settings);
+  Fixture f;
+  std::map<std::uint64_t, std::pair<bool, double>> merged;
+  for (int i = 0; i < 2; ++i) {
+    ds::CollectSettings s = f.settings;
+    s.shard = {i, 2};
+    s.out = f.dir + "/shard" + std::to_string(i) + ".h5";
+    const ds::CollectReport r = ds::collect(f.plugins, s);
+    EXPECT_EQ(r.share_jobs, 6u);
+    EXPECT_TRUE(r.complete);
+    for (const auto& [job, v] : attempts_of(s.out)) {
+      EXPECT_EQ(static_cast<int>(job % 2), i);
+      merged[job] = v;
+    }
+  }
+  EXPECT_EQ(merged, attempts_of(whole.settings.out));
+}
+
+TEST(Collect, AnotherCollectionOnTheSameFileIsRefused) {
+  Fixture f;
+  ds::collect(f.plugins, f.settings);
+  ds::CollectSettings other = f.settings;
+  other.seed = 4;
+  try {
+    ds::collect(f.plugins, other);
+    FAIL() << "another collection was appended";
+  } catch (const ds::InvalidInput& e) {
+    EXPECT_NE(std::string(e.what()).find("holds a different collection"), std::string::npos)
+        << e.what();
+  }
+  other = f.settings;
+  other.guesses = 0;
+  EXPECT_THROW(ds::check(other), ds::InvalidInput);
+  EXPECT_THROW(ds::parse_shard("2/2"), ds::InvalidInput);
+  EXPECT_THROW(ds::parse_shard("1"), ds::InvalidInput);
+  EXPECT_EQ(ds::parse_shard("1/4").index, 1);
+  EXPECT_EQ(ds::parse_shard("").count, 1);
+}
+
+TEST(Collect, SampledConditionsAreAFunctionOfTheSeed) {
+  Fixture f;
+  const auto a = ds::sampled_conditions(*f.plugins.task, 7, 4);
+  const auto b = ds::sampled_conditions(*f.plugins.task, 7, 4);
+  const auto c = ds::sampled_conditions(*f.plugins.task, 8, 4);
+  ASSERT_EQ(a.size(), 4u);
+  for (std::size_t i = 0; i < a.size(); ++i) EXPECT_EQ(a[i], b[i]);
+  EXPECT_NE(a[0], c[0]);
+}
+
+}  // namespace
