@@ -30,6 +30,9 @@ using nlohmann::json;
 
 namespace dsrun {
 
+using ds::BenchCell;
+using ds::BenchTask;
+
 namespace {
 
 /// Flags override the sweep file (or the shipped default sweep).

@@ -82,8 +82,6 @@ ds::RunSettings run_settings(const Args& a);
 
 // The experiment library's names used unqualified here.
 using ds::BaselineSolver;
-using ds::BenchCell;
-using ds::BenchTask;
 using ds::is_mixture_spec;
 using ds::kOracle;
 using ds::load_sweep;
