@@ -4,7 +4,7 @@ add_library(ds_dataset SHARED src/dataset.cpp src/guess_file.cpp src/journal.cpp
   src/seal.cpp)
 add_library(diffusolve::dataset ALIAS ds_dataset)
 set_target_properties(ds_dataset PROPERTIES EXPORT_NAME dataset VERSION ${PROJECT_VERSION}
-  SOVERSION ${PROJECT_VERSION_MAJOR})
+  SOVERSION ${PROJECT_VERSION_MAJOR} INSTALL_RPATH "$ORIGIN")
 target_include_directories(ds_dataset PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
   $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)

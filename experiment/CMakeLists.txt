@@ -8,8 +8,10 @@ add_library(ds_experiment SHARED src/records.cpp src/run.cpp src/bench.cpp src/c
   src/sweep.cpp src/mixture.cpp src/statistics.cpp src/report.cpp src/svg_chart.cpp src/svg_plot.cpp
   src/datasets.cpp)
 add_library(diffusolve::experiment ALIAS ds_experiment)
+# INSTALL_RPATH: its own dependencies (libds_dataset, libds_core) sit beside it in lib/; a
+# program's RUNPATH does not reach the libraries its libraries need.
 set_target_properties(ds_experiment PROPERTIES EXPORT_NAME experiment VERSION ${PROJECT_VERSION}
-  SOVERSION ${PROJECT_VERSION_MAJOR})
+  SOVERSION ${PROJECT_VERSION_MAJOR} INSTALL_RPATH "$ORIGIN")
 target_include_directories(ds_experiment PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
   $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)

@@ -19,13 +19,13 @@ struct Fixture {
   ds::CollectSettings settings;
   std::string dir;
 
-  Fixture() {
+  explicit Fixture(const std::string& name = "a") {
     ds::PluginChoice c;
     c.task = ds::test::test_plugin_path("libtoy.so");
     c.solver = ds::test::test_plugin_path("libsolver_toy.so");
     plugins = ds::load_plugins(c);
     dir = ::testing::TempDir() + "/ds_collect_test_" + std::to_string(::getpid()) + "_" +
-          ::testing::UnitTest::GetInstance()->current_test_info()->name();
+          ::testing::UnitTest::GetInstance()->current_test_info()->name() + "_" + name;
     std::filesystem::remove_all(dir);
     std::filesystem::create_directories(dir);
     settings.conditions = ds::sampled_conditions(*plugins.task, 3, 3);
@@ -45,7 +45,7 @@ std::map<std::uint64_t, std::pair<bool, double>> attempts_of(const std::string& 
 }
 
 TEST(Collect, ARunStoppedHalfwayContinuesToTheSameFile) {
-  Fixture whole;
+  Fixture whole("whole");
   const ds::CollectReport all = ds::collect(whole.plugins, whole.settings);
   EXPECT_TRUE(all.complete);
   EXPECT_EQ(all.new_attempts, 12u);
@@ -82,7 +82,7 @@ TEST(Collect, ARunStoppedHalfwayContinuesToTheSameFile) {
 }
 
 TEST(Collect, ShardsSplitTheJobsAndMergeToTheWholeRun) {
-  Fixture whole;
+  Fixture whole("whole");
   ds::collect(whole.plugins, whole.settings);
   Fixture f;
   std::map<std::uint64_t, std::pair<bool, double>> merged;

@@ -1,7 +1,7 @@
 // libFuzzer target: sweep files (TOML and JSON) through the experiment library's sweep parser.
+#include "diffusolve/experiment/sweep.hpp"
 #include "diffusolve/types.hpp"
 #include "fuzz_input.hpp"
-#include "diffusolve/experiment/sweep.hpp"
 
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
   const std::string text(reinterpret_cast<const char*>(data), size);
