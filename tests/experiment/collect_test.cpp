@@ -9,6 +9,7 @@
 #include <string>
 
 #include "diffusolve/experiment/collect.hpp"
+#include "diffusolve/journal.hpp"
 #include "diffusolve/provenance.hpp"
 #include "test_support.hpp"
 
@@ -79,6 +80,27 @@ TEST(Collect, ARunStoppedHalfwayContinuesToTheSameFile) {
   EXPECT_EQ(third.new_attempts, 0u);
   EXPECT_EQ(third.recovered, 12u);
   EXPECT_EQ(ds::sha256_file(f.settings.out), sha);
+}
+
+TEST(Collect, AttemptsOnlyInTheJournalAreAdopted) {
+  // A run killed before its checkpoint leaves its attempts in FILE.journal only.
+  Fixture whole("whole");
+  const ds::CollectReport all = ds::collect(whole.plugins, whole.settings);
+  const ds::Dataset done = ds::read_dataset(whole.settings.out);
+  Fixture f;
+  {
+    std::vector<ds::Attempt> none;
+    ds::AttemptJournal journal(f.settings.out + ".journal", all.key,
+                               f.plugins.task->num_variables(), &none);
+    for (std::size_t i = 0; i < 5; ++i) journal.append(done.attempts[i]);
+    journal.sync();
+  }
+  const ds::CollectReport r = ds::collect(f.plugins, f.settings);
+  EXPECT_EQ(r.recovered, 5u);
+  EXPECT_EQ(r.new_attempts, 7u);
+  EXPECT_TRUE(r.complete);
+  EXPECT_EQ(attempts_of(f.settings.out), attempts_of(whole.settings.out));
+  EXPECT_FALSE(std::filesystem::exists(f.settings.out + ".journal"));
 }
 
 TEST(Collect, ShardsSplitTheJobsAndMergeToTheWholeRun) {
