@@ -1,6 +1,9 @@
 #include "diffusolve/experiment/collect.hpp"
 
+#include <signal.h>
 #include <unistd.h>
+
+#include <cerrno>
 
 #include <algorithm>
 #include <chrono>
@@ -58,6 +61,27 @@ std::vector<std::string> rank_files(const std::string& out, bool journals) {
   }
   std::sort(found.begin(), found.end());
   return found;
+}
+
+/// Removes FILE.tmp-<pid> and FILE.rank*.tmp-<pid> left by writers that were killed mid-write
+/// (SIGKILL during a checkpoint): their process is gone, nothing reads them.
+void remove_orphaned_temporaries(const std::string& out) {
+  namespace fs = std::filesystem;
+  const fs::path p(out);
+  const fs::path dir = p.has_parent_path() ? p.parent_path() : fs::path(".");
+  const std::string prefix = p.filename().string();
+  std::error_code ec;
+  std::vector<fs::path> orphans;
+  for (const auto& e : fs::directory_iterator(dir, ec)) {
+    const std::string name = e.path().filename().string();
+    const auto tmp = name.rfind(".tmp-");
+    if (name.rfind(prefix, 0) != 0 || tmp == std::string::npos) continue;
+    const std::string pid = name.substr(tmp + 5);
+    if (pid.empty() || pid.find_first_not_of("0123456789") != std::string::npos) continue;
+    if (::kill(static_cast<pid_t>(std::stol(pid)), 0) != 0 && errno == ESRCH)
+      orphans.push_back(e.path());
+  }
+  for (const auto& f : orphans) fs::remove(f, ec);
 }
 
 std::string rank_file(const std::string& out, int rank, int ranks) {
@@ -209,6 +233,7 @@ class Collection {
       state_.attempts.push_back(std::move(at));
       ++r_.recovered;
     };
+    remove_orphaned_temporaries(s_.out);
     std::vector<std::string> sources{s_.out};
     if (r_.out_file != s_.out) sources.push_back(r_.out_file);
     stale_ = rank_files(s_.out, false);

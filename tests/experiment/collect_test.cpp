@@ -5,6 +5,7 @@
 
 #include <atomic>
 #include <filesystem>
+#include <fstream>
 #include <map>
 #include <string>
 
@@ -95,7 +96,14 @@ TEST(Collect, AttemptsOnlyInTheJournalAreAdopted) {
     for (std::size_t i = 0; i < 5; ++i) journal.append(done.attempts[i]);
     journal.sync();
   }
+  // A checkpoint cut short by SIGKILL leaves its temporary file: removed when its writer is gone.
+  std::ofstream(f.settings.out + ".rank0-of-2.tmp-999999999") << "partial";
+  const std::string live = f.settings.out + ".tmp-" + std::to_string(::getpid());
+  std::ofstream(live) << "being written";
   const ds::CollectReport r = ds::collect(f.plugins, f.settings);
+  EXPECT_FALSE(std::filesystem::exists(f.settings.out + ".rank0-of-2.tmp-999999999"));
+  EXPECT_TRUE(std::filesystem::exists(live));  // its writer (this process) is alive
+  std::filesystem::remove(live);
   EXPECT_EQ(r.recovered, 5u);
   EXPECT_EQ(r.new_attempts, 7u);
   EXPECT_TRUE(r.complete);
