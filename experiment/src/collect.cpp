@@ -10,6 +10,7 @@
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
+#include <fstream>
 #include <limits>
 #include <set>
 #include <unordered_set>
@@ -63,6 +64,17 @@ std::vector<std::string> rank_files(const std::string& out, bool journals) {
   return found;
 }
 
+/// False when no process `pid` runs: none exists, or it is a zombie (killed, not yet reaped).
+bool process_running(long pid) {
+  if (::kill(static_cast<pid_t>(pid), 0) != 0 && errno == ESRCH) return false;
+  std::ifstream stat("/proc/" + std::to_string(pid) + "/stat");
+  std::string line;
+  if (!std::getline(stat, line)) return true;  // no /proc: trust kill()
+  const auto paren = line.rfind(')');          // "pid (comm) S ...": the state follows the name
+  return paren == std::string::npos || paren + 2 >= line.size() ||
+         (line[paren + 2] != 'Z' && line[paren + 2] != 'X');
+}
+
 /// Removes FILE.tmp-<pid> and FILE.rank*.tmp-<pid> left by writers that were killed mid-write
 /// (SIGKILL during a checkpoint): their process is gone, nothing reads them.
 void remove_orphaned_temporaries(const std::string& out) {
@@ -78,8 +90,7 @@ void remove_orphaned_temporaries(const std::string& out) {
     if (name.rfind(prefix, 0) != 0 || tmp == std::string::npos) continue;
     const std::string pid = name.substr(tmp + 5);
     if (pid.empty() || pid.find_first_not_of("0123456789") != std::string::npos) continue;
-    if (::kill(static_cast<pid_t>(std::stol(pid)), 0) != 0 && errno == ESRCH)
-      orphans.push_back(e.path());
+    if (!process_running(std::stol(pid))) orphans.push_back(e.path());
   }
   for (const auto& f : orphans) fs::remove(f, ec);
 }

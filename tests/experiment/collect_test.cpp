@@ -98,7 +98,7 @@ TEST(Collect, AttemptsOnlyInTheJournalAreAdopted) {
   }
   // A checkpoint cut short by SIGKILL leaves its temporary file: removed when its writer is gone.
   std::ofstream(f.settings.out + ".rank0-of-2.tmp-999999999") << "partial";
-  const std::string live = f.settings.out + ".tmp-" + std::to_string(::getpid());
+  const std::string live = f.settings.out + ".rank1-of-2.tmp-" + std::to_string(::getpid());
   std::ofstream(live) << "being written";
   const ds::CollectReport r = ds::collect(f.plugins, f.settings);
   EXPECT_FALSE(std::filesystem::exists(f.settings.out + ".rank0-of-2.tmp-999999999"));
