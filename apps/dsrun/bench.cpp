@@ -36,11 +36,11 @@ using ds::BenchTask;
 namespace {
 
 /// Flags override the sweep file (or the shipped default sweep).
-Sweep resolve_sweep(const Args& a) {
+Sweep resolve_sweep(const BenchArgs& a) {
   Sweep s = load_sweep(a.sweep.empty() ? "default" : a.sweep);
-  if (!a.bench_tasks.empty()) s.tasks = a.bench_tasks;
-  if (!a.bench_generators.empty()) s.generators = a.bench_generators;
-  if (!a.bench_solvers.empty()) s.solvers = a.bench_solvers;
+  if (!a.tasks.empty()) s.tasks = a.tasks;
+  if (!a.generators.empty()) s.generators = a.generators;
+  if (!a.solvers.empty()) s.solvers = a.solvers;
   if (a.has_samples) {
     if (a.samples < 1)
       throw ds::InvalidInput("--samples " + std::to_string(a.samples) +
@@ -49,9 +49,9 @@ Sweep resolve_sweep(const Args& a) {
     s.task_samples.clear();
   }
   if (a.has_seeds) {
-    if (a.bench_seeds < 1 || a.bench_seeds > 1000)
-      throw ds::InvalidInput("--seeds " + std::to_string(a.bench_seeds) + ": expected 1 .. 1000");
-    s.seeds = a.bench_seeds;
+    if (a.seeds < 1 || a.seeds > 1000)
+      throw ds::InvalidInput("--seeds " + std::to_string(a.seeds) + ": expected 1 .. 1000");
+    s.seeds = a.seeds;
   }
   if (a.has_seed) s.first_seed = a.seed;
   if (a.has_time_limit) {
@@ -137,7 +137,7 @@ std::string fmt_seconds(double s) {
 
 }  // namespace
 
-int cmd_bench(const Args& a, const std::string& command_line) {
+int cmd_bench(const BenchArgs& a, const std::string& command_line) {
   const auto t_start = std::chrono::steady_clock::now();
   check_run_flags(a);
   Sweep sweep = resolve_sweep(a);

@@ -44,7 +44,7 @@ struct MpiGuard {
 };
 
 /// The collection's conditions: exactly one of --conditions N, --condition Y..., --grid.
-std::vector<ds::Vec> collection_conditions(const Args& a, const ds::Task& task) {
+std::vector<ds::Vec> collection_conditions(const CollectArgs& a, const ds::Task& task) {
   const int modes = (a.conditions > 0) + (!a.condition.empty()) + (a.grid ? 1 : 0);
   if (a.conditions < 0)
     throw ds::InvalidInput("--conditions " + std::to_string(a.conditions) + ": expected >= 1");
@@ -99,7 +99,7 @@ void print_report(const ds::CollectReport& r, const Mpi& mpi, const MixtureGener
 
 }  // namespace
 
-int cmd_collect(const Args& a, const std::string& command_line) {
+int cmd_collect(const CollectArgs& a, const std::string& command_line) {
   if (a.task.empty()) throw ds::InvalidInput("dsrun collect needs --task (a path or a name)");
   check_run_flags(a);
   ds::CollectSettings s;

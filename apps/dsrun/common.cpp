@@ -4,7 +4,7 @@
 
 namespace dsrun {
 
-ds::PluginChoice plugin_choice(const Args& a) {
+ds::PluginChoice plugin_choice(const CommonArgs& a) {
   ds::PluginChoice c;
   c.task = a.task;
   c.solver = a.has_solver ? a.solver : "";  // not given: the task's protocol solver
@@ -17,14 +17,14 @@ ds::PluginChoice plugin_choice(const Args& a) {
   return c;
 }
 
-Loaded load_plugins(const Args& a) {
+Loaded load_plugins(const CommonArgs& a) {
   Loaded l;
   static_cast<ds::Plugins&>(l) = ds::load_plugins(plugin_choice(a));
   l.time_limit = a.has_time_limit ? a.time_limit : l.task->spec().protocol_time_limit;
   return l;
 }
 
-ds::RunSettings run_settings(const Args& a) {
+ds::RunSettings run_settings(const CommonArgs& a) {
   ds::RunSettings s;
   s.samples = a.samples;
   s.seed = a.seed;
@@ -40,7 +40,7 @@ ds::RunSettings run_settings(const Args& a) {
   return s;
 }
 
-void check_run_flags(const Args& a) {
+void check_run_flags(const CommonArgs& a) {
   ds::RunSettings s = run_settings(a);
   s.samples = std::max(s.samples, 1);  // --samples means other things to collect and bench
   s.test_conditions = std::max(s.test_conditions, 0);
@@ -48,7 +48,7 @@ void check_run_flags(const Args& a) {
   ds::check(s);
 }
 
-double hard_timeout(const Args& a, double time_limit) {
+double hard_timeout(const CommonArgs& a, double time_limit) {
   return a.hard_timeout >= 0 ? a.hard_timeout : ds::default_hard_timeout(time_limit);
 }
 

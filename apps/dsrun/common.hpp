@@ -20,7 +20,9 @@
 
 namespace dsrun {
 
-struct Args {
+/// The flags every command takes, before or after the subcommand's name (dsrun --task T collect
+/// ... and dsrun collect --task T ... are the same). `dsrun run` takes these alone.
+struct CommonArgs {
   std::string task, solver = "ipopt", generator = "uniform";
   int samples = 600;
   std::uint64_t seed = 1;
@@ -32,37 +34,55 @@ struct Args {
   std::string out, json_file, records_format = "jsonl";
   std::vector<std::string> solver_opts, task_opts, generator_opts;
   double time_limit = 0.0;
-  bool has_solver = false, has_time_limit = false;  // given on the command line
   double hard_timeout = -1.0;
   double feas_tol = 1e-5;
   bool no_progress = false;
   bool quiet = false;
   bool save_trajectories = false;
-  std::string data;  // --data FILE: dataset for generators that read one (optimal-uniform)
-  // dsrun plot
+  std::string data;   // --data FILE: dataset for generators that read one (optimal-uniform)
+  std::string model;  // --model FILE: model of a learned generator
+  // Given on the command line (the defaults above differ from "not given" for these):
+  bool has_solver = false, has_time_limit = false, has_samples = false, has_seed = false;
+};
+using RunArgs = CommonArgs;
+
+/// dsrun plot
+struct PlotArgs : CommonArgs {
   std::string trajectories, svg;
   int plot_condition = 0, max_paths = 8;
   bool no_raw = false;
-  // dsrun collect
+};
+
+/// dsrun collect
+struct CollectArgs : CommonArgs {
   int guesses = 100;
   bool grid = false;
   std::string shard;
   double checkpoint_s = 60.0;
-  // dsrun data
+};
+
+/// dsrun data info | merge | filter | compare | seal
+struct DataArgs : CommonArgs {
   std::vector<std::string> inputs;
   bool concat = false;
   double max_objective = 0.0;
   bool has_max_objective = false, all_attempts = false, no_dedupe = false, float32 = false;
   double dedupe_tol = ds::kSameSolutionTol;  // "the same solution" (diffusolve/metrics.hpp)
   int bins = 20;
-  // dsrun bench
+};
+
+/// dsrun bench
+struct BenchArgs : CommonArgs {
   std::string sweep;  // sweep file or shipped sweep name (default: "default")
-  std::vector<std::string> bench_tasks, bench_generators, bench_solvers;
-  int bench_seeds = 0;
+  std::vector<std::string> tasks, generators, solvers;
+  int seeds = 0;
   bool has_seeds = false;  // --seeds given
-  bool has_samples = false, has_seed = false, no_oracle = false, report_only = false;
-  // dsrun train
-  std::string model, device = "cpu";
+  bool no_oracle = false, report_only = false;
+};
+
+/// dsrun train
+struct TrainArgs : CommonArgs {
+  std::string device = "cpu";
   int epochs = 0, batch = 0, threads = 0;
   double lr = 0.0, lambda = 0.0, validation = 0.1;
   bool has_lambda = false, no_resume = false;
@@ -74,11 +94,11 @@ struct Loaded : ds::Plugins {
   /// --time-limit, else the task's protocol_time_limit.
   double time_limit = 0.0;
 };
-Loaded load_plugins(const Args& a);
+Loaded load_plugins(const CommonArgs& a);
 /// The plugins and options named by the flags.
-ds::PluginChoice plugin_choice(const Args& a);
+ds::PluginChoice plugin_choice(const CommonArgs& a);
 /// The experiment settings of `dsrun run` named by the flags (conditions left to the caller).
-ds::RunSettings run_settings(const Args& a);
+ds::RunSettings run_settings(const CommonArgs& a);
 
 // The experiment library's names used unqualified here.
 using ds::BaselineSolver;
@@ -109,8 +129,8 @@ inline std::vector<ds::Vec> explicit_conditions(const std::vector<std::string>& 
   return ds::parse_conditions(texts, task);
 }
 /// Common checks of --jobs, --time-limit, --feas-tol.
-void check_run_flags(const Args& a);
+void check_run_flags(const CommonArgs& a);
 /// Hard cut-off: --hard-timeout, else 1.5 x --time-limit + 1 s, else none.
-double hard_timeout(const Args& a, double time_limit);
+double hard_timeout(const CommonArgs& a, double time_limit);
 
 }  // namespace dsrun

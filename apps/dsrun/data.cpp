@@ -24,7 +24,7 @@ namespace dsrun {
 namespace {
 
 // The task's training-data threshold (J <= threshold), from --task or the file's task name.
-double task_threshold(const Args& a, const std::string& file_task, bool required) {
+double task_threshold(const DataArgs& a, const std::string& file_task, bool required) {
   const std::string name = a.task.empty() ? file_task : a.task;
   try {
     auto task = ds::load_task(name);
@@ -45,7 +45,7 @@ std::string status_name(int s) {
 
 }  // namespace
 
-int cmd_data_info(const Args& a) {
+int cmd_data_info(const DataArgs& a) {
   if (a.inputs.size() != 1)
     throw ds::InvalidInput("dsrun data info needs exactly one dataset file");
   const std::string& path = a.inputs[0];
@@ -205,7 +205,7 @@ int cmd_data_info(const Args& a) {
   return 0;
 }
 
-int cmd_data_seal(const Args& a) {
+int cmd_data_seal(const DataArgs& a) {
   if (a.inputs.empty()) throw ds::InvalidInput("dsrun data seal needs dataset or model files");
   for (const std::string& path : a.inputs) {
     std::string kind;
@@ -234,7 +234,7 @@ int cmd_data_seal(const Args& a) {
   return 0;
 }
 
-int cmd_data_merge(const Args& a, const std::string& command_line) {
+int cmd_data_merge(const DataArgs& a, const std::string& command_line) {
   if (a.out.empty()) throw ds::InvalidInput("dsrun data merge needs --out FILE");
   ds::Dataset out = ds::merge_datasets(a.inputs, a.concat);
   out.info.created_utc = ds::utc_timestamp();
@@ -247,7 +247,7 @@ int cmd_data_merge(const Args& a, const std::string& command_line) {
   return 0;
 }
 
-int cmd_data_filter(const Args& a, const std::string& command_line) {
+int cmd_data_filter(const DataArgs& a, const std::string& command_line) {
   if (a.inputs.size() != 1) throw ds::InvalidInput("dsrun data filter needs one input dataset");
   if (a.out.empty()) throw ds::InvalidInput("dsrun data filter needs --out FILE");
   if (!(a.dedupe_tol >= 0)) throw ds::InvalidInput("--dedupe-tol: expected a number >= 0");
@@ -276,7 +276,7 @@ int cmd_data_filter(const Args& a, const std::string& command_line) {
 }
 
 /// dsrun data compare BASE.h5 OTHER.h5 (ds::compare_collections): where OTHER lost a mode.
-int cmd_data_compare(const Args& a) {
+int cmd_data_compare(const DataArgs& a) {
   if (a.inputs.size() != 2)
     throw ds::InvalidInput("dsrun data compare needs two dataset files: BASE OTHER");
   const ds::Dataset base = ds::read_dataset(a.inputs[0]);

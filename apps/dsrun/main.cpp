@@ -24,12 +24,12 @@
 #include "diffusolve/provenance.hpp"
 #include "progress.hpp"
 
-using dsrun::Args;
+using dsrun::CommonArgs;
 using nlohmann::json;
 
 namespace {
 
-int cmd_plot(const Args& a) {
+int cmd_plot(const dsrun::PlotArgs& a) {
   if (a.trajectories.empty()) throw ds::InvalidInput("dsrun plot needs --trajectories FILE");
   if (a.svg.empty()) throw ds::InvalidInput("dsrun plot needs --svg OUT.svg");
   std::ifstream in(a.trajectories);
@@ -130,7 +130,7 @@ int cmd_list() {
   return 0;
 }
 
-int cmd_info(const Args& a, bool task_given, bool solver_given, bool generator_given) {
+int cmd_info(const CommonArgs& a, bool task_given, bool solver_given, bool generator_given) {
   if (!task_given && !solver_given && !generator_given)
     throw ds::InvalidInput("dsrun info needs --task, --solver or --generator");
   if (task_given) {
@@ -210,7 +210,7 @@ void print_summary(const ds::ExperimentSummary& s, const std::string& header) {
                 c.distinct_solutions, c.best_objective);
 }
 
-int cmd_run(const Args& a, const std::string& command_line) {
+int cmd_run(const dsrun::RunArgs& a, const std::string& command_line) {
   if (a.task.empty())
     throw ds::InvalidInput("--task is required (a path or a name; see dsrun list)");
   ds::RunSettings settings = dsrun::run_settings(a);
@@ -247,43 +247,36 @@ int cmd_run(const Args& a, const std::string& command_line) {
   return 0;
 }
 
-}  // namespace
-
-int main(int argc, char** argv) {
-  // Parallelism is across worker processes: keep a threaded BLAS (OpenBLAS, used by MUMPS) to
-  // one thread per process unless the user says otherwise.
-  ::setenv("OPENBLAS_NUM_THREADS", "1", 0);
-  std::string command_line;
-  for (int i = 0; i < argc; ++i) command_line += (i ? " " : "") + std::string(argv[i]);
-  Args a;
-  CLI::App app{
-      "diffusolve: diverse locally optimal solutions of trajectory problems, fast.\n"
-      "Runs generate -> solve -> verify; see also the subcommands."};
-  app.set_version_flag("--version", ds::version() + " (" + ds::git_revision() + ")");
-  auto* task_opt = app.add_option(
-      "--task", a.task, "Task plugin: a path (plugins/libtwo_car.so) or a name (two_car)");
-  auto* solver_opt =
-      app.add_option("--solver", a.solver,
-                     "Solver plugin: ipopt or slsqp, or a path (default: the task's protocol "
-                     "solver, else ipopt)");
-  auto* gen_opt =
+/// The flags every command takes (CommonArgs): on the top-level app, which hands unknown
+/// arguments on to its subcommands (fallthrough).
+struct CommonOptions {
+  CLI::Option *task, *solver, *generator, *samples, *seed, *time_limit;
+};
+CommonOptions add_common_options(CLI::App& app, CommonArgs& a) {
+  CommonOptions o;
+  o.task = app.add_option("--task", a.task,
+                          "Task plugin: a path (plugins/libtwo_car.so) or a name (two_car)");
+  o.solver = app.add_option("--solver", a.solver,
+                            "Solver plugin: ipopt or slsqp, or a path (default: the task's "
+                            "protocol solver, else ipopt)");
+  o.generator =
       app.add_option("--generator", a.generator, "Generator plugin: uniform, ..., or a path")
           ->capture_default_str();
-  auto* samples_opt =
-      app.add_option("--samples", a.samples,
-                     "Total number of initial guesses over all conditions (bench: per cell)")
-          ->capture_default_str();
-  auto* seed_opt =
-      app.add_option("--seed", a.seed,
-                     "Seed of the generator (per condition: derived from it; bench: the first)")
-          ->check(
-              [](const std::string& v) {
-                return v.find_first_not_of("0123456789") == std::string::npos && !v.empty()
-                           ? std::string()
-                           : "--seed " + v + ": expected a non-negative integer";
-              },
-              "SEED")
-          ->capture_default_str();
+  o.samples = app.add_option("--samples", a.samples,
+                             "Total number of initial guesses over all conditions (bench: per "
+                             "cell)")
+                  ->capture_default_str();
+  o.seed = app.add_option("--seed", a.seed,
+                          "Seed of the generator (per condition: derived from it; bench: the "
+                          "first)")
+               ->check(
+                   [](const std::string& v) {
+                     return v.find_first_not_of("0123456789") == std::string::npos && !v.empty()
+                                ? std::string()
+                                : "--seed " + v + ": expected a non-negative integer";
+                   },
+                   "SEED")
+               ->capture_default_str();
   app.add_option("--conditions", a.conditions,
                  "Number of the task's protocol test conditions (default: the task's protocol)");
   app.add_option("--condition", a.condition,
@@ -305,7 +298,7 @@ int main(int argc, char** argv) {
                  "Solver option NAME=VALUE (repeatable; dsrun info --solver S lists them)");
   app.add_option("--task-opt", a.task_opts, "Task option NAME=VALUE (repeatable)");
   app.add_option("--generator-opt", a.generator_opts, "Generator option NAME=VALUE (repeatable)");
-  auto* time_limit_opt = app.add_option(
+  o.time_limit = app.add_option(
       "--time-limit", a.time_limit,
       "Per-solve time limit in seconds for the solver (0 = none; default: the task's protocol "
       "limit, else none)");
@@ -319,11 +312,17 @@ int main(int argc, char** argv) {
       "--save-trajectories", a.save_trajectories,
       "Also write DIR/trajectories.jsonl (rollouts of raw samples and solutions; needs --out)");
   app.add_flag("--quiet,-q", a.quiet, "Print nothing but errors");
+  app.add_option("--data", a.data,
+                 "Dataset for generators that read one (optimal-uniform; default: the shipped "
+                 "solution bank of the task)");
+  app.add_option("--model", a.model,
+                 "Model file of a learned generator (dm, cdm, cvae-lstm; default: the shipped "
+                 "model of the task)");
   app.fallthrough();
-  auto* run = app.add_subcommand("run", "Generate, solve and verify (the default command)");
-  auto* list = app.add_subcommand("list", "List the plugins found on the search path");
-  auto* info = app.add_subcommand(
-      "info", "Describe a task, solver or generator (--task/--solver/--generator)");
+  return o;
+}
+
+CLI::App* add_plot(CLI::App& app, dsrun::PlotArgs& a) {
   auto* plot = app.add_subcommand("plot", "Draw saved trajectories with the task's scene as SVG");
   plot->add_option("--trajectories", a.trajectories, "trajectories.jsonl from --save-trajectories");
   plot->add_option("--svg", a.svg, "Output SVG file");
@@ -332,10 +331,10 @@ int main(int argc, char** argv) {
   plot->add_option("--max-paths", a.max_paths, "At most this many distinct solutions")
       ->capture_default_str();
   plot->add_flag("--no-raw", a.no_raw, "Do not draw the raw samples");
-  app.add_option("--data", a.data,
-                 "Dataset for generators that read one (optimal-uniform; default: the shipped "
-                 "solution bank of the task)");
+  return plot;
+}
 
+CLI::App* add_collect(CLI::App& app, dsrun::CollectArgs& a) {
   auto* collect = app.add_subcommand(
       "collect", "Multi-start data collection into an HDF5 dataset (resumable; --shard; MPI)");
   collect->add_option("--guesses", a.guesses, "Initial guesses per condition")
@@ -347,62 +346,71 @@ int main(int argc, char** argv) {
       ->add_option("--checkpoint", a.checkpoint_s,
                    "Fold the journal into the HDF5 file every this many seconds")
       ->capture_default_str();
+  return collect;
+}
 
-  app.add_option("--model", a.model,
-                 "Model file of a learned generator (dm, cdm, cvae-lstm; default: the shipped "
-                 "model of the task)");
+CLI::App* add_train(CLI::App& app, dsrun::TrainArgs& a, CLI::Option*& lambda) {
   auto* train = app.add_subcommand(
       "train", "Train a learned generator on a dataset (checkpoints; a rerun resumes)");
   train->add_option("--epochs", a.epochs, "Epochs (default: the generator's)");
   train->add_option("--batch", a.batch, "Batch size (default: the generator's)");
   train->add_option("--lr", a.lr, "Adam learning rate (default: the generator's)");
-  auto* lambda_opt =
-      train->add_option("--lambda", a.lambda, "cdm: weight of the violation loss (default 1)");
+  lambda = train->add_option("--lambda", a.lambda, "cdm: weight of the violation loss (default 1)");
   train->add_option("--validation", a.validation, "Held-out fraction of the data")
       ->capture_default_str();
   train->add_option("--threads", a.threads, "LibTorch threads (0: every core)")
       ->capture_default_str();
   train->add_option("--device", a.device, "cpu or cuda")->capture_default_str();
   train->add_flag("--no-resume", a.no_resume, "Start over even if a checkpoint matches");
+  return train;
+}
 
+struct DataCommands {
+  CLI::App *info, *merge, *filter, *compare, *seal;
+  CLI::Option* max_objective;
+};
+DataCommands add_data(CLI::App& app, dsrun::DataArgs& a) {
+  DataCommands d;
   auto* data = app.add_subcommand(
       "data", "Inspect and transform datasets: info, merge, filter, compare, seal");
-  auto* data_info = data->add_subcommand("info", "Summarise a dataset");
-  data_info->add_option("file", a.inputs, "Dataset (HDF5)")->required();
-  data_info->add_option("--bins", a.bins, "Histogram bins")->capture_default_str();
-  auto* data_merge =
-      data->add_subcommand("merge", "Merge shards (same collection) or --concat collections");
-  data_merge->add_option("inputs", a.inputs, "Input datasets")->required();
-  data_merge->add_flag("--concat", a.concat,
-                       "Concatenate different collections (conditions appended)");
-  data_merge->add_flag("--float32", a.float32, "Store x as float32");
-  auto* data_filter = data->add_subcommand(
+  d.info = data->add_subcommand("info", "Summarise a dataset");
+  d.info->add_option("file", a.inputs, "Dataset (HDF5)")->required();
+  d.info->add_option("--bins", a.bins, "Histogram bins")->capture_default_str();
+  d.merge = data->add_subcommand("merge", "Merge shards (same collection) or --concat collections");
+  d.merge->add_option("inputs", a.inputs, "Input datasets")->required();
+  d.merge->add_flag("--concat", a.concat,
+                    "Concatenate different collections (conditions appended)");
+  d.merge->add_flag("--float32", a.float32, "Store x as float32");
+  d.filter = data->add_subcommand(
       "filter", "Training set: verified, J <= threshold (task default), de-duplicated");
-  data_filter->add_option("input", a.inputs, "Input dataset")->required();
-  auto* max_obj = data_filter->add_option(
-      "--max-objective", a.max_objective,
-      "Keep J <= this (default: the task's threshold, dsrun info --task T)");
-  data_filter->add_flag("--all-attempts", a.all_attempts, "Keep unverified attempts too");
-  data_filter->add_flag("--no-dedupe", a.no_dedupe, "Keep identical optima");
-  data_filter
+  d.filter->add_option("input", a.inputs, "Input dataset")->required();
+  d.max_objective =
+      d.filter->add_option("--max-objective", a.max_objective,
+                           "Keep J <= this (default: the task's threshold, dsrun info --task T)");
+  d.filter->add_flag("--all-attempts", a.all_attempts, "Keep unverified attempts too");
+  d.filter->add_flag("--no-dedupe", a.no_dedupe, "Keep identical optima");
+  d.filter
       ->add_option("--dedupe-tol", a.dedupe_tol,
                    "Identical when max |x - x'| / range <= this (per condition)")
       ->capture_default_str();
-  data_filter->add_flag("--float32", a.float32, "Store x as float32 (shipped training sets)");
-  auto* data_compare = data->add_subcommand(
+  d.filter->add_flag("--float32", a.float32, "Store x as float32 (shipped training sets)");
+  d.compare = data->add_subcommand(
       "compare",
       "Two collections of one task, per common condition: distinct optima, Vendi, best J");
-  data_compare->add_option("files", a.inputs, "BASE OTHER (datasets)")->required()->expected(2);
-  data_compare
+  d.compare->add_option("files", a.inputs, "BASE OTHER (datasets)")->required()->expected(2);
+  d.compare
       ->add_option("--dedupe-tol", a.dedupe_tol,
                    "Identical when max |x - x'| / range <= this (per condition)")
       ->capture_default_str();
-  auto* data_seal = data->add_subcommand(
+  d.seal = data->add_subcommand(
       "seal", "Seal trusted dataset or model files written without an integrity seal (in place)");
-  data_seal->add_option("files", a.inputs, "Dataset or model files (HDF5)")->required();
-  data_seal->add_flag("--float32", a.float32, "Store a dataset's x as float32");
+  d.seal->add_option("files", a.inputs, "Dataset or model files (HDF5)")->required();
+  d.seal->add_flag("--float32", a.float32, "Store a dataset's x as float32");
   data->require_subcommand(1);
+  return d;
+}
 
+CLI::App* add_bench(CLI::App& app, dsrun::BenchArgs& a, CLI::Option*& seeds) {
   auto* bench = app.add_subcommand(
       "bench",
       "Benchmark sweep: tasks x solvers x generators x seeds (+ oracle), with the paper's tables "
@@ -410,50 +418,87 @@ int main(int argc, char** argv) {
   bench->add_option("--sweep", a.sweep,
                     "Sweep file (.toml or .json) or a shipped sweep (default, quick); flags "
                     "override it (default: default)");
-  bench->add_option("--tasks", a.bench_tasks, "Tasks, comma-separated (names or paths)")
-      ->delimiter(',');
-  bench->add_option("--generators", a.bench_generators, "Generators, comma-separated")
-      ->delimiter(',');
+  bench->add_option("--tasks", a.tasks, "Tasks, comma-separated (names or paths)")->delimiter(',');
+  bench->add_option("--generators", a.generators, "Generators, comma-separated")->delimiter(',');
   bench
-      ->add_option("--solvers", a.bench_solvers,
+      ->add_option("--solvers", a.solvers,
                    "Solvers, comma-separated; 'protocol' = each task's protocol solver")
       ->delimiter(',');
-  auto* seeds_opt = bench->add_option(
-      "--seeds", a.bench_seeds,
+  seeds = bench->add_option(
+      "--seeds", a.seeds,
       "Number of seeds per cell (--seed, --seed + 1, ...); 95% CIs are over seeds");
   bench->add_flag("--no-oracle", a.no_oracle,
                   "No oracle row (warm starts from the verified optima of the uniform cells)");
   bench->add_flag("--report-only", a.report_only,
                   "Run nothing: write the report from the cells already in DIR");
+  return bench;
+}
 
+/// The command's own arguments with the common flags (parsed into `common`) copied in.
+template <typename A>
+const A& with_common(A& a, const CommonArgs& common) {
+  static_cast<CommonArgs&>(a) = common;
+  return a;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  // Parallelism is across worker processes: keep a threaded BLAS (OpenBLAS, used by MUMPS) to
+  // one thread per process unless the user says otherwise.
+  ::setenv("OPENBLAS_NUM_THREADS", "1", 0);
+  std::string command_line;
+  for (int i = 0; i < argc; ++i) command_line += (i ? " " : "") + std::string(argv[i]);
+  CLI::App app{
+      "diffusolve: diverse locally optimal solutions of trajectory problems, fast.\n"
+      "Runs generate -> solve -> verify; see also the subcommands."};
+  app.set_version_flag("--version", ds::version() + " (" + ds::git_revision() + ")");
+  CommonArgs common;
+  dsrun::PlotArgs plot_args;
+  dsrun::CollectArgs collect_args;
+  dsrun::TrainArgs train_args;
+  dsrun::DataArgs data_args;
+  dsrun::BenchArgs bench_args;
+  const CommonOptions given = add_common_options(app, common);
+  app.add_subcommand("run", "Generate, solve and verify (the default command)");
+  auto* list = app.add_subcommand("list", "List the plugins found on the search path");
+  auto* info = app.add_subcommand(
+      "info", "Describe a task, solver or generator (--task/--solver/--generator)");
+  auto* plot = add_plot(app, plot_args);
+  auto* collect = add_collect(app, collect_args);
+  CLI::Option *lambda = nullptr, *seeds = nullptr;
+  auto* train = add_train(app, train_args, lambda);
+  const DataCommands data = add_data(app, data_args);
+  auto* bench = add_bench(app, bench_args, seeds);
   app.require_subcommand(0, 1);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
     return app.exit(e) == 0 ? 0 : 2;
   }
-  a.has_max_objective = max_obj->count() > 0;
-  a.has_lambda = lambda_opt->count() > 0;
-  a.has_solver = solver_opt->count() > 0;
-  a.has_time_limit = time_limit_opt->count() > 0;
-  a.has_samples = samples_opt->count() > 0;
-  a.has_seed = seed_opt->count() > 0;
-  a.has_seeds = seeds_opt->count() > 0;
+  common.has_solver = given.solver->count() > 0;
+  common.has_time_limit = given.time_limit->count() > 0;
+  common.has_samples = given.samples->count() > 0;
+  common.has_seed = given.seed->count() > 0;
+  data_args.has_max_objective = data.max_objective->count() > 0;
+  train_args.has_lambda = lambda->count() > 0;
+  bench_args.has_seeds = seeds->count() > 0;
   try {
     if (*list) return cmd_list();
-    if (*plot) return cmd_plot(a);
+    if (*plot) return cmd_plot(with_common(plot_args, common));
     if (*info)
-      return cmd_info(a, task_opt->count() > 0, solver_opt->count() > 0, gen_opt->count() > 0);
-    if (*collect) return dsrun::cmd_collect(a, command_line);
-    if (*train) return dsrun::cmd_train(a, command_line);
-    if (*bench) return dsrun::cmd_bench(a, command_line);
-    if (*data_info) return dsrun::cmd_data_info(a);
-    if (*data_merge) return dsrun::cmd_data_merge(a, command_line);
-    if (*data_seal) return dsrun::cmd_data_seal(a);
-    if (*data_filter) return dsrun::cmd_data_filter(a, command_line);
-    if (*data_compare) return dsrun::cmd_data_compare(a);
-    (void)run;
-    return cmd_run(a, command_line);
+      return cmd_info(common, given.task->count() > 0, given.solver->count() > 0,
+                      given.generator->count() > 0);
+    if (*collect) return dsrun::cmd_collect(with_common(collect_args, common), command_line);
+    if (*train) return dsrun::cmd_train(with_common(train_args, common), command_line);
+    if (*bench) return dsrun::cmd_bench(with_common(bench_args, common), command_line);
+    const dsrun::DataArgs& d = with_common(data_args, common);
+    if (*data.info) return dsrun::cmd_data_info(d);
+    if (*data.merge) return dsrun::cmd_data_merge(d, command_line);
+    if (*data.seal) return dsrun::cmd_data_seal(d);
+    if (*data.filter) return dsrun::cmd_data_filter(d, command_line);
+    if (*data.compare) return dsrun::cmd_data_compare(d);
+    return cmd_run(common, command_line);
   } catch (const ds::PluginError& e) {
     std::cerr << "dsrun: " << e.what() << "\n";
     return 3;

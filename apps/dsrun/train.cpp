@@ -51,7 +51,7 @@ void write_loss_svg(const std::string& csv_path, const std::string& svg_path,
 
 }  // namespace
 
-int cmd_train(const Args& a, const std::string& command_line) {
+int cmd_train(const TrainArgs& a, const std::string& command_line) {
   if (a.task.empty()) throw ds::InvalidInput("dsrun train needs --task (a path or a name)");
   if (a.data.empty()) throw ds::InvalidInput("dsrun train needs --data FILE (a dataset)");
   if (a.out.empty()) throw ds::InvalidInput("dsrun train needs --out MODEL (the model file)");
