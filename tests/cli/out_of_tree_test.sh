@@ -52,8 +52,15 @@ bin/dsrun --task plugins/libtwo_car.so --samples 2 --conditions 1 --no-progress 
 # Issue 19: a program runs an experiment through the installed experiment library's public
 # headers; its files are those of `dsrun run --out` (the same record schema and summary keys).
 test -f "$work/prefix/include/diffusolve/experiment/run.hpp"
+# A program (unlike a plugin, loaded into dsrun) links the libraries itself: against a sanitizer
+# build (scripts/sanitize.sh) it must be built with the same sanitizers.
+san_flags=""
+if ldd "$work/prefix/lib/libds_core.so" | grep -q libasan; then
+  san_flags="-fsanitize=address,undefined"
+fi
 cmake -S "$src/examples/experiment_library" -B "$work/explib" -G Ninja \
-  -DCMAKE_PREFIX_PATH="$work/prefix" -DCMAKE_BUILD_TYPE=Release > "$work/el-configure.log"
+  -DCMAKE_PREFIX_PATH="$work/prefix" -DCMAKE_BUILD_TYPE=Release \
+  -DCMAKE_CXX_FLAGS="$san_flags" > "$work/el-configure.log"
 cmake --build "$work/explib" -j 1 > "$work/el-build.log"
 DIFFUSOLVE_PLUGIN_PATH="$work/prefix/plugins" "$work/explib/experiment_library" two_car 8 \
   "$work/el-run" | tee "$work/el.out"
