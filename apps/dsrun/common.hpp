@@ -101,33 +101,19 @@ ds::PluginChoice plugin_choice(const CommonArgs& a);
 ds::RunSettings run_settings(const CommonArgs& a);
 
 // The experiment library's names used unqualified here.
-using ds::BaselineSolver;
+using ds::apply_options;
 using ds::is_mixture_spec;
 using ds::kOracle;
 using ds::load_sweep;
 using ds::machine_json;
 using ds::MixtureGenerator;
-using ds::options_json;
 using ds::OptionTable;
 using ds::parse_mixture_spec;
-using ds::plugins_provenance;
 using ds::print_failures;
 using ds::read_records;
-using ds::record_json;
 using ds::stats_json;
-using ds::summary_json;
 using ds::Sweep;
-using ds::trajectories_header;
-using ds::trajectory_line;
-using ds::vec_json;
-using ds::write_trajectories;
 
-using ds::apply_options;
-/// Parses and checks --condition values (comma-separated numbers) against the task.
-inline std::vector<ds::Vec> explicit_conditions(const std::vector<std::string>& texts,
-                                                const ds::Task& task) {
-  return ds::parse_conditions(texts, task);
-}
 /// Common checks of --jobs, --time-limit, --feas-tol.
 void check_run_flags(const CommonArgs& a);
 /// Hard cut-off: --hard-timeout, else 1.5 x --time-limit + 1 s, else none.

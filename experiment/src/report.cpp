@@ -30,12 +30,6 @@ namespace {
 
 const double kNaN = std::numeric_limits<double>::quiet_NaN();
 
-/// Mean and 95% CI half-width over seeds (the experiment library's statistics).
-using Ci = ds::MeanCi;
-Ci ci_of(const std::vector<double>& v) {
-  return ds::mean_ci(v);
-}
-
 std::string fmt(double v, const char* f = "%.4g") {
   if (!std::isfinite(v)) return "—";
   char b[64];
@@ -181,10 +175,10 @@ void write_report(const ReportInput& in) {
   };
   std::map<std::string, const Row*> best_uniform;
   for (const auto& u : rows) {
-    if (u.method != "uniform" || !u.skipped.empty() || !std::isfinite(ci_of(u.q25_s).mean))
+    if (u.method != "uniform" || !u.skipped.empty() || !std::isfinite(mean_ci(u.q25_s).mean))
       continue;
     const Row*& b = best_uniform[u.task];
-    if (b == nullptr || ci_of(u.q25_s).mean < ci_of(b->q25_s).mean) b = &u;
+    if (b == nullptr || mean_ci(u.q25_s).mean < mean_ci(b->q25_s).mean) b = &u;
   }
   for (auto& r : rows) {
     for (const auto& u : rows) {
@@ -316,8 +310,8 @@ void write_report(const ReportInput& in) {
       if (r.task != t.name || r.solver != t.solvers.front() || r.method == kOracle ||
           !r.skipped.empty())
         continue;
-      const Ci c = ci_of(r.ratio_s), q = ci_of(r.q25_s), sp = ci_of(r.speedup_s),
-               spb = ci_of(r.speedup_best_s);
+      const MeanCi c = mean_ci(r.ratio_s), q = mean_ci(r.q25_s), sp = mean_ci(r.speedup_s),
+                   spb = mean_ci(r.speedup_best_s);
       md << "| " << r.task << " | " << r.solver << " | " << r.method << " | "
          << pm(100 * c.mean, 100 * c.half, "%.1f") << " | " << pm(q.mean, q.half) << " | "
          << (r.best_uniform.empty() ? "—"
@@ -341,7 +335,7 @@ void write_report(const ReportInput& in) {
       md << "| " << t.name << " | " << s << " |";
       for (const auto& r : rows) {
         if (r.task != t.name || r.solver != s) continue;
-        const Ci c = ci_of(r.ratio_s);
+        const MeanCi c = mean_ci(r.ratio_s);
         const double ratio = r.samples ? 100.0 * r.successes / r.samples : kNaN;
         md << " " << (r.skipped.empty() ? pm(100 * c.mean, 100 * c.half, "%.1f") : "skipped")
            << " |";
@@ -389,9 +383,9 @@ void write_report(const ReportInput& in) {
   json rows_json = json::array();
   for (const auto& r : rows) {
     const ds::Stats& ts = r.pooled.time_s;
-    const Ci q = ci_of(r.q25_s), med = ci_of(r.median_s), sp = ci_of(r.speedup_s),
-             spb = ci_of(r.speedup_best_s), vs = ci_of(r.vendi_samples_s),
-             vsol = ci_of(r.vendi_solutions_s);
+    const MeanCi q = mean_ci(r.q25_s), med = mean_ci(r.median_s), sp = mean_ci(r.speedup_s),
+                 spb = mean_ci(r.speedup_best_s), vs = mean_ci(r.vendi_samples_s),
+                 vsol = mean_ci(r.vendi_solutions_s);
     const std::string solver_cell = r.baseline ? r.solver + " *baseline*" : r.solver;
     const json* p = paper_value(paper, "table2_time_s", r.task, r.method);
     const json* pu = paper_value(paper, "table2_time_s", r.task, "uniform");
@@ -437,7 +431,7 @@ void write_report(const ReportInput& in) {
          {"successes", r.successes},
          {"skipped", r.skipped},
          {"feasible_optimal_ratio", jnum(r.samples ? double(r.successes) / r.samples : kNaN)},
-         {"feasible_optimal_ratio_ci95", jnum(ci_of(r.ratio_s).half)},
+         {"feasible_optimal_ratio_ci95", jnum(mean_ci(r.ratio_s).half)},
          {"time_s", stats_json(ts)},
          {"time_q25_ci95_s", jnum(q.half)},
          {"time_median_ci95_s", jnum(med.half)},
@@ -458,7 +452,7 @@ void write_report(const ReportInput& in) {
          {"best_objective", jnum(r.pooled.best_objective)},
          {"iterations", stats_json(r.pooled.iterations)},
          {"violation_raw", stats_json(r.pooled.violation_raw)},
-         {"violation_raw_mean_ci95", jnum(ci_of(r.vraw_mean_s).half)},
+         {"violation_raw_mean_ci95", jnum(mean_ci(r.vraw_mean_s).half)},
          {"feasible_ratio_raw", r.pooled.feasible_ratio_raw},
          {"status_counts", r.pooled.status_counts},
          {"converged_but_infeasible", r.pooled.converged_infeasible},
@@ -491,7 +485,7 @@ void write_report(const ReportInput& in) {
       if (r.task != t.name || r.solver != t.solvers.front() || !r.skipped.empty()) continue;
       const ds::Stats& v = r.pooled.violation_raw;
       const json* p = paper_value(paper, "table3_raw", r.task, r.method);
-      const Ci vc = ci_of(r.vraw_mean_s);
+      const MeanCi vc = mean_ci(r.vraw_mean_s);
       md << "| " << r.task << " | " << r.method << " | "
          << (v.count ? fmt(v.mean) + " ± " + fmt(v.std, "%.3g") : "—")
          << (std::isfinite(vc.half) ? " (CI ± " + fmt(vc.half, "%.2g") + ")" : "") << " | "
@@ -506,7 +500,7 @@ void write_report(const ReportInput& in) {
             << csv_num(vc.half) << ',' << csv_num(v.count ? v.q25 : kNaN) << ','
             << csv_num(v.count ? v.median : kNaN) << ','
             << csv_num(1000 * r.pooled.feasible_ratio_raw) << ','
-            << csv_num(ci_of(r.vendi_samples_s).mean) << ','
+            << csv_num(mean_ci(r.vendi_samples_s).mean) << ','
             << (p ? csv_num((*p)["mean"].get<double>()) : "") << ','
             << (p ? csv_num((*p)["std"].get<double>()) : "") << ','
             << (p ? csv_num((*p)["q25"].get<double>()) : "") << ','
@@ -556,7 +550,7 @@ void write_report(const ReportInput& in) {
     for (const auto& r : rows) {
       if ((r.method != "dm" && r.method != "cdm") || !r.skipped.empty()) continue;
       const double ratio = r.samples ? double(r.successes) / r.samples : kNaN;
-      const double speedup = ci_of(r.speedup_s).mean;
+      const double speedup = mean_ci(r.speedup_s).mean;
       const double rt = tg["ratio"].value(r.task, kNaN), st = tg["speedup"].value(r.task, kNaN);
       md << "| " << r.task << " | " << r.solver << " | " << r.method << " | "
          << fmt(100 * ratio, "%.1f") << "% | >= " << fmt(100 * rt, "%.0f") << "% "
