@@ -2,10 +2,8 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
-#include <fstream>
 #include <limits>
 #include <map>
-#include <set>
 #include <unordered_set>
 
 #include "commands.hpp"
