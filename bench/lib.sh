@@ -1,4 +1,12 @@
-# Shared by the bench scripts (source it): the machine line every benchmark prints first.
+# Shared by the bench scripts (source it): the machine line every benchmark prints first, and
+# bench_setup, which every script runs first: build (BUILD, default build), out (OUT, default
+# bench/results), rev (the revision, -dirty when not clean) and machine.
+bench_setup() {
+  build=${BUILD:-build}
+  out=${OUT:-bench/results}
+  rev=$(revision)
+  machine=$(machine_line)
+}
 machine_line() {
   echo "machine: $(nproc) cores, $(grep -m1 'model name' /proc/cpuinfo | cut -d: -f2 | sed 's/^ //'), git $(git rev-parse --short HEAD 2>/dev/null || echo unknown)"
 }

@@ -8,11 +8,8 @@
 #   Usage: bench/sparse_scaling.sh [sizes]   (default 99,999,9999)   BUILD (default build)
 set -euo pipefail
 cd "$(dirname "$0")/.."
-build=${BUILD:-build}
-out=${OUT:-bench/results}
 source bench/lib.sh
-rev=$(revision)
-machine=$(machine_line)
+bench_setup
 sizes=${1:-99,999,9999}
 mkdir -p "$out/sparse"
 {

@@ -6,11 +6,8 @@
 #   Usage: bench/task_eval.sh [task ...]   (default: two_car quadrotor)   BUILD (default build)
 set -euo pipefail
 cd "$(dirname "$0")/.."
-build=${BUILD:-build}
-out=${OUT:-bench/results}
 source bench/lib.sh
-rev=$(revision)
-machine=$(machine_line)
+bench_setup
 tasks=("$@")
 [ ${#tasks[@]} -gt 0 ] || tasks=(two_car quadrotor)
 for t in "${tasks[@]}"; do

@@ -5,7 +5,8 @@
 find_package(nlohmann_json 3 REQUIRED)
 find_package(tomlplusplus 3 REQUIRED)  # sweep files in TOML (used header-only)
 add_library(ds_experiment SHARED src/records.cpp src/run.cpp src/bench.cpp src/collect.cpp
-  src/sweep.cpp src/mixture.cpp src/statistics.cpp src/report.cpp src/svg_chart.cpp src/svg_plot.cpp
+  src/sweep.cpp src/mixture.cpp src/statistics.cpp src/report.cpp src/report_render.cpp src/run_sweep.cpp
+  src/svg_chart.cpp src/svg_plot.cpp
   src/datasets.cpp)
 add_library(diffusolve::experiment ALIAS ds_experiment)
 # INSTALL_RPATH: its own dependencies (libds_dataset, libds_core) sit beside it in lib/; a

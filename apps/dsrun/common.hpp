@@ -78,6 +78,7 @@ struct BenchArgs : CommonArgs {
   int seeds = 0;
   bool has_seeds = false;  // --seeds given
   bool no_oracle = false, report_only = false;
+  bool render_only = false;  // report.md, tables and figures again from DIR/report.json
 };
 
 /// dsrun train

@@ -4,7 +4,6 @@
 #include <cstdio>
 #include <limits>
 #include <map>
-#include <unordered_set>
 
 #include "commands.hpp"
 #include "diffusolve/dataset.hpp"
@@ -43,97 +42,11 @@ std::string status_name(int s) {
 
 }  // namespace
 
-int cmd_data_info(const DataArgs& a) {
-  if (a.inputs.size() != 1)
-    throw ds::InvalidInput("dsrun data info needs exactly one dataset file");
-  const std::string& path = a.inputs[0];
-  const ds::Dataset d = ds::read_dataset(path);
+namespace {
+
+void print_overview(const ds::Dataset& d, const ds::DatasetDescription& r,
+                    const std::string& path) {
   const ds::DatasetInfo& i = d.info;
-  const std::size_t na = d.attempts.size();
-  const std::size_t nv = d.verified_count();
-  std::map<int, int> status;
-  std::vector<double> obj;
-  std::vector<int> per_cond_ok(d.conditions.size(), 0), per_cond_n(d.conditions.size(), 0);
-  std::unordered_set<std::uint64_t> jobs;
-  for (const auto& at : d.attempts) {
-    ++status[at.status];
-    jobs.insert(at.job);
-    ++per_cond_n[static_cast<std::size_t>(at.condition)];
-    if (at.verified) {
-      obj.push_back(at.objective);
-      ++per_cond_ok[static_cast<std::size_t>(at.condition)];
-    }
-  }
-  const double threshold = task_threshold(a, i.task, false);
-  const auto under =
-      std::count_if(obj.begin(), obj.end(), [&](double v) { return v <= threshold; });
-  std::vector<double> ratios;
-  int empty_conditions = 0;
-  for (std::size_t c = 0; c < d.conditions.size(); ++c) {
-    if (per_cond_n[c] == 0) continue;
-    ratios.push_back(static_cast<double>(per_cond_ok[c]) / per_cond_n[c]);
-    empty_conditions += per_cond_ok[c] == 0 ? 1 : 0;
-  }
-  const ds::Stats os = ds::describe(obj), rs = ds::describe(ratios);
-  // Solver time and, for a mixture generator, what each component proposed.
-  std::vector<std::string> proposers{i.generator};
-  if (is_mixture_spec(i.generator)) {
-    proposers.clear();
-    for (const auto& [name, w] : parse_mixture_spec(i.generator)) proposers.push_back(name);
-  }
-  std::vector<std::size_t> by_n(proposers.size()), by_ok(proposers.size());
-  std::vector<double> by_time(proposers.size());
-  double solver_s = 0;
-  for (const auto& at : d.attempts) {
-    const double t = std::isfinite(at.time_s) ? at.time_s : 0.0;
-    solver_s += t;
-    const auto p = static_cast<std::size_t>(at.proposer);
-    if (p >= proposers.size()) continue;
-    ++by_n[p], by_ok[p] += at.verified ? 1 : 0, by_time[p] += t;
-  }
-  json by_proposer = json::array();
-  for (std::size_t p = 0; p < proposers.size(); ++p)
-    by_proposer.push_back({{"generator", proposers[p]},
-                           {"attempts", by_n[p]},
-                           {"verified", by_ok[p]},
-                           {"solver_time_s", by_time[p]}});
-
-  json st = json::object();
-  for (const auto& [k, v] : status) st[status_name(k)] = v;
-  json j = {{"file", path},
-            {"task", i.task},
-            {"kind", i.kind},
-            {"num_variables", i.num_variables},
-            {"num_conditions", i.num_conditions},
-            {"conditions", d.conditions.size()},
-            {"attempts", na},
-            {"distinct_jobs", jobs.size()},
-            {"verified", nv},
-            {"success_ratio", na ? static_cast<double>(nv) / static_cast<double>(na) : 0.0},
-            {"status_counts", st},
-            {"objective_verified", stats_json(os)},
-            {"objective_threshold", std::isfinite(threshold) ? json(threshold) : json(nullptr)},
-            {"verified_under_threshold", std::isfinite(threshold) ? json(under) : json(nullptr)},
-            {"success_ratio_per_condition", stats_json(rs)},
-            {"conditions_without_success", empty_conditions},
-            {"seed", i.seed},
-            {"guesses_per_condition", i.guesses_per_condition},
-            {"solver", i.solver},
-            {"solver_options", json::parse(i.solver_options, nullptr, false)},
-            {"generator", i.generator},
-            {"shard", std::to_string(i.shard_index) + "/" + std::to_string(i.shard_count)},
-            {"git_revision", i.git_revision},
-            {"created_utc", i.created_utc},
-            {"command", i.command},
-            {"filter", i.filter},
-            {"collection_key", i.collection_key},
-            {"solver_time_s", solver_s},
-            {"verified_per_solver_core_hour",
-             solver_s > 0 ? json(static_cast<double>(nv) / (solver_s / 3600.0)) : json(nullptr)},
-            {"by_proposer", by_proposer}};
-  if (!a.json_file.empty()) ds::write_text_atomic(a.json_file, j.dump(2) + "\n");
-  if (a.quiet) return 0;
-
   std::printf("dataset %s\n", path.c_str());
   std::printf("  task %s (n = %d, k = %d), kind %s%s%s\n", i.task.c_str(), i.num_variables,
               i.num_conditions, i.kind.c_str(),
@@ -141,11 +54,11 @@ int cmd_data_info(const DataArgs& a) {
   const std::string per = i.guesses_per_condition > 0
                               ? " (" + std::to_string(i.guesses_per_condition) + " guesses each)"
                               : std::string();
-  std::printf("  %zu attempts over %zu conditions%s, %zu verified (%.1f%%)\n", na,
-              d.conditions.size(), per.c_str(), nv,
-              na ? 100.0 * static_cast<double>(nv) / static_cast<double>(na) : 0.0);
+  std::printf("  %zu attempts over %zu conditions%s, %zu verified (%.1f%%)\n", r.attempts,
+              d.conditions.size(), per.c_str(), r.verified,
+              r.attempts ? 100.0 * static_cast<double>(r.verified) / r.attempts : 0.0);
   std::string sts;
-  for (const auto& [k, v] : status)
+  for (const auto& [k, v] : r.status)
     sts += (sts.empty() ? "" : ", ") + status_name(k) + " " + std::to_string(v);
   std::printf("  status: %s\n", sts.c_str());
   std::printf("  solver %s %s, generator %s, seed %llu, shard %d/%d, cut-off %g s\n",
@@ -154,52 +67,77 @@ int cmd_data_info(const DataArgs& a) {
               i.time_limit_s);
   std::printf("  git %s, created %s\n  command: %s\n", i.git_revision.c_str(),
               i.created_utc.c_str(), i.command.c_str());
-  std::printf("  solver time %.1f core-s: %.0f verified per solver core-hour\n", solver_s,
-              solver_s > 0 ? static_cast<double>(nv) / (solver_s / 3600.0) : 0.0);
-  if (proposers.size() > 1)
-    for (std::size_t p = 0; p < proposers.size(); ++p)
-      std::printf(
-          "  proposed by %s: %zu attempts, %zu verified (%.1f%%), %.3f s per solve\n",
-          proposers[p].c_str(), by_n[p], by_ok[p],
-          by_n[p] ? 100.0 * static_cast<double>(by_ok[p]) / static_cast<double>(by_n[p]) : 0.0,
-          by_n[p] ? by_time[p] / static_cast<double>(by_n[p]) : 0.0);
-  if (!obj.empty()) {
-    std::printf("  objective J of verified attempts: min %.6g  q25 %.6g  median %.6g  max %.6g\n",
-                os.min, os.q25, os.median, os.max);
-    if (std::isfinite(threshold))
-      std::printf("  J <= %g (task's training threshold): %ld of %zu\n", threshold,
-                  static_cast<long>(under), obj.size());
-    const int bins = std::max(1, a.bins);
-    const double lo = os.min, hi = os.max > os.min ? os.max : os.min + 1.0;
-    std::vector<int> h(static_cast<std::size_t>(bins), 0);
-    for (double v : obj) {
-      const int b = std::min(bins - 1, static_cast<int>((v - lo) / (hi - lo) * bins));
-      ++h[static_cast<std::size_t>(std::max(0, b))];
+  const double rate = r.verified_per_solver_core_hour();
+  std::printf("  solver time %.1f core-s: %.0f verified per solver core-hour\n", r.solver_time_s,
+              std::isfinite(rate) ? rate : 0.0);
+  if (r.proposers.size() > 1)
+    for (std::size_t p = 0; p < r.proposers.size(); ++p) {
+      const auto n = static_cast<double>(r.proposer_attempts[p]);
+      std::printf("  proposed by %s: %zu attempts, %zu verified (%.1f%%), %.3f s per solve\n",
+                  r.proposers[p].c_str(), r.proposer_attempts[p], r.proposer_verified[p],
+                  n > 0 ? 100.0 * static_cast<double>(r.proposer_verified[p]) / n : 0.0,
+                  n > 0 ? r.proposer_time_s[p] / n : 0.0);
     }
-    const int peak = *std::max_element(h.begin(), h.end());
-    std::printf("  histogram of J (verified):\n");
-    for (int b = 0; b < bins; ++b) {
-      const double b0 = lo + (hi - lo) * b / bins, b1 = lo + (hi - lo) * (b + 1) / bins;
-      const int w = peak ? static_cast<int>(std::lround(40.0 * h[b] / peak)) : 0;
-      std::printf("    [%10.4g, %10.4g) %-40s %d\n", b0, b1, std::string(w, '#').c_str(), h[b]);
-    }
+}
+
+void print_objectives(const ds::DatasetDescription& r, int bins) {
+  const std::vector<double>& obj = r.verified_objectives;
+  if (obj.empty()) return;
+  const ds::Stats os = ds::describe(obj);
+  std::printf("  objective J of verified attempts: min %.6g  q25 %.6g  median %.6g  max %.6g\n",
+              os.min, os.q25, os.median, os.max);
+  if (std::isfinite(r.objective_threshold))
+    std::printf("  J <= %g (task's training threshold): %zu of %zu\n", r.objective_threshold,
+                r.under_threshold, obj.size());
+  bins = std::max(1, bins);
+  const double lo = os.min, hi = os.max > os.min ? os.max : os.min + 1.0;
+  std::vector<int> h(static_cast<std::size_t>(bins), 0);
+  for (double v : obj) {
+    const int b = std::min(bins - 1, static_cast<int>((v - lo) / (hi - lo) * bins));
+    ++h[static_cast<std::size_t>(std::max(0, b))];
   }
-  if (!ratios.empty()) {
-    std::printf(
-        "  success ratio per condition: min %.2f  q25 %.2f  median %.2f  max %.2f; %d of %zu "
-        "conditions without a verified optimum\n",
-        rs.min, rs.q25, rs.median, rs.max, empty_conditions, ratios.size());
-    if (d.conditions.size() <= 24) {
-      std::printf("    %4s %9s %9s  y\n", "cond", "attempts", "verified");
-      for (std::size_t c = 0; c < d.conditions.size(); ++c) {
-        std::string y;
-        for (int q = 0; q < d.conditions[c].size() && q < 4; ++q)
-          y += (q ? ", " : "") + std::to_string(d.conditions[c][q]);
-        if (d.conditions[c].size() > 4) y += ", ...";
-        std::printf("    %4zu %9d %9d  %s\n", c, per_cond_n[c], per_cond_ok[c], y.c_str());
-      }
-    }
+  const int peak = *std::max_element(h.begin(), h.end());
+  std::printf("  histogram of J (verified):\n");
+  for (int b = 0; b < bins; ++b) {
+    const double b0 = lo + (hi - lo) * b / bins, b1 = lo + (hi - lo) * (b + 1) / bins;
+    const int w = peak ? static_cast<int>(std::lround(40.0 * h[b] / peak)) : 0;
+    std::printf("    [%10.4g, %10.4g) %-40s %d\n", b0, b1, std::string(w, '#').c_str(), h[b]);
   }
+}
+
+void print_conditions(const ds::Dataset& d, const ds::DatasetDescription& r) {
+  if (r.success_ratios.empty()) return;
+  const ds::Stats rs = ds::describe(r.success_ratios);
+  std::printf(
+      "  success ratio per condition: min %.2f  q25 %.2f  median %.2f  max %.2f; %d of %zu "
+      "conditions without a verified optimum\n",
+      rs.min, rs.q25, rs.median, rs.max, r.conditions_without_success, r.success_ratios.size());
+  if (d.conditions.size() > 24) return;
+  std::printf("    %4s %9s %9s  y\n", "cond", "attempts", "verified");
+  for (std::size_t c = 0; c < d.conditions.size(); ++c) {
+    std::string y;
+    for (int q = 0; q < d.conditions[c].size() && q < 4; ++q)
+      y += (q ? ", " : "") + std::to_string(d.conditions[c][q]);
+    if (d.conditions[c].size() > 4) y += ", ...";
+    std::printf("    %4zu %9d %9d  %s\n", c, r.attempts_per_condition[c],
+                r.verified_per_condition[c], y.c_str());
+  }
+}
+
+}  // namespace
+
+int cmd_data_info(const DataArgs& a) {
+  if (a.inputs.size() != 1)
+    throw ds::InvalidInput("dsrun data info needs exactly one dataset file");
+  const std::string& path = a.inputs[0];
+  const ds::Dataset d = ds::read_dataset(path);
+  const ds::DatasetDescription r = ds::describe_dataset(d, task_threshold(a, d.info.task, false));
+  if (!a.json_file.empty())
+    ds::write_text_atomic(a.json_file, ds::dataset_info_json(d, r, path).dump(2) + "\n");
+  if (a.quiet) return 0;
+  print_overview(d, r, path);
+  print_objectives(r, a.bins);
+  print_conditions(d, r);
   return 0;
 }
 

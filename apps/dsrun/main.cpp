@@ -32,30 +32,12 @@ namespace {
 int cmd_plot(const dsrun::PlotArgs& a) {
   if (a.trajectories.empty()) throw ds::InvalidInput("dsrun plot needs --trajectories FILE");
   if (a.svg.empty()) throw ds::InvalidInput("dsrun plot needs --svg OUT.svg");
-  std::ifstream in(a.trajectories);
-  if (!in) throw ds::InvalidInput("--trajectories " + a.trajectories + ": cannot read the file");
-  json header;
-  std::vector<json> solves;
-  std::string line;
-  int lineno = 0;
-  while (std::getline(in, line)) {
-    ++lineno;
-    if (line.empty()) continue;
-    json j;
-    try {
-      j = json::parse(line);
-    } catch (const std::exception& e) {
-      throw ds::InvalidInput("--trajectories " + a.trajectories + ": line " +
-                             std::to_string(lineno) + " is not valid JSON (" + e.what() + ")");
-    }
-    if (j.value("type", "") == "header")
-      header = std::move(j);
-    else
-      solves.push_back(std::move(j));
+  ds::Trajectories t;
+  try {
+    t = ds::read_trajectories(a.trajectories);
+  } catch (const ds::InvalidInput& e) {
+    throw ds::InvalidInput("--trajectories " + std::string(e.what()));
   }
-  if (header.is_null())
-    throw ds::InvalidInput("--trajectories " + a.trajectories +
-                           ": no header line (was it written by dsrun --save-trajectories?)");
   ds::PlotOptions po;
   po.condition = a.plot_condition;
   po.max_paths = a.max_paths;
@@ -63,7 +45,7 @@ int cmd_plot(const dsrun::PlotArgs& a) {
   po.title = "from " + a.trajectories + ", diffusolve " + ds::git_revision();
   std::string svg;
   try {
-    svg = ds::render_svg(header, solves, po);
+    svg = ds::render_svg(t.header, t.solves, po);
   } catch (const std::exception& e) {
     throw ds::InvalidInput("--trajectories " + a.trajectories + ": " + e.what());
   }
@@ -147,6 +129,9 @@ int cmd_info(const CommonArgs& a, bool task_given, bool solver_given, bool gener
       std::cout << ", training filter J <= " << s.objective_threshold;
     if (!s.protocol_solver.empty()) std::cout << ", solver " << s.protocol_solver;
     if (s.protocol_time_limit > 0) std::cout << ", time limit " << s.protocol_time_limit << " s";
+    std::string caps;
+    for (const auto& c : task->capabilities().names()) caps += (caps.empty() ? "" : ", ") + c;
+    std::cout << "\n  capabilities: " << (caps.empty() ? "none" : caps);
     std::cout << "\nvariable bounds:\n";
     print_bounds(s.lower, s.upper, s.variable_names);
     std::cout << "condition box:\n";
@@ -431,6 +416,9 @@ CLI::App* add_bench(CLI::App& app, dsrun::BenchArgs& a, CLI::Option*& seeds) {
                   "No oracle row (warm starts from the verified optima of the uniform cells)");
   bench->add_flag("--report-only", a.report_only,
                   "Run nothing: write the report from the cells already in DIR");
+  bench->add_flag("--render-only", a.render_only,
+                  "Read nothing but DIR/report.json: write report.md, the CSV tables and the "
+                  "figures from it again (no plugin, cell or model is loaded)");
   return bench;
 }
 

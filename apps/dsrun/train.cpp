@@ -5,8 +5,6 @@
 
 #include <cmath>
 #include <cstdio>
-#include <fstream>
-#include <sstream>
 
 #include "commands.hpp"
 #include "diffusolve/experiment/svg_chart.hpp"
@@ -15,42 +13,6 @@
 #include "diffusolve/provenance.hpp"
 
 namespace dsrun {
-namespace {
-
-// The loss columns of MODEL.loss.csv as an SVG line chart (log scale).
-void write_loss_svg(const std::string& csv_path, const std::string& svg_path,
-                    const std::string& title) {
-  std::ifstream in(csv_path);
-  std::string line;
-  std::getline(in, line);
-  std::vector<std::string> names;
-  {
-    std::stringstream ss(line);
-    std::string c;
-    while (std::getline(ss, c, ',')) names.push_back(c);
-  }
-  std::vector<std::vector<double>> cols(names.size());
-  while (std::getline(in, line)) {
-    std::stringstream ss(line);
-    std::string c;
-    for (std::size_t i = 0; i < names.size() && std::getline(ss, c, ','); ++i)
-      cols[i].push_back(std::strtod(c.c_str(), nullptr));
-  }
-  if (cols.empty() || cols[0].size() < 1) return;
-  std::vector<ds::ChartSeries> series;
-  for (int c = 2; c < static_cast<int>(names.size()) && c < static_cast<int>(cols.size()); ++c)
-    if (names[c].ends_with("_loss"))  // the loss terms and the validation loss
-      series.push_back({names[c], cols[0], cols[c]});
-  ds::ChartOptions o;
-  o.title = title;
-  o.xlabel = "epoch";
-  o.ylabel = "loss";
-  o.logy = true;
-  ds::write_text_atomic(svg_path, ds::line_chart(series, o));
-}
-
-}  // namespace
-
 int cmd_train(const TrainArgs& a, const std::string& command_line) {
   if (a.task.empty()) throw ds::InvalidInput("dsrun train needs --task (a path or a name)");
   if (a.data.empty()) throw ds::InvalidInput("dsrun train needs --data FILE (a dataset)");
@@ -102,8 +64,9 @@ int cmd_train(const TrainArgs& a, const std::string& command_line) {
                  p.elapsed_s, eta, tty ? "\033[K" : "\n");
     if (tty && p.epoch == p.epochs) std::fputc('\n', stderr);
   });
-  write_loss_svg(a.out + ".loss.csv", a.out + ".loss.svg",
-                 gd.name + " on " + task->name() + ": losses per epoch (log scale)");
+  ds::write_text_atomic(a.out + ".loss.svg",
+                        ds::loss_chart(a.out + ".loss.csv", gd.name + " on " + task->name() +
+                                                                ": losses per epoch (log scale)"));
   if (!a.quiet)
     std::fprintf(stderr, "wrote %s, %s.loss.csv, %s.loss.svg\n", a.out.c_str(), a.out.c_str(),
                  a.out.c_str());

@@ -95,15 +95,70 @@ ExperimentResult run_experiment(const Task& task, Generator& generator, const So
   return out;
 }
 
+namespace {
+
+/// An unsuccessful solve counted under its status and cause (failures keep first-seen order).
+void count_failure(ExperimentSummary& s, const ExperimentRecord& r) {
+  if (r.job.result.status == SolveStatus::kNotSolved) return;
+  std::string cause = !r.job.error.empty() ? r.job.error : r.job.result.solver_message;
+  if (cause.empty() && r.job.result.status == SolveStatus::kConverged)
+    cause = "converged, but the point failed verification";
+  if (cause.size() > 160) cause = cause.substr(0, 157) + "...";
+  const std::string status(to_string(r.job.result.status));
+  auto it = std::find_if(s.failures.begin(), s.failures.end(), [&](const FailureCause& f) {
+    return f.status == status && f.cause == cause;
+  });
+  if (it == s.failures.end())
+    s.failures.push_back({status, cause, 1, r.index});
+  else
+    ++it->count;
+}
+
+/// One condition's samples, successes, best J, Vendi of the samples and of the distinct
+/// solutions.
+ConditionSummary summarise_condition(int c, const Vec& y,
+                                     const std::vector<const ExperimentRecord*>& rs,
+                                     const SolutionMetric& same, const VendiKernel& vk) {
+  ConditionSummary cs;
+  cs.condition = c;
+  cs.y = y;
+  cs.samples = static_cast<int>(rs.size());
+  cs.best_objective = std::numeric_limits<double>::quiet_NaN();
+  if (rs.empty()) return cs;
+  const int n = static_cast<int>(rs.front()->x0.size());
+  Mat samples(cs.samples, n);
+  std::vector<Vec> sols;
+  for (int i = 0; i < cs.samples; ++i) {
+    samples.row(i) = rs[i]->x0.transpose();
+    if (rs[i]->success) {
+      sols.push_back(rs[i]->job.result.x);
+      const double obj = rs[i]->job.final.objective;
+      if (std::isnan(cs.best_objective) || obj < cs.best_objective) cs.best_objective = obj;
+    }
+  }
+  cs.successes = static_cast<int>(sols.size());
+  cs.vendi_samples = vendi_score(samples, vk);
+  if (!sols.empty()) {
+    Mat sm(static_cast<Eigen::Index>(sols.size()), n);
+    for (std::size_t i = 0; i < sols.size(); ++i)
+      sm.row(static_cast<Eigen::Index>(i)) = sols[i].transpose();
+    const Mat distinct = distinct_rows(sm, same);
+    cs.distinct_solutions = static_cast<int>(distinct.rows());
+    cs.vendi_solutions = vendi_score(distinct, vk);
+  }
+  return cs;
+}
+
+}  // namespace
+
 ExperimentSummary summarise(const std::vector<ExperimentRecord>& records,
                             const std::vector<Vec>& conditions, const SolutionMetric& same,
                             const VendiKernel* kernel) {
   const VendiKernel unit;
   const VendiKernel& vk = kernel ? *kernel : unit;
   ExperimentSummary s;
-  const double nan = std::numeric_limits<double>::quiet_NaN();
   s.samples = static_cast<int>(records.size());
-  s.best_objective = nan;
+  s.best_objective = std::numeric_limits<double>::quiet_NaN();
   std::vector<double> times, solve_times, iters, raw_v;
   int raw_feasible = 0, raw_count = 0;
   const int nc = static_cast<int>(conditions.size());
@@ -120,20 +175,7 @@ ExperimentSummary summarise(const std::vector<ExperimentRecord>& records,
       if (r.job.raw.feasible) ++raw_feasible;
     }
     if (!r.success) {
-      if (r.job.result.status != SolveStatus::kNotSolved) {
-        std::string cause = !r.job.error.empty() ? r.job.error : r.job.result.solver_message;
-        if (cause.empty() && r.job.result.status == SolveStatus::kConverged)
-          cause = "converged, but the point failed verification";
-        if (cause.size() > 160) cause = cause.substr(0, 157) + "...";
-        const std::string status(to_string(r.job.result.status));
-        auto it = std::find_if(s.failures.begin(), s.failures.end(), [&](const FailureCause& f) {
-          return f.status == status && f.cause == cause;
-        });
-        if (it == s.failures.end())
-          s.failures.push_back({status, cause, 1, r.index});
-        else
-          ++it->count;
-      }
+      count_failure(s, r);
       continue;
     }
     ++s.successes;
@@ -151,46 +193,14 @@ ExperimentSummary summarise(const std::vector<ExperimentRecord>& records,
   s.iterations = describe(iters);
   s.violation_raw = describe(raw_v);
   s.feasible_ratio_raw = raw_count ? static_cast<double>(raw_feasible) / raw_count : 0.0;
-
   double vs_sum = 0, vsol_sum = 0;
   int vs_n = 0, vsol_n = 0;
   for (int c = 0; c < nc; ++c) {
-    const auto& rs = by_condition[c];
-    ConditionSummary cs;
-    cs.condition = c;
-    cs.y = conditions[c];
-    cs.samples = static_cast<int>(rs.size());
-    cs.best_objective = nan;
-    if (rs.empty()) {
-      s.conditions.push_back(cs);
-      continue;
-    }
-    const int n = static_cast<int>(rs.front()->x0.size());
-    Mat samples(cs.samples, n);
-    std::vector<Vec> sols;
-    for (int i = 0; i < cs.samples; ++i) {
-      samples.row(i) = rs[i]->x0.transpose();
-      if (rs[i]->success) {
-        sols.push_back(rs[i]->job.result.x);
-        const double obj = rs[i]->job.final.objective;
-        if (std::isnan(cs.best_objective) || obj < cs.best_objective) cs.best_objective = obj;
-      }
-    }
-    cs.successes = static_cast<int>(sols.size());
-    cs.vendi_samples = vendi_score(samples, vk);
-    vs_sum += cs.vendi_samples;
-    ++vs_n;
-    if (!sols.empty()) {
-      Mat sm(static_cast<Eigen::Index>(sols.size()), n);
-      for (std::size_t i = 0; i < sols.size(); ++i)
-        sm.row(static_cast<Eigen::Index>(i)) = sols[i].transpose();
-      const Mat distinct = distinct_rows(sm, same);
-      cs.distinct_solutions = static_cast<int>(distinct.rows());
-      cs.vendi_solutions = vendi_score(distinct, vk);
-      vsol_sum += cs.vendi_solutions;
-      ++vsol_n;
-    }
-    s.conditions.push_back(cs);
+    s.conditions.push_back(summarise_condition(c, conditions[c], by_condition[c], same, vk));
+    const ConditionSummary& cs = s.conditions.back();
+    if (cs.samples == 0) continue;
+    vs_sum += cs.vendi_samples, ++vs_n;
+    if (cs.successes > 0) vsol_sum += cs.vendi_solutions, ++vsol_n;
   }
   s.vendi_samples = vs_n ? vs_sum / vs_n : 0.0;
   s.vendi_solutions = vsol_n ? vsol_sum / vsol_n : 0.0;

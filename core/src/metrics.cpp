@@ -73,6 +73,14 @@ double vendi_score(const Mat& points, const VendiKernel& kernel) {
   return std::exp(entropy);
 }
 
+bool same_condition(const Vec& a, const Vec& b, double tol) {
+  if (a.size() != b.size()) return false;
+  for (Eigen::Index i = 0; i < a.size(); ++i)
+    if (!(std::abs(a[i] - b[i]) <= tol * std::max({1.0, std::abs(a[i]), std::abs(b[i])})))
+      return false;
+  return true;
+}
+
 SolutionMetric solution_metric(const Vec& lower, const Vec& upper, double tol) {
   if (lower.size() != upper.size())
     throw InvalidInput("solution_metric: lower has " + std::to_string(lower.size()) +

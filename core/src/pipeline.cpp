@@ -13,6 +13,7 @@
 #include <cstring>
 #include <stdexcept>
 #include <thread>
+#include <type_traits>
 
 #include "serialize.hpp"
 
@@ -21,96 +22,42 @@ namespace {
 
 using Clock = std::chrono::steady_clock;
 
-void put_verification(ByteWriter& w, const Verification& v) {
-  w.put(v.finite);
-  w.put(v.in_bounds);
-  w.put(v.feasible);
-  w.put(v.max_violation);
-  w.put(v.violation);
-  w.put(v.max_bound_violation);
-  w.put(v.objective);
+// One list of fields per message, read and written by the same function (Ar is ByteWriter with
+// const objects, ByteReader with mutable ones), so the two ends cannot disagree on the order.
+template <class Ar, class V>
+void fields(Ar& ar, V& v) requires std::is_same_v<std::remove_const_t<V>, Verification> {
+  ar(v.finite, v.in_bounds, v.feasible, v.max_violation, v.violation, v.max_bound_violation,
+     v.objective);
 }
 
-Verification get_verification(ByteReader& r) {
-  Verification v;
-  v.finite = r.get<bool>();
-  v.in_bounds = r.get<bool>();
-  v.feasible = r.get<bool>();
-  v.max_violation = r.get<double>();
-  v.violation = r.get<double>();
-  v.max_bound_violation = r.get<double>();
-  v.objective = r.get<double>();
-  return v;
+template <class Ar, class J>
+void fields(Ar& ar, J& j) requires std::is_same_v<std::remove_const_t<J>, Job> {
+  ar(j.index, j.condition, j.y, j.x0);
 }
 
-std::string encode_job(const Job& j) {
+template <class Ar, class R>
+void fields(Ar& ar, R& jr) requires std::is_same_v<std::remove_const_t<R>, JobResult> {
+  auto& s = jr.result;
+  ar(jr.index, s.status, s.x, s.objective, s.max_violation, s.iterations, s.evaluations,
+     s.jacobian_evaluations, s.wall_time_s, s.solver_code, s.solver_message);
+  fields(ar, jr.raw);
+  fields(ar, jr.final);
+  ar(jr.diagnostics, jr.error);
+}
+
+template <class T>
+std::string encode(const T& v) {
   ByteWriter w;
-  w.put(j.index);
-  w.put(j.condition);
-  w.put_vec(j.y);
-  w.put_vec(j.x0);
+  fields(w, v);
   return w.take();
 }
 
-Job decode_job(const std::string& s) {
-  ByteReader r(s);
-  Job j;
-  j.index = r.get<int>();
-  j.condition = r.get<int>();
-  j.y = r.get_vec();
-  j.x0 = r.get_vec();
-  return j;
-}
-
-std::string encode_result(const JobResult& jr) {
-  ByteWriter w;
-  w.put(jr.index);
-  const SolveResult& s = jr.result;
-  w.put(static_cast<int>(s.status));
-  w.put_vec(s.x);
-  w.put(s.objective);
-  w.put(s.max_violation);
-  w.put(s.iterations);
-  w.put(s.evaluations);
-  w.put(s.jacobian_evaluations);
-  w.put(s.wall_time_s);
-  w.put(s.solver_code);
-  w.put_string(s.solver_message);
-  put_verification(w, jr.raw);
-  put_verification(w, jr.final);
-  w.put(static_cast<int>(jr.diagnostics.size()));
-  for (const auto& [k, v] : jr.diagnostics) {
-    w.put_string(k);
-    w.put(v);
-  }
-  w.put_string(jr.error);
-  return w.take();
-}
-
-JobResult decode_result(const std::string& bytes) {
+template <class T>
+T decode(const std::string& bytes) {
   ByteReader r(bytes);
-  JobResult jr;
-  jr.index = r.get<int>();
-  SolveResult& s = jr.result;
-  s.status = static_cast<SolveStatus>(r.get<int>());
-  s.x = r.get_vec();
-  s.objective = r.get<double>();
-  s.max_violation = r.get<double>();
-  s.iterations = r.get<int>();
-  s.evaluations = r.get<int>();
-  s.jacobian_evaluations = r.get<int>();
-  s.wall_time_s = r.get<double>();
-  s.solver_code = r.get<int>();
-  s.solver_message = r.get_string();
-  jr.raw = get_verification(r);
-  jr.final = get_verification(r);
-  const int nd = r.get<int>();
-  for (int i = 0; i < nd; ++i) {
-    std::string k = r.get_string();
-    jr.diagnostics[k] = r.get<double>();
-  }
-  jr.error = r.get_string();
-  return jr;
+  T v;
+  fields(r, v);
+  return v;
 }
 
 JobResult failed_job(const Job& job, SolveStatus status, const std::string& why, double wall) {
@@ -219,14 +166,237 @@ WorkerPool::WorkerPool(SolveFn fn, PoolOptions options)
       options_(options),
       workers_(options.workers > 0 ? options.workers : available_cores()) {}
 
+namespace {
+
+/// Ignores SIGPIPE while it lives (writing to a worker that just died must not kill us), and
+/// restores the previous handler however the scope is left.
+class IgnoreSigpipe {
+ public:
+  IgnoreSigpipe() {
+    struct sigaction ignore {};
+    ignore.sa_handler = SIG_IGN;
+    sigemptyset(&ignore.sa_mask);
+    ::sigaction(SIGPIPE, &ignore, &old_);
+  }
+  ~IgnoreSigpipe() { ::sigaction(SIGPIPE, &old_, nullptr); }
+  IgnoreSigpipe(const IgnoreSigpipe&) = delete;
+  IgnoreSigpipe& operator=(const IgnoreSigpipe&) = delete;
+
+ private:
+  struct sigaction old_ {};
+};
+
+/// One WorkerPool::run over worker processes. The destructor kills the workers still solving,
+/// closes every pipe and reaps every child, whichever way run() ends (done, cancelled, or an
+/// exception from spawning, polling or the caller's on_result).
+class PoolRun {
+ public:
+  PoolRun(const std::vector<Job>& jobs, const WorkerPool::ResultFn& on_result,
+          const std::function<JobResult(const Job&)>& safe_call, const PoolOptions& options,
+          int workers)
+      : jobs_(jobs),
+        on_result_(on_result),
+        safe_call_(safe_call),
+        options_(options),
+        results_(jobs.size()),
+        workers_(static_cast<std::size_t>(
+            std::max(1, std::min<int>(workers, static_cast<int>(jobs.size()))))) {
+    for (JobResult& r : results_) r.index = -1;
+  }
+  ~PoolRun() {
+    for (Worker& w : workers_) {
+      if (w.job >= 0 && w.pid > 0) ::kill(w.pid, SIGKILL);  // cancelled or failed mid-solve
+      close_fds(w);
+      reap(w);
+    }
+  }
+  PoolRun(const PoolRun&) = delete;
+  PoolRun& operator=(const PoolRun&) = delete;
+
+  std::vector<JobResult> run(const std::function<bool()>& cancelled) {
+    for (Worker& w : workers_) spawn(w);
+    for (Worker& w : workers_) dispatch(w);
+    while (done_ < jobs_.size() && !cancelled())
+      if (!poll_once()) break;  // nothing in flight (should not happen)
+    return std::move(results_);
+  }
+
+ private:
+  static void close_fds(Worker& w) {
+    if (w.to_child >= 0) ::close(w.to_child);
+    if (w.from_child >= 0) ::close(w.from_child);
+    w.to_child = w.from_child = -1;
+  }
+  static int reap(Worker& w) {
+    int status = 0;
+    if (w.pid > 0)
+      while (::waitpid(w.pid, &status, 0) < 0 && errno == EINTR) {
+      }
+    w.pid = -1;
+    return status;
+  }
+  static double seconds_since(Clock::time_point t) {
+    return std::chrono::duration<double>(Clock::now() - t).count();
+  }
+
+  /// The child's loop: read a job, solve it, reply, until the parent closes the pipe.
+  [[noreturn]] void serve(int from_parent, int to_parent) {
+    std::string frame;
+    while (read_frame(from_parent, frame)) {
+      Job job;
+      std::string reply;
+      try {
+        job = decode<Job>(frame);
+        JobResult jr = safe_call_(job);
+        jr.index = job.index;
+        reply = encode(jr);
+      } catch (const std::exception& e) {
+        reply = encode(failed_job(job, SolveStatus::kError, e.what(), 0.0));
+      }
+      if (!write_frame(to_parent, reply)) break;
+    }
+    std::fflush(nullptr);
+    ::_exit(0);
+  }
+
+  void spawn(Worker& w) {
+    int down[2], up[2];
+    if (::pipe(down) != 0)
+      throw std::runtime_error(std::string("cannot create worker pipe: ") + std::strerror(errno));
+    if (::pipe(up) != 0) {
+      const int err = errno;
+      ::close(down[0]);
+      ::close(down[1]);
+      throw std::runtime_error(std::string("cannot create worker pipe: ") + std::strerror(err));
+    }
+    std::fflush(nullptr);
+    const pid_t parent = ::getpid();
+    const pid_t pid = ::fork();
+    if (pid < 0) {
+      const int err = errno;
+      for (int fd : {down[0], down[1], up[0], up[1]}) ::close(fd);
+      throw std::runtime_error(std::string("cannot fork a worker: ") + std::strerror(err));
+    }
+    if (pid == 0) {
+      // Child: keep only our own pipe ends.
+      for (Worker& other : workers_) close_fds(other);
+      ::close(down[1]);
+      ::close(up[0]);
+      ::signal(SIGPIPE, SIG_DFL);
+      // Interrupts are the parent's business (it cancels and kills us); die with the parent.
+      ::signal(SIGINT, SIG_IGN);
+      ::signal(SIGTERM, SIG_IGN);
+      ::prctl(PR_SET_PDEATHSIG, SIGKILL);
+      if (::getppid() != parent) ::_exit(0);  // the parent died before prctl
+      serve(down[0], up[1]);
+    }
+    ::close(down[0]);
+    ::close(up[1]);
+    w.pid = pid;
+    w.to_child = down[1];
+    w.from_child = up[0];
+    w.job = -1;
+  }
+
+  void finish(Worker& w, JobResult jr) {
+    const std::size_t pos = static_cast<std::size_t>(w.job);
+    jr.index = jobs_[pos].index;
+    results_[pos] = std::move(jr);
+    w.job = -1;
+    ++done_;
+    if (on_result_) on_result_(results_[pos], done_);
+  }
+
+  /// The worker's job ended without a reply: recorded as `status`, the worker replaced.
+  void replace(Worker& w, SolveStatus status, const std::string& why, double wall) {
+    const std::size_t pos = static_cast<std::size_t>(w.job);
+    close_fds(w);
+    const int st = reap(w);
+    finish(w, failed_job(jobs_[pos], status, why.empty() ? describe_exit(st) : why, wall));
+    spawn(w);
+  }
+
+  void dispatch(Worker& w) {
+    while (next_ < jobs_.size() && w.job < 0) {
+      const std::size_t pos = next_++;
+      w.job = static_cast<int>(pos);
+      w.started = Clock::now();
+      if (!write_frame(w.to_child, encode(jobs_[pos]))) replace(w, SolveStatus::kCrashed, "", 0.0);
+    }
+  }
+
+  void on_readable(Worker& w) {
+    std::string frame;
+    const std::size_t pos = static_cast<std::size_t>(w.job);
+    const double wall = seconds_since(w.started);
+    if (!read_frame(w.from_child, frame)) {
+      replace(w, SolveStatus::kCrashed, "", wall);
+      return;
+    }
+    JobResult jr;
+    try {
+      jr = decode<JobResult>(frame);
+    } catch (const std::exception& e) {
+      jr = failed_job(jobs_[pos], SolveStatus::kError,
+                      std::string("corrupt reply from worker: ") + e.what(), wall);
+    }
+    finish(w, std::move(jr));
+  }
+
+  /// Waits for a reply or a hard cut-off and handles what happened; false: nothing in flight.
+  bool poll_once() {
+    std::vector<pollfd> fds;
+    std::vector<Worker*> which;
+    int timeout_ms = -1;
+    for (Worker& w : workers_) {
+      if (w.job < 0) continue;
+      fds.push_back({w.from_child, POLLIN, 0});
+      which.push_back(&w);
+      if (options_.hard_timeout_s > 0) {
+        const double left = options_.hard_timeout_s - seconds_since(w.started);
+        const int ms = std::max(0, static_cast<int>(left * 1000.0) + 1);
+        timeout_ms = timeout_ms < 0 ? ms : std::min(timeout_ms, ms);
+      }
+    }
+    if (fds.empty()) return false;
+    if (options_.cancel != nullptr) timeout_ms = timeout_ms < 0 ? 100 : std::min(timeout_ms, 100);
+    const int rc = ::poll(fds.data(), fds.size(), timeout_ms);
+    if (rc < 0 && errno != EINTR) throw std::runtime_error("poll on workers failed");
+    for (std::size_t f = 0; f < fds.size(); ++f) {
+      Worker& w = *which[f];
+      if (rc > 0 && (fds[f].revents & (POLLIN | POLLHUP | POLLERR)) != 0) {
+        on_readable(w);
+        dispatch(w);
+      } else if (options_.hard_timeout_s > 0 && w.job >= 0 &&
+                 seconds_since(w.started) >= options_.hard_timeout_s) {
+        const double wall = seconds_since(w.started);
+        ::kill(w.pid, SIGKILL);
+        replace(w, SolveStatus::kTimedOut,
+                "solve exceeded the hard cut-off of " + std::to_string(options_.hard_timeout_s) +
+                    " s; worker killed",
+                wall);
+        dispatch(w);
+      }
+    }
+    return true;
+  }
+
+  const std::vector<Job>& jobs_;
+  const WorkerPool::ResultFn& on_result_;
+  const std::function<JobResult(const Job&)>& safe_call_;
+  const PoolOptions& options_;
+  std::vector<JobResult> results_;
+  std::vector<Worker> workers_;
+  std::size_t next_ = 0, done_ = 0;
+};
+
+}  // namespace
+
 std::vector<JobResult> WorkerPool::run(const std::vector<Job>& jobs, const ResultFn& on_result) {
-  std::vector<JobResult> results(jobs.size());
-  for (JobResult& r : results) r.index = -1;
-  std::size_t done = 0;
   const auto cancelled = [this] {
     return options_.cancel != nullptr && options_.cancel->load(std::memory_order_relaxed);
   };
-  const auto safe_call = [this](const Job& j) {
+  const std::function<JobResult(const Job&)> safe_call = [this](const Job& j) {
     try {
       return fn_(j);
     } catch (const std::exception& e) {
@@ -236,178 +406,18 @@ std::vector<JobResult> WorkerPool::run(const std::vector<Job>& jobs, const Resul
     }
   };
   if (options_.in_process || jobs.empty()) {
+    std::vector<JobResult> results(jobs.size());
+    for (JobResult& r : results) r.index = -1;
     for (std::size_t i = 0; i < jobs.size() && !cancelled(); ++i) {
       results[i] = safe_call(jobs[i]);
       results[i].index = jobs[i].index;
-      if (on_result) on_result(results[i], ++done);
+      if (on_result) on_result(results[i], i + 1);
     }
     return results;
   }
-
-  // Writing to a worker that just died must not kill us.
-  struct sigaction ignore {
-  }, old_pipe{};
-  ignore.sa_handler = SIG_IGN;
-  sigemptyset(&ignore.sa_mask);
-  ::sigaction(SIGPIPE, &ignore, &old_pipe);
-
-  const int nworkers = std::max(1, std::min<int>(workers_, static_cast<int>(jobs.size())));
-  std::vector<Worker> workers(nworkers);
-
-  auto close_worker_fds = [](Worker& w) {
-    if (w.to_child >= 0) ::close(w.to_child);
-    if (w.from_child >= 0) ::close(w.from_child);
-    w.to_child = w.from_child = -1;
-  };
-
-  auto spawn = [&](Worker& w) {
-    int down[2], up[2];
-    if (::pipe(down) != 0 || ::pipe(up) != 0)
-      throw std::runtime_error(std::string("cannot create worker pipe: ") + std::strerror(errno));
-    std::fflush(nullptr);
-    const pid_t parent = ::getpid();
-    const pid_t pid = ::fork();
-    if (pid < 0)
-      throw std::runtime_error(std::string("cannot fork a worker: ") + std::strerror(errno));
-    if (pid == 0) {
-      // Child: keep only our own pipe ends.
-      for (Worker& other : workers) close_worker_fds(other);
-      ::close(down[1]);
-      ::close(up[0]);
-      ::signal(SIGPIPE, SIG_DFL);
-      // Interrupts are the parent's business (it cancels and kills us); die with the parent.
-      ::signal(SIGINT, SIG_IGN);
-      ::signal(SIGTERM, SIG_IGN);
-      ::prctl(PR_SET_PDEATHSIG, SIGKILL);
-      if (::getppid() != parent) ::_exit(0);  // the parent died before prctl
-      std::string frame;
-      while (read_frame(down[0], frame)) {
-        Job job;
-        std::string reply;
-        try {
-          job = decode_job(frame);
-          JobResult jr = safe_call(job);
-          jr.index = job.index;
-          reply = encode_result(jr);
-        } catch (const std::exception& e) {
-          reply = encode_result(failed_job(job, SolveStatus::kError, e.what(), 0.0));
-        }
-        if (!write_frame(up[1], reply)) break;
-      }
-      std::fflush(nullptr);
-      ::_exit(0);
-    }
-    ::close(down[0]);
-    ::close(up[1]);
-    w.pid = pid;
-    w.to_child = down[1];
-    w.from_child = up[0];
-    w.job = -1;
-  };
-
-  auto reap = [](Worker& w) -> int {
-    int status = 0;
-    if (w.pid > 0) {
-      while (::waitpid(w.pid, &status, 0) < 0 && errno == EINTR) {
-      }
-    }
-    w.pid = -1;
-    return status;
-  };
-
-  std::size_t next = 0;
-  auto finish = [&](Worker& w, JobResult jr) {
-    const std::size_t pos = static_cast<std::size_t>(w.job);
-    jr.index = jobs[pos].index;
-    results[pos] = std::move(jr);
-    w.job = -1;
-    ++done;
-    if (on_result) on_result(results[pos], done);
-  };
-  auto dispatch = [&](Worker& w) {
-    while (next < jobs.size() && w.job < 0) {
-      const std::size_t pos = next++;
-      w.job = static_cast<int>(pos);
-      w.started = Clock::now();
-      if (!write_frame(w.to_child, encode_job(jobs[pos]))) {
-        close_worker_fds(w);
-        const int st = reap(w);
-        finish(w, failed_job(jobs[pos], SolveStatus::kCrashed, describe_exit(st), 0.0));
-        spawn(w);
-      }
-    }
-  };
-
-  for (Worker& w : workers) spawn(w);
-  for (Worker& w : workers) dispatch(w);
-
-  while (done < jobs.size() && !cancelled()) {
-    std::vector<pollfd> fds;
-    std::vector<int> which;
-    int timeout_ms = -1;
-    const auto now = Clock::now();
-    for (int i = 0; i < nworkers; ++i) {
-      Worker& w = workers[i];
-      if (w.job < 0) continue;
-      fds.push_back({w.from_child, POLLIN, 0});
-      which.push_back(i);
-      if (options_.hard_timeout_s > 0) {
-        const double left =
-            options_.hard_timeout_s - std::chrono::duration<double>(now - w.started).count();
-        const int ms = std::max(0, static_cast<int>(left * 1000.0) + 1);
-        timeout_ms = timeout_ms < 0 ? ms : std::min(timeout_ms, ms);
-      }
-    }
-    if (fds.empty()) break;  // nothing in flight (should not happen)
-    if (options_.cancel != nullptr) timeout_ms = timeout_ms < 0 ? 100 : std::min(timeout_ms, 100);
-    const int rc = ::poll(fds.data(), fds.size(), timeout_ms);
-    if (rc < 0 && errno != EINTR) throw std::runtime_error("poll on workers failed");
-    for (std::size_t f = 0; f < fds.size(); ++f) {
-      Worker& w = workers[which[f]];
-      if (rc > 0 && (fds[f].revents & (POLLIN | POLLHUP | POLLERR)) != 0) {
-        std::string frame;
-        const std::size_t pos = static_cast<std::size_t>(w.job);
-        const double wall = std::chrono::duration<double>(Clock::now() - w.started).count();
-        if (read_frame(w.from_child, frame)) {
-          JobResult jr;
-          try {
-            jr = decode_result(frame);
-          } catch (const std::exception& e) {
-            jr = failed_job(jobs[pos], SolveStatus::kError,
-                            std::string("corrupt reply from worker: ") + e.what(), wall);
-          }
-          finish(w, std::move(jr));
-        } else {
-          close_worker_fds(w);
-          const int st = reap(w);
-          finish(w, failed_job(jobs[pos], SolveStatus::kCrashed, describe_exit(st), wall));
-          spawn(w);
-        }
-        dispatch(w);
-      } else if (options_.hard_timeout_s > 0 && w.job >= 0) {
-        const double wall = std::chrono::duration<double>(Clock::now() - w.started).count();
-        if (wall >= options_.hard_timeout_s) {
-          const std::size_t pos = static_cast<std::size_t>(w.job);
-          ::kill(w.pid, SIGKILL);
-          close_worker_fds(w);
-          reap(w);
-          finish(w, failed_job(jobs[pos], SolveStatus::kTimedOut,
-                               "solve exceeded the hard cut-off of " +
-                                   std::to_string(options_.hard_timeout_s) + " s; worker killed",
-                               wall));
-          spawn(w);
-          dispatch(w);
-        }
-      }
-    }
-  }
-  for (Worker& w : workers) {
-    if (w.job >= 0 && w.pid > 0) ::kill(w.pid, SIGKILL);  // cancelled mid-solve
-    close_worker_fds(w);
-    reap(w);
-  }
-  ::sigaction(SIGPIPE, &old_pipe, nullptr);
-  return results;
+  const IgnoreSigpipe sigpipe;
+  PoolRun pool(jobs, on_result, safe_call, options_, workers_);
+  return pool.run(cancelled);
 }
 
 }  // namespace ds

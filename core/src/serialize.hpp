@@ -7,6 +7,7 @@
 #include <cerrno>
 #include <cstdint>
 #include <cstring>
+#include <map>
 #include <stdexcept>
 #include <string>
 #include <type_traits>
@@ -30,9 +31,32 @@ class ByteWriter {
     put(static_cast<std::uint64_t>(v.size()));
     buf_.append(reinterpret_cast<const char*>(v.data()), sizeof(double) * v.size());
   }
+  void put_map(const std::map<std::string, double>& m) {
+    put(static_cast<std::uint64_t>(m.size()));
+    for (const auto& [k, v] : m) {
+      put_string(k);
+      put(v);
+    }
+  }
+  /// Writes each field in turn (strings, vectors, maps and trivially copyable values).
+  template <class... T>
+  void operator()(const T&... fields) {
+    (field(fields), ...);
+  }
   std::string take() { return std::move(buf_); }
 
  private:
+  template <class T>
+  void field(const T& v) {
+    if constexpr (std::is_same_v<T, std::string>)
+      put_string(v);
+    else if constexpr (std::is_same_v<T, Vec>)
+      put_vec(v);
+    else if constexpr (std::is_same_v<T, std::map<std::string, double>>)
+      put_map(v);
+    else
+      put(v);
+  }
   std::string buf_;
 };
 
@@ -62,8 +86,33 @@ class ByteReader {
     pos_ += n * sizeof(double);
     return v;
   }
+  std::map<std::string, double> get_map() {
+    std::map<std::string, double> m;
+    const auto n = get<std::uint64_t>();
+    for (std::uint64_t i = 0; i < n; ++i) {
+      std::string k = get_string();
+      m[std::move(k)] = get<double>();
+    }
+    return m;
+  }
+  /// Reads each field in turn, in the order ByteWriter::operator() wrote them.
+  template <class... T>
+  void operator()(T&... fields) {
+    (field(fields), ...);
+  }
 
  private:
+  template <class T>
+  void field(T& v) {
+    if constexpr (std::is_same_v<T, std::string>)
+      v = get_string();
+    else if constexpr (std::is_same_v<T, Vec>)
+      v = get_vec();
+    else if constexpr (std::is_same_v<T, std::map<std::string, double>>)
+      v = get_map();
+    else
+      v = get<T>();
+  }
   void need(std::size_t n) const {
     if (n > s_.size() || pos_ > s_.size() - n) throw std::runtime_error("truncated message");
   }

@@ -3,6 +3,7 @@
 #include <cmath>
 #include <sstream>
 #include <string>
+#include <utility>
 
 namespace ds {
 
@@ -43,6 +44,10 @@ void Task::check_condition(const Vec& y) const {
          << "]";
       throw InvalidInput(os.str());
     }
+  }
+  if (const auto* rules = capability<ConditionRules>(*this)) {
+    const std::string why = rules->condition_violation(y);
+    if (!why.empty()) throw InvalidInput("condition for task '" + s.name + "' is invalid: " + why);
   }
 }
 
@@ -147,16 +152,57 @@ void Task::lagrangian_hessian_values(const Vec& x, const Vec& y, double sigma, c
   for (std::size_t k = 0; k < nz.size(); ++k) values[k] = hess(nz[k].first, nz[k].second);
 }
 
-Trajectory Task::rollout(const Vec&, const Vec&) const {
-  return {};
+std::vector<std::string> TaskCapabilities::names() const {
+  std::vector<std::string> out;
+  const std::pair<bool, const char*> all[] = {{rollout, "rollout"},
+                                              {scene, "scene"},
+                                              {diagnostics, "diagnostics"},
+                                              {condition_rules, "condition_rules"},
+                                              {exact_hessian, "exact_hessian"},
+                                              {sequence_layout, "sequence_layout"}};
+  for (const auto& [has, name] : all)
+    if (has) out.emplace_back(name);
+  return out;
 }
 
-Scene Task::scene(const Vec&) const {
-  return {};
+TaskCapabilities Task::capabilities() const {
+  TaskCapabilities c;
+  c.rollout = capability<Rollout>(*this) != nullptr;
+  c.scene = capability<SceneView>(*this) != nullptr;
+  c.diagnostics = capability<Diagnostics>(*this) != nullptr;
+  c.condition_rules = capability<ConditionRules>(*this) != nullptr;
+  c.exact_hessian = has_lagrangian_hessian();
+  c.sequence_layout = spec().sequence_steps > 0;
+  return c;
 }
 
-std::map<std::string, double> Task::diagnostics(const Vec&, const Vec&) const {
-  return {};
+Trajectory Task::rollout(const Vec& x, const Vec& y) const {
+  const auto* r = capability<Rollout>(*this);
+  return r ? r->rollout(x, y) : Trajectory{};
+}
+
+Scene Task::scene(const Vec& y) const {
+  const auto* s = capability<SceneView>(*this);
+  return s ? s->scene(y) : Scene{};
+}
+
+std::map<std::string, double> Task::diagnostics(const Vec& x, const Vec& y) const {
+  const auto* d = capability<Diagnostics>(*this);
+  return d ? d->diagnostics(x, y) : std::map<std::string, double>{};
+}
+
+Vec Task::sample_condition(Rng& rng) const {
+  const TaskSpec& s = spec();
+  const auto* rules = capability<ConditionRules>(*this);
+  Vec y(s.num_conditions);
+  for (int attempt = 0; attempt < 1000000; ++attempt) {
+    for (int i = 0; i < s.num_conditions; ++i)
+      y[i] = rng.uniform(s.condition_lower[i], s.condition_upper[i]);
+    if (rules == nullptr || rules->condition_violation(y).empty()) return y;
+  }
+  throw InvalidInput("task '" + s.name +
+                     "': rejection sampling of a condition failed (10^6 draws in the condition "
+                     "box, none satisfied the task's condition rules)");
 }
 
 void check_point(const Task& task, const Vec& x, const std::string& what) {

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 
+#include "diffusolve/metrics.hpp"
 #include "hdf5_util.hpp"
 
 namespace ds {
@@ -45,14 +46,8 @@ Mat read_matrix(hid_t file, const std::string& path, const char* name) {
 
 std::vector<Eigen::Index> GuessFile::rows_for(const Vec& cond) const {
   std::vector<Eigen::Index> rows;
-  for (Eigen::Index r = 0; r < x0.rows(); ++r) {
-    bool same = y.cols() == cond.size();
-    for (Eigen::Index c = 0; same && c < cond.size(); ++c) {
-      const double a = y(r, c), b = cond[c];
-      same = std::abs(a - b) <= 1e-9 * std::max({1.0, std::abs(a), std::abs(b)});
-    }
-    if (same) rows.push_back(r);
-  }
+  for (Eigen::Index r = 0; r < x0.rows(); ++r)
+    if (same_condition(y.row(r).transpose(), cond)) rows.push_back(r);
   return rows;
 }
 

@@ -62,7 +62,7 @@ ds::TaskSpec cartpole_spec(int intervals) {
   return s;
 }
 
-class CartPole final : public ds::AutoDiffTask<CartPole> {
+class CartPole final : public ds::AutoDiffTask<CartPole>, public ds::Rollout {
  public:
   using AutoDiffTask::constraints;
   using AutoDiffTask::objective;
@@ -153,13 +153,6 @@ class CartPole final : public ds::AutoDiffTask<CartPole> {
     h.select(1, 4 * nn + 6).copy_(x.select(1, kNode * nn + 2));
     h.select(1, 4 * nn + 7).copy_(x.select(1, kNode * nn + 3));
     g = x.new_zeros({b, 0});
-  }
-
-  ds::Vec sample_condition(ds::Rng& rng) const override {
-    ds::Vec y(3);
-    for (int i = 0; i < 3; ++i)
-      y[i] = rng.uniform(spec_.condition_lower[i], spec_.condition_upper[i]);
-    return y;
   }
 
   ds::Trajectory rollout(const ds::Vec& x, const ds::Vec& y) const override {

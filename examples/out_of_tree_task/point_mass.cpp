@@ -64,13 +64,6 @@ class PointMass final : public ds::AutoDiffTask<PointMass> {
     h[0] = px - 4.0;
     h[1] = py;
   }
-
-  ds::Vec sample_condition(ds::Rng& rng) const override {
-    ds::Vec y(3);
-    for (int i = 0; i < 3; ++i)
-      y[i] = rng.uniform(spec_.condition_lower[i], spec_.condition_upper[i]);
-    return y;
-  }
 };
 
 }  // namespace

@@ -7,6 +7,9 @@
 #include <map>
 #include <set>
 
+#include "diffusolve/experiment/mixture.hpp"
+#include "diffusolve/experiment/records.hpp"
+
 using nlohmann::json;
 
 namespace ds {
@@ -205,6 +208,100 @@ json compare_collections(const Dataset& base, const Dataset& other, double dedup
           {"other_no_optimum_where_base_has_one", lost_all},
           {"other_fewer_distinct", fewer},
           {"other_more_distinct", more}};
+}
+
+DatasetDescription describe_dataset(const Dataset& d, double threshold) {
+  DatasetDescription r;
+  r.attempts = d.attempts.size();
+  r.verified = d.verified_count();
+  r.objective_threshold = threshold;
+  r.attempts_per_condition.assign(d.conditions.size(), 0);
+  r.verified_per_condition.assign(d.conditions.size(), 0);
+  r.proposers = {d.info.generator};
+  if (is_mixture_spec(d.info.generator)) {
+    r.proposers.clear();
+    for (const auto& [name, w] : parse_mixture_spec(d.info.generator)) r.proposers.push_back(name);
+  }
+  r.proposer_attempts.assign(r.proposers.size(), 0);
+  r.proposer_verified.assign(r.proposers.size(), 0);
+  r.proposer_time_s.assign(r.proposers.size(), 0.0);
+  std::set<std::uint64_t> jobs;
+  for (const auto& at : d.attempts) {
+    ++r.status[at.status];
+    jobs.insert(at.job);
+    const auto c = static_cast<std::size_t>(at.condition);
+    ++r.attempts_per_condition[c];
+    if (at.verified) {
+      r.verified_objectives.push_back(at.objective);
+      ++r.verified_per_condition[c];
+      r.under_threshold += at.objective <= threshold ? 1 : 0;
+    }
+    const double t = std::isfinite(at.time_s) ? at.time_s : 0.0;
+    r.solver_time_s += t;
+    const auto p = static_cast<std::size_t>(at.proposer);
+    if (p >= r.proposers.size()) continue;
+    ++r.proposer_attempts[p], r.proposer_verified[p] += at.verified ? 1 : 0;
+    r.proposer_time_s[p] += t;
+  }
+  r.distinct_jobs = jobs.size();
+  for (std::size_t c = 0; c < d.conditions.size(); ++c) {
+    if (r.attempts_per_condition[c] == 0) continue;
+    r.success_ratios.push_back(static_cast<double>(r.verified_per_condition[c]) /
+                               r.attempts_per_condition[c]);
+    r.conditions_without_success += r.verified_per_condition[c] == 0 ? 1 : 0;
+  }
+  return r;
+}
+
+double DatasetDescription::verified_per_solver_core_hour() const {
+  return solver_time_s > 0 ? static_cast<double>(verified) / (solver_time_s / 3600.0)
+                           : std::numeric_limits<double>::quiet_NaN();
+}
+
+nlohmann::json dataset_info_json(const Dataset& d, const DatasetDescription& r,
+                                 const std::string& path) {
+  using nlohmann::json;
+  const DatasetInfo& i = d.info;
+  json by_proposer = json::array();
+  for (std::size_t p = 0; p < r.proposers.size(); ++p)
+    by_proposer.push_back({{"generator", r.proposers[p]},
+                           {"attempts", r.proposer_attempts[p]},
+                           {"verified", r.proposer_verified[p]},
+                           {"solver_time_s", r.proposer_time_s[p]}});
+  json st = json::object();
+  for (const auto& [k, v] : r.status) st[std::string(to_string(static_cast<SolveStatus>(k)))] = v;
+  const bool known = std::isfinite(r.objective_threshold);
+  const double rate = r.verified_per_solver_core_hour();
+  return {{"file", path},
+          {"task", i.task},
+          {"kind", i.kind},
+          {"num_variables", i.num_variables},
+          {"num_conditions", i.num_conditions},
+          {"conditions", d.conditions.size()},
+          {"attempts", r.attempts},
+          {"distinct_jobs", r.distinct_jobs},
+          {"verified", r.verified},
+          {"success_ratio", r.attempts ? static_cast<double>(r.verified) / r.attempts : 0.0},
+          {"status_counts", st},
+          {"objective_verified", stats_json(describe(r.verified_objectives))},
+          {"objective_threshold", known ? json(r.objective_threshold) : json(nullptr)},
+          {"verified_under_threshold", known ? json(r.under_threshold) : json(nullptr)},
+          {"success_ratio_per_condition", stats_json(describe(r.success_ratios))},
+          {"conditions_without_success", r.conditions_without_success},
+          {"seed", i.seed},
+          {"guesses_per_condition", i.guesses_per_condition},
+          {"solver", i.solver},
+          {"solver_options", json::parse(i.solver_options, nullptr, false)},
+          {"generator", i.generator},
+          {"shard", std::to_string(i.shard_index) + "/" + std::to_string(i.shard_count)},
+          {"git_revision", i.git_revision},
+          {"created_utc", i.created_utc},
+          {"command", i.command},
+          {"filter", i.filter},
+          {"collection_key", i.collection_key},
+          {"solver_time_s", r.solver_time_s},
+          {"verified_per_solver_core_hour", std::isfinite(rate) ? json(rate) : json(nullptr)},
+          {"by_proposer", by_proposer}};
 }
 
 }  // namespace ds

@@ -121,13 +121,47 @@ json trajectory_line(const ds::Task& task, const std::vector<ds::Vec>& condition
 void write_trajectories(const std::string& path, const ds::Task& task,
                         const std::vector<ds::Vec>& conditions,
                         const std::vector<ds::ExperimentRecord>& records) {
+  Trajectories t;
+  t.header = trajectories_header(task, conditions, records);
+  for (const auto& r : records) t.solves.push_back(trajectory_line(task, conditions, r));
+  write_trajectories(path, t);
+}
+
+void write_trajectories(const std::string& path, const Trajectories& t) {
   std::ofstream out(path + ".tmp", std::ios::trunc);
   if (!out) throw ds::InvalidInput("cannot write " + path);
-  out << trajectories_header(task, conditions, records).dump() << "\n";
-  for (const auto& r : records) out << trajectory_line(task, conditions, r).dump() << "\n";
+  out << t.header.dump() << "\n";
+  for (const auto& line : t.solves) out << line.dump() << "\n";
   out.close();
   if (!out) throw ds::InvalidInput("cannot write " + path);
   ds::replace_file(path + ".tmp", path);
+}
+
+Trajectories read_trajectories(const std::string& path) {
+  std::ifstream in(path);
+  if (!in) throw ds::InvalidInput(path + ": cannot read the file (expected a trajectories.jsonl)");
+  Trajectories t;
+  std::string line;
+  int lineno = 0;
+  while (std::getline(in, line)) {
+    ++lineno;
+    if (line.empty()) continue;
+    json j;
+    try {
+      j = json::parse(line);
+    } catch (const std::exception& e) {
+      throw ds::InvalidInput(path + ": line " + std::to_string(lineno) + " is not valid JSON (" +
+                             e.what() + ")");
+    }
+    if (j.value("type", "") == "header")
+      t.header = std::move(j);
+    else
+      t.solves.push_back(std::move(j));
+  }
+  if (t.header.is_null())
+    throw ds::InvalidInput(path +
+                           ": no header line (was it written by dsrun --save-trajectories?)");
+  return t;
 }
 
 json record_json(const ds::ExperimentRecord& r) {

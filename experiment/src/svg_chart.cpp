@@ -3,6 +3,8 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
+#include <fstream>
 #include <limits>
 #include <sstream>
 
@@ -161,6 +163,35 @@ std::string line_chart(const std::vector<ChartSeries>& series, const ChartOption
       << "</text>\n";
   s << "</svg>\n";
   return s.str();
+}
+
+std::string loss_chart(const std::string& csv_path, const std::string& title) {
+  std::ifstream in(csv_path);
+  std::string line;
+  std::getline(in, line);
+  std::vector<std::string> names;
+  {
+    std::stringstream ss(line);
+    std::string c;
+    while (std::getline(ss, c, ',')) names.push_back(c);
+  }
+  std::vector<std::vector<double>> cols(names.size());
+  while (std::getline(in, line)) {
+    std::stringstream ss(line);
+    std::string c;
+    for (std::size_t i = 0; i < names.size() && std::getline(ss, c, ','); ++i)
+      cols[i].push_back(std::strtod(c.c_str(), nullptr));
+  }
+  std::vector<ChartSeries> series;
+  for (std::size_t c = 2; c < names.size() && !cols[0].empty(); ++c)
+    if (names[c].ends_with("_loss"))  // the loss terms and the validation loss
+      series.push_back({names[c], cols[0], cols[c]});
+  ChartOptions o;
+  o.title = title;
+  o.xlabel = "epoch";
+  o.ylabel = "loss";
+  o.logy = true;
+  return line_chart(series, o);
 }
 
 }  // namespace ds

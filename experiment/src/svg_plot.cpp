@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <functional>
 #include <limits>
 #include <sstream>
 #include <stdexcept>
@@ -60,56 +61,67 @@ std::string stroke_for(const std::string& role) {
   return "#333333";
 }
 
-// One panel: a projection of the scene and paths into a w x h rectangle at (x0, y0).
-void panel(std::ostringstream& os, const View& view, const json& header,
-           const std::vector<const json*>& sols, const std::vector<const json*>& raws, double x0,
-           double y0, double w, double h) {
-  const json& scene = header["scenes"].at(0);
-  const auto proj = [&](const P3& p) {
-    return std::pair<double, double>{dot(view.a, p), dot(view.b, p)};
-  };
+/// Where a panel draws: the projection of a view into a w x h rectangle at (x0, y0), fitted to
+/// the scene and the solutions' paths.
+struct Frame {
+  const View& view;
   Box box;
+  double scale = 1, ox = 0, oy = 0;
+  std::pair<double, double> project(const P3& p) const { return {dot(view.a, p), dot(view.b, p)}; }
+  double X(double u) const { return ox + (u - box.u0) * scale; }
+  double Y(double v) const { return oy - (v - box.v0) * scale; }
+};
+
+/// A path's point of row r of a trajectory's states.
+P3 path_point(const json& path, const json& row) {
+  P3 p{0, 0, 0};
+  for (std::size_t k = 0; k < path["columns"].size() && k < 3; ++k)
+    p[k] = row[path["columns"][k].get<int>()].get<double>();
+  return p;
+}
+
+Frame fit_frame(const View& view, const json& scene, const json& paths,
+                const std::vector<const json*>& sols, double x0, double y0, double w, double h) {
+  Frame f{view, Box{}};
   for (const auto& it : scene["items"]) {
-    const std::string kind = it["kind"];
-    if (kind == "polyline") {
+    if (it["kind"] == "polyline") {
       for (const auto& p : it["points"]) {
-        auto [u, v] = proj(point3(p));
-        box.add(u, v);
+        auto [u, v] = f.project(point3(p));
+        f.box.add(u, v);
       }
     } else {
-      auto [u, v] = proj(point3(it["centre"]));
-      box.add(u, v, it.value("radius", 0.0));
+      auto [u, v] = f.project(point3(it["centre"]));
+      f.box.add(u, v, it.value("radius", 0.0));
     }
   }
-  const auto& paths = header["paths"];
-  auto add_traj = [&](const json& traj) {
-    for (const auto& row : traj["states"]) {
+  for (const json* s : sols)
+    for (const auto& row : (*s)["solution"]["states"])
       for (const auto& path : paths) {
-        P3 p{0, 0, 0};
-        for (std::size_t k = 0; k < path["columns"].size() && k < 3; ++k)
-          p[k] = row[path["columns"][k].get<int>()].get<double>();
-        auto [u, v] = proj(p);
-        box.add(u, v);
+        auto [u, v] = f.project(path_point(path, row));
+        f.box.add(u, v);
       }
-    }
-  };
-  for (const json* s : sols) add_traj((*s)["solution"]);
+  Box& box = f.box;
   if (!std::isfinite(box.u0)) box = Box{0, 1, 0, 1};
   const double pad = 0.05 * std::max(box.u1 - box.u0, box.v1 - box.v0) + 1e-9;
   box.u0 -= pad, box.u1 += pad, box.v0 -= pad, box.v1 += pad;
-  const double scale = std::min((w - 60) / (box.u1 - box.u0), (h - 50) / (box.v1 - box.v0));
-  const double ox = x0 + 45, oy = y0 + h - 30;
-  const auto X = [&](double u) { return ox + (u - box.u0) * scale; };
-  const auto Y = [&](double v) { return oy - (v - box.v0) * scale; };
+  f.scale = std::min((w - 60) / (box.u1 - box.u0), (h - 50) / (box.v1 - box.v0));
+  f.ox = x0 + 45;
+  f.oy = y0 + h - 30;
+  return f;
+}
 
-  // Frame, ticks and labels; everything drawn inside is clipped to the frame.
+/// Frame, ticks, labels and the clip path everything inside is drawn with; returns its id.
+int draw_axes(std::ostringstream& os, const Frame& f, const json& scene, double x0, double y0,
+              double w) {
   static int clip_id = 0;
   const int cid = ++clip_id;
-  os << "<clipPath id='clip" << cid << "'><rect x='" << X(box.u0) << "' y='" << Y(box.v1)
-     << "' width='" << (box.u1 - box.u0) * scale << "' height='" << (box.v1 - box.v0) * scale
+  const Box& box = f.box;
+  os << "<clipPath id='clip" << cid << "'><rect x='" << f.X(box.u0) << "' y='" << f.Y(box.v1)
+     << "' width='" << (box.u1 - box.u0) * f.scale << "' height='" << (box.v1 - box.v0) * f.scale
      << "'/></clipPath>\n";
-  os << "<rect x='" << X(box.u0) << "' y='" << Y(box.v1) << "' width='" << (box.u1 - box.u0) * scale
-     << "' height='" << (box.v1 - box.v0) * scale << "' fill='white' stroke='#999'/>\n";
+  os << "<rect x='" << f.X(box.u0) << "' y='" << f.Y(box.v1) << "' width='"
+     << (box.u1 - box.u0) * f.scale << "' height='" << (box.v1 - box.v0) * f.scale
+     << "' fill='white' stroke='#999'/>\n";
   const auto nice_step = [](double span) {
     const double raw = span / 5, mag = std::pow(10, std::floor(std::log10(raw)));
     for (double m : {1.0, 2.0, 5.0, 10.0})
@@ -118,88 +130,102 @@ void panel(std::ostringstream& os, const View& view, const json& header,
   };
   const double su = nice_step(box.u1 - box.u0), sv = nice_step(box.v1 - box.v0);
   for (double u = std::ceil(box.u0 / su) * su; u <= box.u1; u += su)
-    os << "<line x1='" << X(u) << "' y1='" << Y(box.v0) << "' x2='" << X(u) << "' y2='"
-       << Y(box.v0) + 4 << "' stroke='#666'/><text x='" << X(u) << "' y='" << Y(box.v0) + 16
+    os << "<line x1='" << f.X(u) << "' y1='" << f.Y(box.v0) << "' x2='" << f.X(u) << "' y2='"
+       << f.Y(box.v0) + 4 << "' stroke='#666'/><text x='" << f.X(u) << "' y='" << f.Y(box.v0) + 16
        << "' font-size='10' text-anchor='middle'>" << (std::abs(u) < 1e-9 * su ? 0.0 : u)
        << "</text>\n";
   for (double v = std::ceil(box.v0 / sv) * sv; v <= box.v1; v += sv)
-    os << "<line x1='" << X(box.u0) - 4 << "' y1='" << Y(v) << "' x2='" << X(box.u0) << "' y2='"
-       << Y(v) << "' stroke='#666'/><text x='" << X(box.u0) - 6 << "' y='" << Y(v) + 3
-       << "' font-size='10' text-anchor='end'>" << (std::abs(v) < 1e-9 * sv ? 0.0 : v)
+    os << "<line x1='" << f.X(box.u0) - 4 << "' y1='" << f.Y(v) << "' x2='" << f.X(box.u0)
+       << "' y2='" << f.Y(v) << "' stroke='#666'/><text x='" << f.X(box.u0) - 6 << "' y='"
+       << f.Y(v) + 3 << "' font-size='10' text-anchor='end'>" << (std::abs(v) < 1e-9 * sv ? 0.0 : v)
        << "</text>\n";
   os << "<text x='" << x0 + w / 2 << "' y='" << y0 + 14 << "' font-size='12' text-anchor='middle'>"
-     << svg_escape(view.name) << " [" << svg_escape(scene.value("axis_unit", "")) << "]</text>\n";
+     << svg_escape(f.view.name) << " [" << svg_escape(scene.value("axis_unit", "")) << "]</text>\n";
+  return cid;
+}
 
-  os << "<g clip-path='url(#clip" << cid << ")'>\n";
-  // Scene items.
+void draw_scene(std::ostringstream& os, const Frame& f, const json& scene) {
   for (const auto& it : scene["items"]) {
     const std::string kind = it["kind"], role = it.value("role", "");
     if (kind == "polyline") {
       os << "<polyline fill='none' stroke='" << stroke_for(role) << "' stroke-width='"
          << (role == "start" ? 0.7 : 1.5) << "' points='";
       for (const auto& p : it["points"]) {
-        auto [u, v] = proj(point3(p));
-        os << X(u) << "," << Y(v) << " ";
+        auto [u, v] = f.project(point3(p));
+        os << f.X(u) << "," << f.Y(v) << " ";
       }
       os << "'><title>" << svg_escape(it.value("label", "")) << "</title></polyline>\n";
       continue;
     }
-    auto [u, v] = proj(point3(it["centre"]));
-    const double r = it.value("radius", 0.0) * scale;
+    auto [u, v] = f.project(point3(it["centre"]));
+    const double r = it.value("radius", 0.0) * f.scale;
     if (kind == "point" || r < 2.5) {
-      os << "<circle cx='" << X(u) << "' cy='" << Y(v) << "' r='3.5' fill='" << fill_for(role)
-         << "'/><text x='" << X(u) + 5 << "' y='" << Y(v) - 5 << "' font-size='10'>"
+      os << "<circle cx='" << f.X(u) << "' cy='" << f.Y(v) << "' r='3.5' fill='" << fill_for(role)
+         << "'/><text x='" << f.X(u) + 5 << "' y='" << f.Y(v) - 5 << "' font-size='10'>"
          << svg_escape(it.value("label", "")) << "</text>\n";
     } else {
       const bool goal = role == "goal";
-      os << "<circle cx='" << X(u) << "' cy='" << Y(v) << "' r='" << r << "' fill='"
+      os << "<circle cx='" << f.X(u) << "' cy='" << f.Y(v) << "' r='" << r << "' fill='"
          << fill_for(role) << "' fill-opacity='" << (goal ? 0.35 : (kind == "sphere" ? 0.45 : 0.6))
          << "' stroke='#555'><title>" << svg_escape(it.value("label", "")) << "</title></circle>\n";
     }
   }
+}
 
-  // Raw samples (dashed, light), then solutions.
-  auto draw = [&](const json& traj, int colour_base, bool dashed, double opacity) {
-    const auto& states = traj["states"];
-    const json emph = traj.value("emphasis", json::array());
-    int pi = 0;
-    for (const auto& path : paths) {
-      const std::string colour = kPathColours[(colour_base + pi++) % 8];
-      // "u,v " of row r of this path in panel coordinates.
-      const auto screen = [&](std::size_t r) {
-        P3 p{0, 0, 0};
-        for (std::size_t k = 0; k < path["columns"].size() && k < 3; ++k)
-          p[k] = states[r][path["columns"][k].get<int>()].get<double>();
-        auto [u, v] = proj(p);
+/// "x,y " of the rows of one path of a trajectory in panel coordinates, for the rows where
+/// `keep(r)` holds; a point within 0.4 px of the last one written is left out (a rollout has far
+/// more rows than the panel has pixels), the last of a run never.
+std::vector<std::string> screen_runs(const Frame& f, const json& path, const json& states,
+                                     const std::function<bool(std::size_t)>& keep) {
+  std::vector<std::string> runs;
+  std::string run;
+  double lx = 0, ly = 0;
+  for (std::size_t r = 0; r < states.size(); ++r) {
+    const bool on = keep(r);
+    if (on) {
+      auto [u, v] = f.project(path_point(path, states[r]));
+      const double x = f.X(u), y = f.Y(v);
+      const bool last = r + 1 == states.size() || !keep(r + 1);
+      if (run.empty() || last || std::hypot(x - lx, y - ly) >= 0.4) {
         std::ostringstream pt;
-        pt << X(u) << "," << Y(v) << " ";
-        return pt.str();
-      };
-      std::string pts;
-      for (std::size_t r = 0; r < states.size(); ++r) pts += screen(r);
-      os << "<polyline fill='none' stroke='" << colour << "' stroke-width='" << (dashed ? 1 : 1.6)
-         << "' stroke-opacity='" << opacity << "'" << (dashed ? " stroke-dasharray='4,3'" : "")
-         << " points='" << pts << "'/>\n";
-      // Emphasised rows (e.g. thrust arcs) drawn thicker on top.
-      if (!dashed && emph.size() == states.size()) {
-        std::string seg;
-        for (std::size_t r = 0; r < states.size(); ++r) {
-          const bool on = emph[r].get<double>() > 0.5;
-          if (on) seg += screen(r);
-          if ((!on || r + 1 == states.size()) && !seg.empty()) {
-            os << "<polyline fill='none' stroke='#e65100' stroke-width='3' stroke-opacity='0.8' "
-                  "points='"
-               << seg << "'/>\n";
-            seg.clear();
-          }
-        }
+        pt << x << "," << y << " ";
+        run += pt.str();
+        lx = x, ly = y;
       }
     }
-  };
-  for (const json* r : raws) draw((*r)["raw"], 0, true, 0.4);
-  for (const json* s : sols) draw((*s)["solution"], 0, false, 0.85);
-  os << "</g>\n";
-  // Legend: one colour per path (agent), solid = verified solution, dashed = raw sample.
+    if ((!on || r + 1 == states.size()) && !run.empty()) {
+      runs.push_back(std::move(run));
+      run.clear();
+    }
+  }
+  return runs;
+}
+
+/// One trajectory, a polyline per path; emphasised rows (e.g. thrust arcs) thicker on top.
+void draw_trajectory(std::ostringstream& os, const Frame& f, const json& paths, const json& traj,
+                     bool dashed, double opacity) {
+  const auto& states = traj["states"];
+  const json emph = traj.value("emphasis", json::array());
+  int pi = 0;
+  for (const auto& path : paths) {
+    const std::string colour = kPathColours[pi++ % 8];
+    std::string pts;
+    for (const auto& run : screen_runs(f, path, states, [](std::size_t) { return true; }))
+      pts += run;
+    os << "<polyline fill='none' stroke='" << colour << "' stroke-width='" << (dashed ? 1 : 1.6)
+       << "' stroke-opacity='" << opacity << "'" << (dashed ? " stroke-dasharray='4,3'" : "")
+       << " points='" << pts << "'/>\n";
+    if (dashed || emph.size() != states.size()) continue;
+    const auto on = [&](std::size_t r) { return emph[r].get<double>() > 0.5; };
+    for (const auto& seg : screen_runs(f, path, states, on))
+      os << "<polyline fill='none' stroke='#e65100' stroke-width='3' stroke-opacity='0.8' "
+            "points='"
+         << seg << "'/>\n";
+  }
+}
+
+/// One colour per path (agent), solid = verified solution, dashed = raw sample.
+void draw_legend(std::ostringstream& os, const json& paths, double x0, double y0, double w) {
   double ly = y0 + 30;
   int pi = 0;
   for (const auto& path : paths) {
@@ -209,6 +235,22 @@ void panel(std::ostringstream& os, const View& view, const json& header,
        << svg_escape(path.value("label", "")) << "</text>\n";
     ly += 15;
   }
+}
+
+// One panel: a projection of the scene and paths into a w x h rectangle at (x0, y0).
+void panel(std::ostringstream& os, const View& view, const json& header,
+           const std::vector<const json*>& sols, const std::vector<const json*>& raws, double x0,
+           double y0, double w, double h) {
+  const json& scene = header["scenes"].at(0);
+  const json& paths = header["paths"];
+  const Frame f = fit_frame(view, scene, paths, sols, x0, y0, w, h);
+  const int cid = draw_axes(os, f, scene, x0, y0, w);
+  os << "<g clip-path='url(#clip" << cid << ")'>\n";
+  draw_scene(os, f, scene);
+  for (const json* r : raws) draw_trajectory(os, f, paths, (*r)["raw"], true, 0.4);
+  for (const json* s : sols) draw_trajectory(os, f, paths, (*s)["solution"], false, 0.85);
+  os << "</g>\n";
+  draw_legend(os, paths, x0, y0, w);
 }
 
 }  // namespace

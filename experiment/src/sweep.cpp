@@ -145,6 +145,50 @@ json toml_node_to_json(const toml::node& n) {
                          "booleans, lists and tables)");
 }
 
+void parse_per_task(Sweep& s, const json& v, const std::string& source, const std::string& key) {
+  if (!v.is_object()) bad(source, key, "must be a table of TASK -> {samples, time_limit}");
+  for (const auto& [task, t] : v.items()) {
+    const std::string k = key + "." + task;
+    if (!t.is_object()) bad(source, k, "must be a table with samples and/or time_limit");
+    for (const auto& [tk, tv] : t.items()) {
+      if (tk == "samples")
+        s.task_samples[task] = static_cast<int>(integer(tv, source, k + ".samples", 1, 10000000));
+      else if (tk == "time_limit")
+        s.task_time_limit[task] = seconds(tv, source, k + ".time_limit");
+      else
+        bad(source, k + "." + tk, "is not a per-task key (expected samples or time_limit)");
+    }
+  }
+}
+
+std::vector<BaselineSolver> parse_baselines(const json& v, const std::string& source,
+                                            const std::string& key) {
+  if (!v.is_object()) bad(source, key, "must be a table of LABEL -> {solver, tasks, options}");
+  std::vector<BaselineSolver> out;
+  for (const auto& [label, b] : v.items()) {
+    const std::string k = key + "." + label;
+    if (!b.is_object()) bad(source, k, "must be a table with solver, tasks and options");
+    BaselineSolver bs;
+    bs.label = label;
+    for (const auto& [bk, bv] : b.items()) {
+      if (bk == "solver") {
+        if (!bv.is_string() || bv.get<std::string>().empty())
+          bad(source, k + ".solver", "must be a solver plugin name, got " + bv.dump());
+        bs.solver = bv.get<std::string>();
+      } else if (bk == "tasks") {
+        bs.tasks = names(bv, source, k + ".tasks");
+      } else if (bk == "options") {
+        bs.options = options(json{{label, bv}}, source, key)[label];
+      } else {
+        bad(source, k + "." + bk, "is not a baseline-solver key (expected solver, tasks, options)");
+      }
+    }
+    if (bs.solver.empty()) bad(source, k, "needs a 'solver' (a solver plugin name)");
+    out.push_back(std::move(bs));
+  }
+  return out;
+}
+
 }  // namespace
 
 Sweep parse_sweep_json(const json& doc, const std::string& source) {
@@ -181,50 +225,11 @@ Sweep parse_sweep_json(const json& doc, const std::string& source) {
     }
     if (key == "time_limit") s.time_limit = seconds(v, source, key);
     if (key == "jobs") s.jobs = static_cast<int>(integer(v, source, key, 0, 4096));
-    if (key == "per_task") {
-      if (!v.is_object()) bad(source, key, "must be a table of TASK -> {samples, time_limit}");
-      for (const auto& [task, t] : v.items()) {
-        const std::string k = key + "." + task;
-        if (!t.is_object()) bad(source, k, "must be a table with samples and/or time_limit");
-        for (const auto& [tk, tv] : t.items()) {
-          if (tk == "samples")
-            s.task_samples[task] =
-                static_cast<int>(integer(tv, source, k + ".samples", 1, 10000000));
-          else if (tk == "time_limit")
-            s.task_time_limit[task] = seconds(tv, source, k + ".time_limit");
-          else
-            bad(source, k + "." + tk, "is not a per-task key (expected samples or time_limit)");
-        }
-      }
-    }
+    if (key == "per_task") parse_per_task(s, v, source, key);
     if (key == "task_options") s.task_options = options(v, source, key);
     if (key == "solver_options") s.solver_options = options(v, source, key);
     if (key == "generator_options") s.generator_options = options(v, source, key);
-    if (key == "baseline_solvers") {
-      if (!v.is_object()) bad(source, key, "must be a table of LABEL -> {solver, tasks, options}");
-      for (const auto& [label, b] : v.items()) {
-        const std::string k = key + "." + label;
-        if (!b.is_object()) bad(source, k, "must be a table with solver, tasks and options");
-        BaselineSolver bs;
-        bs.label = label;
-        for (const auto& [bk, bv] : b.items()) {
-          if (bk == "solver") {
-            if (!bv.is_string() || bv.get<std::string>().empty())
-              bad(source, k + ".solver", "must be a solver plugin name, got " + bv.dump());
-            bs.solver = bv.get<std::string>();
-          } else if (bk == "tasks") {
-            bs.tasks = names(bv, source, k + ".tasks");
-          } else if (bk == "options") {
-            bs.options = options(json{{label, bv}}, source, key)[label];
-          } else {
-            bad(source, k + "." + bk,
-                "is not a baseline-solver key (expected solver, tasks, options)");
-          }
-        }
-        if (bs.solver.empty()) bad(source, k, "needs a 'solver' (a solver plugin name)");
-        s.baseline_solvers.push_back(std::move(bs));
-      }
-    }
+    if (key == "baseline_solvers") s.baseline_solvers = parse_baselines(v, source, key);
   }
   for (const auto& b : s.baseline_solvers) {
     if (b.label == "protocol" ||

@@ -293,247 +293,312 @@ Mat DiffusionGenerator::generate(const Task& task, const Vec& y, int count, std:
   return s.norm.to_box(x.clamp(-1, 1).to(torch::kCPU), task);
 }
 
-void DiffusionGenerator::train(const Task& task, const TrainRequest& req,
-                               const TrainProgressFn& progress) {
-  const std::string gen = name();
-  if (req.out.empty()) throw InvalidInput("dsrun train needs --out MODEL");
-  TrainingData data = load_training_data(req.data, task, req.validation, req.seed);
-  Arch arch;
-  arch.n = task.num_variables();
-  arch.k = task.num_conditions();
-  arch.hidden = static_cast<int>(options_.get_int("hidden"));
-  arch.blocks = static_cast<int>(options_.get_int("blocks"));
-  arch.diffusion_steps = static_cast<int>(options_.get_int("diffusion_steps"));
-  const double p_uncond = options_.get_double("p_uncond");
-  const double ema_decay = options_.get_double("ema");
-  const int epochs = req.epochs > 0 ? req.epochs : 200;
-  const int batch = req.batch > 0 ? req.batch : (constrained_ ? 1024 : 256);
-  const double lr = req.lr > 0 ? req.lr : 1e-3;
-  const double lambda = constrained_ ? (req.lambda >= 0 ? req.lambda : 1.0) : 0.0;
-  const double grad_cap = constrained_ ? options_.get_double("violation_grad_cap") : 0.0;
-  const std::string vio_schedule =
-      constrained_ ? options_.get_string("violation_schedule") : std::string();
-  set_threads(req.threads);
-  const torch::Device device = pick_device(req.device);
+namespace {
 
-  std::shared_ptr<TorchTask> tt;
-  if (constrained_) {
-    if (req.task_plugin.empty())
-      throw InvalidInput(
-          "generator 'cdm' needs the task plugin's path (for its LibTorch companion)");
-    tt = load_torch_task(req.task_plugin);
-    apply_json_options(tt->task(), data.info.task_options, "dataset " + req.data + " task_options");
-    apply_json_options(tt->task(), options_.get_string("violation_task_options"),
-                       "--generator-opt violation_task_options");
+/// One dm / cdm training (DiffusionGenerator::train): its settings, the networks (trained and
+/// EMA), the optimiser, and the minibatch step; run() hands them to run_training.
+class DiffusionTrainer {
+ public:
+  DiffusionTrainer(const OptionSet& o, bool constrained, const Task& task, const TrainRequest& req)
+      : o_(o),
+        constrained_(constrained),
+        gen_(constrained ? "cdm" : "dm"),
+        task_(task),
+        req_(req),
+        data_(load_training_data(req.data, task, req.validation, req.seed)),
+        device_(torch::kCPU) {
+    arch_.n = task.num_variables();
+    arch_.k = task.num_conditions();
+    arch_.hidden = static_cast<int>(o.get_int("hidden"));
+    arch_.blocks = static_cast<int>(o.get_int("blocks"));
+    arch_.diffusion_steps = static_cast<int>(o.get_int("diffusion_steps"));
+    p_uncond_ = o.get_double("p_uncond");
+    ema_decay_ = o.get_double("ema");
+    epochs_ = req.epochs > 0 ? req.epochs : 200;
+    batch_ = req.batch > 0 ? req.batch : (constrained ? 1024 : 256);
+    lr_ = req.lr > 0 ? req.lr : 1e-3;
+    lambda_ = constrained ? (req.lambda >= 0 ? req.lambda : 1.0) : 0.0;
+    grad_cap_ = constrained ? o.get_double("violation_grad_cap") : 0.0;
+    vio_schedule_ = constrained ? o.get_string("violation_schedule") : std::string();
+    init_ = o.get_string("init");
+    set_threads(req.threads);
+    device_ = pick_device(req.device);
+    if (constrained) load_companion();
+    torch::manual_seed(static_cast<std::uint64_t>(req.seed));
+    net_ = Denoiser(arch_);
+    ema_ = Denoiser(arch_);
+    net_->to(device_);
+    ema_->to(device_);
+    if (!init_.empty()) load_init();
+    copy_parameters(*net_, *ema_);
+    opt_ = std::make_unique<torch::optim::Adam>(net_->parameters(), torch::optim::AdamOptions(lr_));
+    ab_ = Schedule(arch_.diffusion_steps).alpha_bar.to(device_);
+    hyper_ = hyper_text();
+    vx_ = data_.val_x.to(device_);
+    vy_ = data_.val_y.to(device_);
+    data_.train_x = data_.train_x.to(device_);
+    data_.train_y = data_.train_y.to(device_);
   }
 
-  torch::manual_seed(static_cast<std::uint64_t>(req.seed));
-  Denoiser net(arch);
-  Denoiser ema(arch);
-  net->to(device);
-  ema->to(device);
-  const std::string init = options_.get_string("init");
-  if (!init.empty()) {
-    // Both the trained and the averaged weights start from the given model's (EMA) weights.
-    const ModelFile m = read_model_file(init, {}, task.name());
-    const std::string g = m.attr("generator");
-    if (g != "dm" && g != "cdm")
-      throw InvalidInput("--generator-opt init=" + init + ": a " + g +
-                         " model, expected a dm or cdm model");
-    const std::pair<const char*, int> dims[] = {{"hidden", arch.hidden},
-                                                {"blocks", arch.blocks},
-                                                {"embed", arch.embed},
-                                                {"diffusion_steps", arch.diffusion_steps}};
-    for (const auto& [a, value] : dims)
-      if (m.attr(a) != std::to_string(value))
-        throw InvalidInput("--generator-opt init=" + init + ": " + a + " = " + m.attr(a) +
-                           ", this training uses " + std::to_string(value));
-    load_module(*net, m, "net.", init);
+  void run(const TrainProgressFn& progress) {
+    TrainHooks hooks;
+    hooks.parts = constrained_
+                      ? std::vector<std::string>{"diffusion_loss", "violation_loss", "weight"}
+                      : std::vector<std::string>{"diffusion_loss"};
+    hooks.step = [this](const torch::Tensor& x0, const torch::Tensor& y, at::Generator& g) {
+      return step(x0, y, g);
+    };
+    hooks.validate = [this] { return validate(); };
+    hooks.make_file = [this](bool checkpoint, int epoch) { return make_file(checkpoint, epoch); };
+    hooks.restore = [this](const ModelFile& c, const std::string& path) { restore(c, path); };
+    run_training(req_, data_, gen_, task_.name(), hyper_, epochs_, batch_, hooks, progress);
+    if (nonfinite_rows_ > 0 || skipped_updates_ > 0)
+      std::fprintf(stderr,
+                   "cdm: %lld rows with a non-finite V were left out of L_vio; %lld updates with "
+                   "a non-finite gradient were skipped\n",
+                   nonfinite_rows_, skipped_updates_);
   }
-  copy_parameters(*net, *ema);
-  torch::optim::Adam opt(net->parameters(), torch::optim::AdamOptions(lr));
-  Schedule sched(arch.diffusion_steps);
-  const torch::Tensor ab = sched.alpha_bar.to(device);
 
-  nlohmann::json hyper = {{"epochs", epochs},
-                          {"batch", batch},
-                          {"lr", lr},
-                          {"lambda", lambda},
-                          {"hidden", arch.hidden},
-                          {"blocks", arch.blocks},
-                          {"embed", arch.embed},
-                          {"diffusion_steps", arch.diffusion_steps},
-                          {"p_uncond", p_uncond},
-                          {"ema", ema_decay},
-                          {"seed", req.seed},
-                          {"validation", req.validation},
-                          {"dataset_sha256", data.sha256}};
-  if (constrained_) {
-    hyper["violation_task_options"] = options_.get_string("violation_task_options");
-    hyper["violation_grad_cap"] = grad_cap;
-    hyper["violation_schedule"] = vio_schedule;
-  }
-  if (!init.empty()) hyper["init_sha256"] = sha256_file(init);
-  const std::string hyper_text = json_text(hyper);
-  const auto make_file = [&](bool checkpoint, int epoch) {
-    ModelFile m;
-    m.attrs = model_attrs(gen, task, req, data, hyper_text, epoch);
-    m.attrs["hidden"] = std::to_string(arch.hidden);
-    m.attrs["blocks"] = std::to_string(arch.blocks);
-    m.attrs["embed"] = std::to_string(arch.embed);
-    m.attrs["diffusion_steps"] = std::to_string(arch.diffusion_steps);
-    data.norm.store(m);
-    save_module(*ema, m, "net.");  // the EMA weights are the model
-    if (checkpoint) {
-      save_module(*net, m, "train.");
-      save_adam(opt, *net, m, "adam.");
-    }
-    return m;
-  };
-
-  const torch::Tensor vx = data.val_x.to(device), vy = data.val_y.to(device);
-  data.train_x = data.train_x.to(device);
-  data.train_y = data.train_y.to(device);
-  long long updates = 0, nonfinite_rows = 0, skipped_updates = 0;
-  TrainHooks hooks;
-  hooks.parts = constrained_
-                    ? std::vector<std::string>{"diffusion_loss", "violation_loss", "weight"}
-                    : std::vector<std::string>{"diffusion_loss"};
+ private:
   // Forward process q(x_t | x_0): a step t in 1..K per row, the noise, alpha_bar_t and x_t.
   struct Noised {
     torch::Tensor t, eps, abt, xt;
   };
-  const auto noise = [&](const torch::Tensor& x0, at::Generator& g) {
+
+  /// cdm: the task's LibTorch companion, with the dataset's and the generator's task options.
+  void load_companion() {
+    if (req_.task_plugin.empty())
+      throw InvalidInput(
+          "generator 'cdm' needs the task plugin's path (for its LibTorch companion)");
+    tt_ = load_torch_task(req_.task_plugin);
+    apply_json_options(tt_->task(), data_.info.task_options,
+                       "dataset " + req_.data + " task_options");
+    apply_json_options(tt_->task(), o_.get_string("violation_task_options"),
+                       "--generator-opt violation_task_options");
+  }
+
+  /// Both the trained and the averaged weights start from the given model's (EMA) weights.
+  void load_init() {
+    const ModelFile m = read_model_file(init_, {}, task_.name());
+    const std::string g = m.attr("generator");
+    if (g != "dm" && g != "cdm")
+      throw InvalidInput("--generator-opt init=" + init_ + ": a " + g +
+                         " model, expected a dm or cdm model");
+    const std::pair<const char*, int> dims[] = {{"hidden", arch_.hidden},
+                                                {"blocks", arch_.blocks},
+                                                {"embed", arch_.embed},
+                                                {"diffusion_steps", arch_.diffusion_steps}};
+    for (const auto& [a, value] : dims)
+      if (m.attr(a) != std::to_string(value))
+        throw InvalidInput("--generator-opt init=" + init_ + ": " + a + " = " + m.attr(a) +
+                           ", this training uses " + std::to_string(value));
+    load_module(*net_, m, "net.", init_);
+  }
+
+  std::string hyper_text() const {
+    nlohmann::json hyper = {{"epochs", epochs_},
+                            {"batch", batch_},
+                            {"lr", lr_},
+                            {"lambda", lambda_},
+                            {"hidden", arch_.hidden},
+                            {"blocks", arch_.blocks},
+                            {"embed", arch_.embed},
+                            {"diffusion_steps", arch_.diffusion_steps},
+                            {"p_uncond", p_uncond_},
+                            {"ema", ema_decay_},
+                            {"seed", req_.seed},
+                            {"validation", req_.validation},
+                            {"dataset_sha256", data_.sha256}};
+    if (constrained_) {
+      hyper["violation_task_options"] = o_.get_string("violation_task_options");
+      hyper["violation_grad_cap"] = grad_cap_;
+      hyper["violation_schedule"] = vio_schedule_;
+    }
+    if (!init_.empty()) hyper["init_sha256"] = sha256_file(init_);
+    return json_text(hyper);
+  }
+
+  ModelFile make_file(bool checkpoint, int epoch) {
+    ModelFile m;
+    m.attrs = model_attrs(gen_, task_, req_, data_, hyper_, epoch);
+    m.attrs["hidden"] = std::to_string(arch_.hidden);
+    m.attrs["blocks"] = std::to_string(arch_.blocks);
+    m.attrs["embed"] = std::to_string(arch_.embed);
+    m.attrs["diffusion_steps"] = std::to_string(arch_.diffusion_steps);
+    data_.norm.store(m);
+    save_module(*ema_, m, "net.");  // the EMA weights are the model
+    if (checkpoint) {
+      save_module(*net_, m, "train.");
+      save_adam(*opt_, *net_, m, "adam.");
+    }
+    return m;
+  }
+
+  void restore(const ModelFile& c, const std::string& path) {
+    const long long per_epoch = (data_.train_x.size(0) + batch_ - 1) / batch_;
+    updates_ = std::stoll(c.attr("epochs_done")) * per_epoch;
+    load_module(*ema_, c, "net.", path);
+    load_module(*net_, c, "train.", path);
+    load_adam(*opt_, *net_, c, "adam.", path);
+  }
+
+  Noised noise(const torch::Tensor& x0, at::Generator& g) const {
     Noised q;
-    q.t = torch::randint(1, arch.diffusion_steps + 1, {x0.size(0)}, g,
+    q.t = torch::randint(1, arch_.diffusion_steps + 1, {x0.size(0)}, g,
                          torch::TensorOptions().dtype(torch::kLong))
-              .to(device);
-    q.eps = torch::randn(x0.sizes(), g, torch::TensorOptions()).to(device);
-    q.abt = ab.index_select(0, q.t - 1).unsqueeze(1);
+              .to(device_);
+    q.eps = torch::randn(x0.sizes(), g, torch::TensorOptions()).to(device_);
+    q.abt = ab_.index_select(0, q.t - 1).unsqueeze(1);
     q.xt = q.abt.sqrt() * x0 + (1 - q.abt).sqrt() * q.eps;
     return q;
-  };
-  hooks.step = [&](const torch::Tensor& x0, const torch::Tensor& y, at::Generator& g) {
-    net->train();
+  }
+
+  /// The weight of V at each kept row's noise level (violation_schedule), in double.
+  torch::Tensor violation_weights(const Noised& q, const torch::Tensor& keep) const {
+    const torch::Tensor tk = q.t.index_select(0, keep).to(torch::kCPU).to(torch::kFloat64);
+    if (vio_schedule_ == "alpha_bar")
+      return q.abt.index_select(0, keep).squeeze(1).to(torch::kCPU).to(torch::kFloat64);
+    if (vio_schedule_ == "low_noise")
+      return (tk <= arch_.diffusion_steps / 10.0).to(torch::kFloat64);
+    return 1.0 / tk;
+  }
+
+  /// L_vio of the predicted clean samples of the rows that kept their condition (undefined
+  /// when there are none); `vio` gets its value.
+  torch::Tensor violation_loss(const Noised& q, const torch::Tensor& pred, const torch::Tensor& y,
+                               const torch::Tensor& drop, double& vio) {
+    torch::Tensor keep = torch::logical_not(drop).nonzero().squeeze(1);
+    if (keep.numel() == 0) return {};
+    torch::Tensor x0_hat =
+        ((q.xt - (1 - q.abt).sqrt() * pred) / q.abt.sqrt()).index_select(0, keep).clamp(-1, 1);
+    // V in double: a rollout (cr3bp) of a poor x0_hat loses too much in float32.
+    torch::Tensor xb = data_.norm.x_from_unit(x0_hat.to(torch::kCPU)).to(torch::kFloat64);
+    torch::Tensor yb =
+        data_.norm.y_from_unit(y.index_select(0, keep).to(torch::kCPU)).to(torch::kFloat64);
+    torch::Tensor w = violation_weights(q, keep);
+    torch::Tensor v = tt_->violation(xb, yb);
+    // A row whose V is not finite (a rollout through a primary) would poison every gradient
+    // (0 * inf in its backward): such rows are left out of the graph altogether.
+    torch::Tensor finite = torch::isfinite(v.detach());
+    if (!finite.all().item<bool>()) {
+      torch::Tensor ok = finite.nonzero().squeeze(1);
+      nonfinite_rows_ += v.size(0) - ok.size(0);
+      v = ok.numel() > 0 ? tt_->violation(xb.index_select(0, ok), yb.index_select(0, ok))
+                         : torch::zeros({0}, xb.options());
+      w = w.index_select(0, ok);
+    }
+    if (v.numel() == 0) return {};
+    torch::Tensor l_vio = (w * v).sum() / static_cast<double>(keep.numel());
+    vio = l_vio.item<double>();
+    return l_vio;
+  }
+
+  /// Two gradients: a rollout's V (cr3bp) can have a gradient orders of magnitude above the
+  /// diffusion loss's and would wipe out what the denoiser learns; its weight is capped at
+  /// grad_cap x the diffusion gradient's norm. Sets the parameters' gradients; returns the weight.
+  double capped_gradients(const torch::Tensor& l_diff, const torch::Tensor& l_vio) {
+    double weight = lambda_;
+    const std::vector<torch::Tensor> params = net_->parameters();
+    const auto gd = torch::autograd::grad({l_diff}, params, {}, true, false, true);
+    const auto gv =
+        torch::autograd::grad({l_vio.to(torch::kFloat32)}, params, {}, false, false, true);
+    double nd = 0, nv = 0;
+    for (std::size_t i = 0; i < params.size(); ++i) {
+      if (gd[i].defined()) nd += gd[i].pow(2).sum().item<double>();
+      if (gv[i].defined()) nv += gv[i].pow(2).sum().item<double>();
+    }
+    nd = std::sqrt(nd);
+    nv = std::sqrt(nv);
+    if (nv > 0 && lambda_ * nv > grad_cap_ * nd) weight = grad_cap_ * nd / nv;
+    for (std::size_t i = 0; i < params.size(); ++i) {
+      torch::Tensor gsum = gd[i].defined() ? gd[i].clone() : torch::zeros_like(params[i]);
+      if (gv[i].defined()) gsum += weight * gv[i];
+      params[i].mutable_grad() = gsum;
+    }
+    return weight;
+  }
+
+  bool gradients_finite() const {
+    for (const auto& p : net_->parameters())
+      if (p.grad().defined() && !torch::isfinite(p.grad()).all().item<bool>()) return false;
+    return true;
+  }
+
+  /// One minibatch: the diffusion loss (+ lambda L_vio for cdm), the update, the EMA.
+  std::vector<double> step(const torch::Tensor& x0, const torch::Tensor& y, at::Generator& g) {
+    net_->train();
     const auto B = x0.size(0);
-    const auto [t, eps, abt, xt] = noise(x0, g);
-    torch::Tensor drop = (torch::rand({B}, g) < p_uncond).to(device);
-    torch::Tensor pred = net->forward(xt, t - 1, y, drop);
-    torch::Tensor l_diff = torch::mse_loss(pred, eps);
+    const Noised q = noise(x0, g);
+    torch::Tensor drop = (torch::rand({B}, g) < p_uncond_).to(device_);
+    torch::Tensor pred = net_->forward(q.xt, q.t - 1, y, drop);
+    torch::Tensor l_diff = torch::mse_loss(pred, q.eps);
     torch::Tensor loss = l_diff;
     torch::Tensor l_vio;
     double vio = 0;
-    if (constrained_ && lambda > 0) {
+    if (constrained_ && lambda_ > 0) {
       // The condition is never dropped in L_vio: only rows that kept it.
-      torch::Tensor keep = torch::logical_not(drop).nonzero().squeeze(1);
-      if (keep.numel() > 0) {
-        torch::Tensor x0_hat =
-            ((xt - (1 - abt).sqrt() * pred) / abt.sqrt()).index_select(0, keep).clamp(-1, 1);
-        // V in double: a rollout (cr3bp) of a poor x0_hat loses too much in float32.
-        torch::Tensor xb = data.norm.x_from_unit(x0_hat.to(torch::kCPU)).to(torch::kFloat64);
-        torch::Tensor yb =
-            data.norm.y_from_unit(y.index_select(0, keep).to(torch::kCPU)).to(torch::kFloat64);
-        // The weight of V at each row's noise level (violation_schedule).
-        const torch::Tensor tk = t.index_select(0, keep).to(torch::kCPU).to(torch::kFloat64);
-        torch::Tensor w;
-        if (vio_schedule == "alpha_bar")
-          w = abt.index_select(0, keep).squeeze(1).to(torch::kCPU).to(torch::kFloat64);
-        else if (vio_schedule == "low_noise")
-          w = (tk <= arch.diffusion_steps / 10.0).to(torch::kFloat64);
-        else
-          w = 1.0 / tk;
-        torch::Tensor v = tt->violation(xb, yb);
-        // A row whose V is not finite (a rollout through a primary) would poison every gradient
-        // (0 * inf in its backward): such rows are left out of the graph altogether.
-        torch::Tensor finite = torch::isfinite(v.detach());
-        if (!finite.all().item<bool>()) {
-          torch::Tensor ok = finite.nonzero().squeeze(1);
-          nonfinite_rows += v.size(0) - ok.size(0);
-          v = ok.numel() > 0 ? tt->violation(xb.index_select(0, ok), yb.index_select(0, ok))
-                             : torch::zeros({0}, xb.options());
-          w = w.index_select(0, ok);
-        }
-        if (v.numel() > 0) {
-          l_vio = (w * v).sum() / static_cast<double>(keep.numel());
-          loss = loss + lambda * l_vio.to(torch::kFloat32).to(device);
-          vio = l_vio.item<double>();
-        }
-      }
+      l_vio = violation_loss(q, pred, y, drop, vio);
+      if (l_vio.defined()) loss = loss + lambda_ * l_vio.to(torch::kFloat32).to(device_);
     }
-    opt.zero_grad();
-    double weight = lambda;
-    if (l_vio.defined() && grad_cap > 0) {
-      // Two gradients: a rollout's V (cr3bp) can have a gradient orders of magnitude above the
-      // diffusion loss's and would wipe out what the denoiser learns; its weight is capped.
-      const std::vector<torch::Tensor> params = net->parameters();
-      const auto gd = torch::autograd::grad({l_diff}, params, {}, true, false, true);
-      const auto gv =
-          torch::autograd::grad({l_vio.to(torch::kFloat32)}, params, {}, false, false, true);
-      double nd = 0, nv = 0;
-      for (std::size_t i = 0; i < params.size(); ++i) {
-        if (gd[i].defined()) nd += gd[i].pow(2).sum().item<double>();
-        if (gv[i].defined()) nv += gv[i].pow(2).sum().item<double>();
-      }
-      nd = std::sqrt(nd);
-      nv = std::sqrt(nv);
-      if (nv > 0 && lambda * nv > grad_cap * nd) weight = grad_cap * nd / nv;
-      for (std::size_t i = 0; i < params.size(); ++i) {
-        torch::Tensor gsum = gd[i].defined() ? gd[i].clone() : torch::zeros_like(params[i]);
-        if (gv[i].defined()) gsum += weight * gv[i];
-        params[i].mutable_grad() = gsum;
-      }
-    } else {
+    opt_->zero_grad();
+    double weight = lambda_;
+    if (l_vio.defined() && grad_cap_ > 0)
+      weight = capped_gradients(l_diff, l_vio);
+    else
       loss.backward();
+    // Last line of defence: a non-finite gradient (e.g. a derivative of sqrt at 0 inside a
+    // rollout) skips this update instead of turning every weight into NaN.
+    if (constrained_ && !gradients_finite()) {
+      ++skipped_updates_;
+      return std::vector<double>{l_diff.item<double>(), l_diff.item<double>(), vio, 0.0};
     }
-    if (constrained_) {
-      // Last line of defence: a non-finite gradient (e.g. a derivative of sqrt at 0 inside a
-      // rollout) skips this update instead of turning every weight into NaN.
-      bool finite_grad = true;
-      for (const auto& p : net->parameters())
-        if (p.grad().defined() && !torch::isfinite(p.grad()).all().item<bool>()) {
-          finite_grad = false;
-          break;
-        }
-      if (!finite_grad) {
-        ++skipped_updates;
-        return std::vector<double>{l_diff.item<double>(), l_diff.item<double>(), vio, 0.0};
-      }
-    }
-    opt.step();
+    opt_->step();
     // EMA with the usual warm-up: the average forgets its random start within ~10 steps.
-    ++updates;
-    ema_update(*net, *ema, std::min(ema_decay, (1.0 + updates) / (10.0 + updates)));
+    ++updates_;
+    ema_update(*net_, *ema_, std::min(ema_decay_, (1.0 + updates_) / (10.0 + updates_)));
     std::vector<double> out = {loss.item<double>(), l_diff.item<double>()};
     if (constrained_) {
       out.push_back(vio);
       out.push_back(weight);
     }
     return out;
-  };
-  // Validation: diffusion loss of the EMA model on held-out rows, fixed noise.
-  hooks.validate = [&]() -> double {
-    if (vx.size(0) == 0) return 0.0;
+  }
+
+  /// Validation: diffusion loss of the EMA model on held-out rows, fixed noise.
+  double validate() {
+    if (vx_.size(0) == 0) return 0.0;
     torch::NoGradGuard ng;
-    ema->eval();
-    at::Generator gv = make_generator(derive_seed(req.seed, 0xFA11ull));
-    const auto [t, eps, abt, xt] = noise(vx, gv);
-    torch::Tensor keep_all = torch::zeros({vx.size(0)}, torch::kBool).to(device);
-    return torch::mse_loss(ema->forward(xt, t - 1, vy, keep_all), eps).item<double>();
-  };
-  hooks.make_file = make_file;
-  hooks.restore = [&](const ModelFile& c, const std::string& path) {
-    const long long per_epoch = (data.train_x.size(0) + batch - 1) / batch;
-    updates = std::stoll(c.attr("epochs_done")) * per_epoch;
-    load_module(*ema, c, "net.", path);
-    load_module(*net, c, "train.", path);
-    load_adam(opt, *net, c, "adam.", path);
-  };
-  run_training(req, data, gen, task.name(), hyper_text, epochs, batch, hooks, progress);
-  if (nonfinite_rows > 0 || skipped_updates > 0)
-    std::fprintf(stderr,
-                 "cdm: %lld rows with a non-finite V were left out of L_vio; %lld updates with a "
-                 "non-finite gradient were skipped\n",
-                 nonfinite_rows, skipped_updates);
+    ema_->eval();
+    at::Generator gv = make_generator(derive_seed(req_.seed, 0xFA11ull));
+    const Noised q = noise(vx_, gv);
+    torch::Tensor keep_all = torch::zeros({vx_.size(0)}, torch::kBool).to(device_);
+    return torch::mse_loss(ema_->forward(q.xt, q.t - 1, vy_, keep_all), q.eps).item<double>();
+  }
+
+  const OptionSet& o_;
+  const bool constrained_;
+  const std::string gen_;
+  const Task& task_;
+  const TrainRequest& req_;
+  TrainingData data_;
+  Arch arch_;
+  double p_uncond_ = 0, ema_decay_ = 0, lr_ = 0, lambda_ = 0, grad_cap_ = 0;
+  int epochs_ = 0, batch_ = 0;
+  std::string vio_schedule_, init_, hyper_;
+  torch::Device device_;
+  std::shared_ptr<TorchTask> tt_;
+  Denoiser net_{nullptr}, ema_{nullptr};
+  std::unique_ptr<torch::optim::Adam> opt_;
+  torch::Tensor ab_, vx_, vy_;
+  long long updates_ = 0, nonfinite_rows_ = 0, skipped_updates_ = 0;
+};
+
+}  // namespace
+
+void DiffusionGenerator::train(const Task& task, const TrainRequest& req,
+                               const TrainProgressFn& progress) {
+  if (req.out.empty()) throw InvalidInput("dsrun train needs --out MODEL");
+  DiffusionTrainer(options_, constrained_, task, req).run(progress);
 }
 
 }  // namespace ds::learn

@@ -55,7 +55,10 @@ ds::TaskSpec make_spec(const Setup& su, double burn_max, double coast_max) {
   return s;
 }
 
-class Cr3bpTask final : public ds::AutoDiffTask<Cr3bpTask> {
+class Cr3bpTask final : public ds::AutoDiffTask<Cr3bpTask>,
+                        public ds::Rollout,
+                        public ds::SceneView,
+                        public ds::Diagnostics {
  public:
   using AutoDiffTask::constraints;
   using AutoDiffTask::objective;
@@ -242,10 +245,6 @@ class Cr3bpTask final : public ds::AutoDiffTask<Cr3bpTask> {
   template <typename T, typename P>
   void constraints_fixed_step(const T* x, const P* y, T* g, T* h, int steps_per_segment) const {
     constraints_impl(x, y, g, h, false, steps_per_segment);
-  }
-
-  ds::Vec sample_condition(ds::Rng& rng) const override {
-    return ds::Vec::Constant(1, rng.uniform(kThrustMinN, kThrustMaxN));
   }
 
   /// {0.15 N} (the paper's unseen test condition); with count > 1 the 0.15 N condition first,

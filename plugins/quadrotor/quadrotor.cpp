@@ -272,7 +272,11 @@ ds::TaskSpec make_spec() {
   return s;
 }
 
-class Quadrotor final : public ds::AutoDiffTask<Quadrotor> {
+class Quadrotor final : public ds::AutoDiffTask<Quadrotor>,
+                        public ds::Rollout,
+                        public ds::SceneView,
+                        public ds::Diagnostics,
+                        public ds::ConditionRules {
  public:
   using AutoDiffTask::constraints;
   using AutoDiffTask::objective;
@@ -330,15 +334,13 @@ class Quadrotor final : public ds::AutoDiffTask<Quadrotor> {
       for (int a = 0; a < 3; ++a) y[10 + a] = kStart[a] + s * (goal[a] - kStart[a]);
       for (int o = 0; o < kObstacles; ++o)
         y[kRadiusIndex + o] = rng.uniform(kRadiusMin, kRadiusMax);
-      if (condition_violation(y.data()).empty()) return y;
+      if (::condition_violation(y.data()).empty()) return y;
     }
     throw ds::InvalidInput("task 'quadrotor': rejection sampling of a condition failed");
   }
 
-  void check_condition(const ds::Vec& y) const override {
-    AutoDiffTask::check_condition(y);
-    const std::string why = condition_violation(y.data());
-    if (!why.empty()) throw ds::InvalidInput("condition for task 'quadrotor' is invalid: " + why);
+  std::string condition_violation(const ds::Vec& y) const override {
+    return ::condition_violation(y.data());
   }
 
   ds::Trajectory rollout(const ds::Vec& x, const ds::Vec& y) const override {

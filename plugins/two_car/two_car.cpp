@@ -215,7 +215,11 @@ ds::TaskSpec make_spec(int substeps) {
   return s;
 }
 
-class TwoCar final : public ds::AutoDiffTask<TwoCar> {
+class TwoCar final : public ds::AutoDiffTask<TwoCar>,
+                     public ds::Rollout,
+                     public ds::SceneView,
+                     public ds::Diagnostics,
+                     public ds::ConditionRules {
  public:
   using AutoDiffTask::constraints;
   using AutoDiffTask::objective;
@@ -249,20 +253,8 @@ class TwoCar final : public ds::AutoDiffTask<TwoCar> {
     constraints_impl(x, y, g);
   }
 
-  ds::Vec sample_condition(ds::Rng& rng) const override {
-    ds::Vec y(kNumConditions);
-    for (int attempt = 0; attempt < 1000000; ++attempt) {
-      for (int i = 0; i < 4; ++i) y[i] = rng.uniform(kCentreMin, kCentreMax);
-      for (int i = 4; i < 6; ++i) y[i] = rng.uniform(kRadiusMin, kRadiusMax);
-      if (condition_violation(y.data()).empty()) return y;
-    }
-    throw ds::InvalidInput("task 'two_car': rejection sampling of a condition failed");
-  }
-
-  void check_condition(const ds::Vec& y) const override {
-    AutoDiffTask::check_condition(y);
-    const std::string why = condition_violation(y.data());
-    if (!why.empty()) throw ds::InvalidInput("condition for task 'two_car' is invalid: " + why);
+  std::string condition_violation(const ds::Vec& y) const override {
+    return ::condition_violation(y.data());
   }
 
   ds::Trajectory rollout(const ds::Vec& x, const ds::Vec& y) const override {

@@ -2,10 +2,17 @@
 // confined to their own jobs.
 #include <gtest/gtest.h>
 
+#include <signal.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <cerrno>
 #include <cstdlib>
+#include <stdexcept>
 
 #include "diffusolve/experiment.hpp"
 #include "diffusolve/loader.hpp"
+#include "diffusolve/pipeline.hpp"
 #include "test_support.hpp"
 
 namespace {
@@ -132,6 +139,38 @@ TEST(Pipeline, RejectsBadRequests) {
   req.conditions = {ds::Vec::Constant(1, 1.0)};
   req.samples = 0;
   EXPECT_THROW(ds::run_experiment(*task, gen, *solver, req, nullptr), ds::InvalidInput);
+}
+
+// An exception out of run() (here from the caller's on_result, while a worker is still
+// solving a hanging job) leaves no worker process behind and restores the SIGPIPE handler.
+TEST(Pipeline, AnExceptionOutOfRunLeavesNoWorkerAndRestoresSigpipe) {
+  struct sigaction before {};
+  ::sigaction(SIGPIPE, nullptr, &before);
+  std::vector<ds::Job> jobs(4);
+  for (int i = 0; i < 4; ++i) {
+    jobs[i].index = i;
+    jobs[i].x0 = ds::Vec::Constant(1, i);
+  }
+  ds::PoolOptions o;
+  o.workers = 2;
+  ds::WorkerPool pool(
+      [](const ds::Job& j) {
+        if (j.index == 1) ::pause();  // hangs until killed
+        ds::JobResult r;
+        r.result.x = j.x0;
+        return r;
+      },
+      o);
+  EXPECT_THROW(pool.run(jobs, [](const ds::JobResult&,
+                                 std::size_t) { throw std::runtime_error("the caller gave up"); }),
+               std::runtime_error);
+  // Every child was reaped: none is left running or as a zombie.
+  errno = 0;
+  EXPECT_EQ(::waitpid(-1, nullptr, WNOHANG), -1);
+  EXPECT_EQ(errno, ECHILD);
+  struct sigaction after {};
+  ::sigaction(SIGPIPE, nullptr, &after);
+  EXPECT_EQ(after.sa_handler, before.sa_handler);
 }
 
 }  // namespace

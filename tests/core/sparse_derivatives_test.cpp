@@ -200,15 +200,9 @@ TEST(SparseDerivatives, JacobianEqualsDenseBitForBitAndFiniteDifferences) {
   const ds::Vec y = ds::Vec::Constant(1, 1.3);
   for (int trial = 0; trial < 3; ++trial) {
     const ds::Vec x = point_in(t, rng);
-    ds::Vec g, h, v, g2, h2;
-    ds::RowMat jac;
-    t.constraint_jacobian_values(x, y, g, h, v);
-    t.constraint_jacobian(x, y, g2, h2, jac);
+    const ds::Vec v = ds::test::expect_sparse_jacobian_equals_dense(t, x, y);
     ASSERT_EQ(v.size(), static_cast<Eigen::Index>(nz.size()));
-    EXPECT_EQ(g, g2);
-    EXPECT_EQ(h, h2);
     for (std::size_t k = 0; k < nz.size(); ++k) {
-      EXPECT_EQ(v[k], jac(nz[k].first, nz[k].second)) << "entry " << k;
       const int r = nz[k].first, c = nz[k].second;
       const double step = 1e-6;
       ds::Vec xp = x, xm = x, gp, hp, gm, hm;

@@ -40,6 +40,7 @@
 #include <vector>
 
 #include "cr3bp/cr3bp.hpp"
+#include "orbit_checks.hpp"
 
 namespace {
 
@@ -74,10 +75,7 @@ HaloMember only(int which, HaloFamily f, HaloParameter p, double value) {
   return v.empty() ? HaloMember{} : v.front();
 }
 
-double closure_error(const PeriodicOrbit& o) {
-  const auto r = cr3bp::propagate(o.x0, 0.0, o.period, kMu, cr3bp::CorrectionOptions{}.integ);
-  return (r.x - o.x0).norm();
-}
+using cr3bp_test::closure_error;
 
 // ---------------------------------------------------------------------------------------------
 // Published orbits, bifurcation ends.
@@ -254,13 +252,7 @@ TEST_F(HaloFamilies, MembersArePeriodicAndConserveJacobi) {
       const PeriodicOrbit& o = f[i].orbit;
       // Closure after one full period (errors of the 1e-10 corrector grow by up to ~|lambda|).
       EXPECT_LT(closure_error(o), 1e-7) << "L" << which << " member " << i;
-      auto opt = cr3bp::CorrectionOptions{}.integ;
-      opt.dense = true;
-      const auto r = cr3bp::propagate(o.x0, 0.0, o.period, kMu, opt);
-      double worst = 0.0;
-      for (const auto& s : r.states)
-        worst = std::max(worst, std::abs(cr3bp::jacobi(s, kMu) - o.jacobi));
-      EXPECT_LT(worst, 1e-11);
+      EXPECT_LT(cr3bp_test::jacobi_drift(o), 1e-11);
       // az and perilune against a finely sampled propagation (h <= 1e-4 TU: the sampled
       // extrema are within ~1e-6 LU of the true ones and never beyond them, up to the ~1e-10
       // differences between this propagation and the continuation's looser one).

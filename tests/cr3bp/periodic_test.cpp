@@ -7,6 +7,7 @@
 #include <cmath>
 
 #include "cr3bp/cr3bp.hpp"
+#include "orbit_checks.hpp"
 
 namespace {
 
@@ -15,23 +16,13 @@ using cr3bp::PeriodicOrbit;
 using cr3bp::Vec6;
 constexpr double kMu = cr3bp::kEarthMoonMu;
 
-double closure_error(const PeriodicOrbit& o) {
-  const auto r = cr3bp::propagate(o.x0, 0.0, o.period, kMu, cr3bp::CorrectionOptions{}.integ);
-  return (r.x - o.x0).norm();
-}
+using cr3bp_test::closure_error;
 
 void expect_periodic(const PeriodicOrbit& o, double tol = 1e-9) {
   EXPECT_LT(o.residual, 1e-12);
   const double e = closure_error(o);
   EXPECT_LT(e, tol) << "state error after one period";
-  // Jacobi constant conserved along the orbit.
-  auto opt = cr3bp::CorrectionOptions{}.integ;
-  opt.dense = true;
-  const auto r = cr3bp::propagate(o.x0, 0.0, o.period, kMu, opt);
-  double worst = 0.0;
-  for (const auto& s : r.states)
-    worst = std::max(worst, std::abs(cr3bp::jacobi(s, kMu) - o.jacobi));
-  EXPECT_LT(worst, 1e-12);
+  EXPECT_LT(cr3bp_test::jacobi_drift(o), 1e-12);  // the Jacobi constant is conserved
 }
 
 TEST(Cr3bpPeriodic, PlanarLyapunovL1) {

@@ -62,9 +62,6 @@ class Toy final : public ds::AutoDiffTask<Toy> {
     (void)h;
     g[0] = x[0] + x[1] - 3.0 + poison(ds::value_of(x[0]), ds::value_of(y[0]));
   }
-  ds::Vec sample_condition(ds::Rng& rng) const override {
-    return ds::Vec::Constant(1, rng.uniform(-1.0, 2.0));
-  }
 
  private:
   // 0, or NaN / Inf for the faults that return values; the other faults never return.

@@ -107,6 +107,9 @@ class QuadrotorTest : public ::testing::Test {
 TEST_F(QuadrotorTest, SpecMatchesTheDefinition) {
   const ds::Task& t = *task_;
   EXPECT_EQ(t.name(), "quadrotor");
+  EXPECT_EQ(t.capabilities().names(),
+            (std::vector<std::string>{"rollout", "scene", "diagnostics", "condition_rules",
+                                      "exact_hessian", "sequence_layout"}));
   EXPECT_EQ(t.num_variables(), 241);
   EXPECT_EQ(t.num_conditions(), 17);
   EXPECT_EQ(t.num_inequalities(), 321);

@@ -361,20 +361,10 @@ TEST_P(TaskConformance, SparseValuesMatchTheDensePath) {
   ds::Rng rng(4711);
   const ds::Vec y = t.test_conditions(1).front();
   const ds::Vec x = random_point(t, rng);
-  ds::Vec g, h, g2, h2, v;
-  ds::RowMat jac;
-  t.constraint_jacobian_values(x, y, g, h, v);
-  t.constraint_jacobian(x, y, g2, h2, jac);
-  ASSERT_EQ(v.size(), static_cast<Eigen::Index>(nz.size()));
-  EXPECT_EQ(g, g2);
-  EXPECT_EQ(h, h2);
-  int bad = 0;
-  for (std::size_t k = 0; k < nz.size(); ++k)
-    if (v[k] != jac(nz[k].first, nz[k].second) && ++bad <= 5)
-      ADD_FAILURE() << "sparse Jacobian entry (" << nz[k].first << ", " << nz[k].second
-                    << ") = " << v[k] << ", dense " << jac(nz[k].first, nz[k].second);
-  EXPECT_EQ(bad, 0);
+  ds::test::expect_sparse_jacobian_equals_dense(t, x, y);
   if (!t.has_lagrangian_hessian()) return;
+  int bad = 0;
+  ds::Vec v;
   const std::vector<std::pair<int, int>> hz = t.hessian_sparsity();
   expect_sorted_pattern(hz, n, n, true, "hessian_sparsity()");
   ds::Vec lambda(m);

@@ -124,6 +124,10 @@ class TwoCarTest : public ::testing::Test {
 TEST_F(TwoCarTest, SpecMatchesTheDefinition) {
   const ds::Task& t = *task_;
   EXPECT_EQ(t.name(), "two_car");
+  // Detected across dlopen, from the capability interfaces the plugin's class derives from.
+  EXPECT_EQ(t.capabilities().names(),
+            (std::vector<std::string>{"rollout", "scene", "diagnostics", "condition_rules",
+                                      "exact_hessian", "sequence_layout"}));
   EXPECT_EQ(t.num_variables(), 81);
   EXPECT_EQ(t.num_conditions(), 6);
   EXPECT_EQ(t.num_inequalities(), 142);

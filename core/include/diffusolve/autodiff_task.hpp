@@ -41,12 +41,15 @@
 //     template <typename T, typename P> void constraints(const T* x, const P* y, T* g, T*) const {
 //       g[0] = x[0] * x[0] + x[1] * x[1] - y[0] * y[0];
 //     }
-//     ds::Vec sample_condition(ds::Rng& rng) const override {
-//       return ds::Vec::Constant(1, rng.uniform(1.0, 2.0));
-//     }
 //    private:
-//     static ds::TaskSpec make_spec();  // name, n = 2, k = 1, 1 inequality, bounds
+//     static ds::TaskSpec make_spec();  // name, n = 2, k = 1, 1 inequality, bounds, y0 in [1, 2]
 //   };
+//
+// Conditions are drawn uniformly in the spec's condition box unless the task overrides
+// sample_condition; rollout, scene, diagnostics and condition rules are capabilities a task adds
+// by deriving from ds::Rollout, ds::SceneView, ds::Diagnostics, ds::ConditionRules (task.hpp).
+//
+//   class Circle final : public ds::AutoDiffTask<Circle>, public ds::Rollout { ... };
 #pragma once
 
 #include <ceres/jet.h>
@@ -201,26 +204,16 @@ class AutoDiffTask : public Task {
   /// as one scalar and one reverse sweep gives kChunk columns of H. H is returned symmetric.
   void lagrangian_hessian(const Vec& x, const Vec& y, double sigma, const Vec& lambda_g,
                           const Vec& lambda_h, Mat& hess) const override {
-    using V = ad::Var<kChunk>;
     const int n = spec_.num_variables, mi = spec_.num_inequalities, me = spec_.num_equalities;
     hess.setZero(n, n);
     auto& tape = ad::Tape<kChunk>::get();
-    std::vector<V> xv(n), gv(mi), hv(me);
+    LagrangianTape t(n, mi, me);
     for (int start = 0; start < n; start += kChunk) {
-      tape.clear();
-      for (int i = 0; i < n; ++i) {
-        Jet v(x[i]);
-        if (i >= start && i < start + kChunk) v.v[i - start] = 1.0;
-        xv[i] = V::input(v);  // tape nodes 0..n-1
-      }
-      V lag = derived().template objective<V, double>(xv.data(), y.data()) * sigma;
-      derived().template constraints<V, double>(xv.data(), y.data(), gv.data(), hv.data());
-      for (int r = 0; r < mi; ++r)
-        if (lambda_g[r] != 0.0) lag += gv[r] * lambda_g[r];
-      for (int r = 0; r < me; ++r)
-        if (lambda_h[r] != 0.0) lag += hv[r] * lambda_h[r];
-      if (lag.idx < 0) continue;  // the Lagrangian does not depend on x
-      const std::vector<Jet>& adj = ad::adjoints<kChunk>(lag.idx);
+      const int node = tape_lagrangian(t, x, y, sigma, lambda_g, lambda_h, true, [&](int i) {
+        return i >= start && i < start + kChunk ? i - start : -1;
+      });
+      if (node < 0) continue;  // the Lagrangian does not depend on x
+      const std::vector<Jet>& adj = ad::adjoints<kChunk>(node);
       const int width = std::min(kChunk, n - start);
       for (int i = 0; i < n; ++i)
         for (int k = 0; k < width; ++k) hess(i, start + k) = adj[i].v[k];
@@ -637,9 +630,44 @@ class AutoDiffTask : public Task {
     }
   }
 
+  /// The taped variables of one forward-over-reverse pass (x, g, h on ds::ad::Var).
+  struct LagrangianTape {
+    std::vector<ad::Var<kChunk>> xv, gv, hv;
+    LagrangianTape(int n, int mi, int me) { resize(n, mi, me); }
+    void resize(int n, int mi, int me) {
+      xv.resize(n);
+      gv.resize(mi);
+      hv.resize(me);
+    }
+  };
+
+  /// Tapes sigma J + (with_constraints: lambda_g . g + lambda_h . h) at x, with x_i seeded in
+  /// direction seed(i) of the Jets (-1: none); the tape is cleared first and its nodes 0..n-1
+  /// are x. Returns the Lagrangian's tape node, -1 when it does not depend on x.
+  template <class Seed>
+  int tape_lagrangian(LagrangianTape& t, const Vec& x, const Vec& y, double sigma,
+                      const Vec& lambda_g, const Vec& lambda_h, bool with_constraints,
+                      const Seed& seed) const {
+    using V = ad::Var<kChunk>;
+    ad::Tape<kChunk>::get().clear();
+    for (int i = 0; i < spec_.num_variables; ++i) {
+      Jet v(x[i]);
+      if (const int d = seed(i); d >= 0) v.v[d] = 1.0;
+      t.xv[i] = V::input(v);
+    }
+    V lag = derived().template objective<V, double>(t.xv.data(), y.data()) * sigma;
+    if (with_constraints) {
+      derived().template constraints<V, double>(t.xv.data(), y.data(), t.gv.data(), t.hv.data());
+      for (int r = 0; r < spec_.num_inequalities; ++r)
+        if (lambda_g[r] != 0.0) lag += t.gv[r] * lambda_g[r];
+      for (int r = 0; r < spec_.num_equalities; ++r)
+        if (lambda_h[r] != 0.0) lag += t.hv[r] * lambda_h[r];
+    }
+    return lag.idx;
+  }
+
   void sparse_hessian(const HessianAnalysis& a, const Vec& x, const Vec& y, double sigma,
                       const Vec& lambda_g, const Vec& lambda_h, Vec& values) const {
-    using V = ad::Var<kChunk>;
     const int n = spec_.num_variables, mi = spec_.num_inequalities, me = spec_.num_equalities;
     values.setZero(static_cast<Eigen::Index>(a.pattern.size()));
     if (a.row_wise) row_hessians(a, x, y, lambda_g, lambda_h, values);
@@ -647,28 +675,15 @@ class AutoDiffTask : public Task {
     // Forward-over-reverse tapes, kChunk colours of the taped pattern per pass: the objective
     // alone (row_wise) or the whole Lagrangian. Entry (r, c) = 0.5 (H(r, c) + H(c, r)).
     auto& tape = ad::Tape<kChunk>::get();
-    thread_local std::vector<V> xv, gv, hv;
-    xv.resize(n);
-    gv.resize(mi);
-    hv.resize(me);
+    thread_local LagrangianTape t(0, 0, 0);
+    t.resize(n, mi, me);
     for (int start = 0; start < a.tcolours; start += kChunk) {
-      tape.clear();
-      for (int i = 0; i < n; ++i) {
-        Jet v(x[i]);
+      const int node = tape_lagrangian(t, x, y, sigma, lambda_g, lambda_h, !a.row_wise, [&](int i) {
         const int c = a.tcolour[i] - start;
-        if (c >= 0 && c < kChunk) v.v[c] = 1.0;
-        xv[i] = V::input(v);  // tape nodes 0..n-1
-      }
-      V lag = derived().template objective<V, double>(xv.data(), y.data()) * sigma;
-      if (!a.row_wise) {
-        derived().template constraints<V, double>(xv.data(), y.data(), gv.data(), hv.data());
-        for (int r = 0; r < mi; ++r)
-          if (lambda_g[r] != 0.0) lag += gv[r] * lambda_g[r];
-        for (int r = 0; r < me; ++r)
-          if (lambda_h[r] != 0.0) lag += hv[r] * lambda_h[r];
-      }
-      if (lag.idx < 0) continue;  // the Lagrangian does not depend on x
-      const std::vector<Jet>& adj = ad::adjoints<kChunk>(lag.idx);
+        return c >= 0 && c < kChunk ? c : -1;
+      });
+      if (node < 0) continue;  // the Lagrangian does not depend on x
+      const std::vector<Jet>& adj = ad::adjoints<kChunk>(node);
       for (std::size_t k = 0; k < a.tape_target.size(); ++k) {
         const int r = a.tape_r[k], c = a.tape_c[k];
         const int cc = a.tcolour[c] - start, cr = a.tcolour[r] - start;

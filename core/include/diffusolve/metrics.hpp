@@ -70,6 +70,15 @@ struct SolutionMetric {
 /// The metric of a task's variable box. Throws InvalidInput when the sizes differ or tol < 0.
 SolutionMetric solution_metric(const Vec& lower, const Vec& upper, double tol = kSameSolutionTol);
 
+/// The tolerance of "the same condition" (same_condition): 1e-9 relative.
+inline constexpr double kSameConditionTol = 1e-9;
+
+/// "The same condition", used wherever guesses or optima are matched to a condition by value
+/// (the `file` and `perturbed` generators): the same size, and every entry within
+/// tol x max(1, |a_i|, |b_i|), which absorbs the round-off of y written as text or computed
+/// elsewhere. NaN: never the same. Example: ds::same_condition(row_y, y) picks a file's rows.
+bool same_condition(const Vec& a, const Vec& b, double tol = kSameConditionTol);
+
 /// Indices of the rows of `points` kept when every row that is the same solution as an earlier
 /// kept row is dropped (the first of each group is kept; order preserved).
 std::vector<Eigen::Index> distinct_indices(const Mat& points, const SolutionMetric& same);

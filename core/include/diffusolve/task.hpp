@@ -13,6 +13,19 @@
 // generic in the scalar type, and derive from ds::AutoDiffTask (autodiff_task.hpp), which fills in
 // exact derivatives. See examples/out_of_tree_task/ for a complete plugin.
 //
+// A task is three things:
+//   - the NLP: TaskSpec's dimensions, bounds and names, and the evaluation members of Task;
+//   - the protocol, as data: TaskSpec's protocol_* fields (test conditions, their seed, the
+//     training threshold, the protocol solver and its time limit), the condition box, and the
+//     condition distribution (sample_condition; default: uniform in the box, rejecting what the
+//     task's ConditionRules refuse);
+//   - optional capabilities, each an interface of its own that a task derives from when it has
+//     it: Rollout (state trajectories for plots), SceneView (obstacles, bodies), Diagnostics
+//     (figures recorded next to each solve), ConditionRules (conditions valid beyond the box).
+//     The framework detects them (ds::capability<C>(task), Task::capabilities(); `dsrun info`
+//     lists them); Task::rollout / scene / diagnostics answer empty without them. The sequence
+//     layout (TaskSpec::sequence_*) and exact Hessians (has_lagrangian_hessian) are detected too.
+//
 // Thread safety: every const member must be safe to call concurrently (no hidden mutable state).
 // Options are set before solving starts.
 //
@@ -81,6 +94,47 @@ inline int sequence_index(const TaskSpec& spec, int step, int control) {
 /// indices are not a permutation of x[sequence_offset .. n). No-op when sequence_steps == 0.
 void check_sequence_layout(const TaskSpec& spec);
 
+/// Capability: the state trajectory of a solution, for plots (`paths` names the position
+/// columns). Example: class MyTask final : public ds::AutoDiffTask<MyTask>, public ds::Rollout.
+class Rollout {
+ public:
+  virtual ~Rollout() = default;
+  virtual Trajectory rollout(const Vec& x, const Vec& y) const = 0;
+};
+
+/// Capability: the static picture of condition y (obstacles, goals, bodies, orbits).
+class SceneView {
+ public:
+  virtual ~SceneView() = default;
+  virtual Scene scene(const Vec& y) const = 0;
+};
+
+/// Capability: extra per-solution figures recorded next to each solve (e.g. clearance).
+class Diagnostics {
+ public:
+  virtual ~Diagnostics() = default;
+  virtual std::map<std::string, double> diagnostics(const Vec& x, const Vec& y) const = 0;
+};
+
+/// Capability: rules a condition must satisfy beyond its box (e.g. obstacles that do not cover
+/// the start). Task::check_condition refuses a condition that breaks them, and the default
+/// sample_condition draws uniformly in the box until one satisfies them.
+class ConditionRules {
+ public:
+  virtual ~ConditionRules() = default;
+  /// Why y (of size k, inside the box) is not a valid condition; empty when it is.
+  virtual std::string condition_violation(const Vec& y) const = 0;
+};
+
+/// What a task offers beyond the NLP, as detected (Task::capabilities()).
+struct TaskCapabilities {
+  bool rollout = false, scene = false, diagnostics = false, condition_rules = false;
+  bool exact_hessian = false;    ///< has_lagrangian_hessian()
+  bool sequence_layout = false;  ///< TaskSpec::sequence_steps > 0
+  /// The names of those present, in the order above ("rollout", "scene", ...).
+  std::vector<std::string> names() const;
+};
+
 class Task : public Configurable {
  public:
   ~Task() override = default;
@@ -97,7 +151,9 @@ class Task : public Configurable {
   const Vec& upper_bounds() const { return spec().upper; }
 
   /// Draws one condition y from the task's distribution (deterministic for a given rng state).
-  virtual Vec sample_condition(Rng& rng) const = 0;
+  /// Default: each entry uniform in the condition box, in order, drawn again (up to 10^6 times)
+  /// while the task's ConditionRules refuse it.
+  virtual Vec sample_condition(Rng& rng) const;
   /// The protocol's unseen test conditions: `count` conditions sampled with protocol_seed
   /// (count <= 0: protocol_conditions). Tasks with a fixed test grid override this.
   virtual std::vector<Vec> test_conditions(int count = 0) const;
@@ -105,8 +161,8 @@ class Task : public Configurable {
   /// values. Default: empty (collections sample their conditions with sample_condition).
   virtual std::vector<Vec> collection_conditions() const { return {}; }
   /// Throws InvalidInput naming the offending entry when y has the wrong size, is not finite,
-  /// or lies outside the condition box. Tasks may add their own checks (call the base first).
-  virtual void check_condition(const Vec& y) const;
+  /// lies outside the condition box, or breaks the task's ConditionRules.
+  void check_condition(const Vec& y) const;
 
   /// J(x; y).
   virtual double objective(const Vec& x, const Vec& y) const = 0;
@@ -150,13 +206,22 @@ class Task : public Configurable {
                                          const Vec& lambda_g, const Vec& lambda_h,
                                          Vec& values) const;
 
-  /// State trajectory for plotting (with `paths` naming the position columns). Default: none.
-  virtual Trajectory rollout(const Vec& x, const Vec& y) const;
-  /// The static picture for condition y: obstacles, goals, bodies, orbits. Default: empty.
-  virtual Scene scene(const Vec& y) const;
-  /// Extra per-solution figures recorded next to each solve (e.g. inter-step clearance).
-  virtual std::map<std::string, double> diagnostics(const Vec& x, const Vec& y) const;
+  /// The capabilities this task has (detected from the interfaces it derives from).
+  TaskCapabilities capabilities() const;
+  /// The Rollout capability's trajectory; empty when the task has none.
+  Trajectory rollout(const Vec& x, const Vec& y) const;
+  /// The SceneView capability's scene; empty when the task has none.
+  Scene scene(const Vec& y) const;
+  /// The Diagnostics capability's figures; empty when the task has none.
+  std::map<std::string, double> diagnostics(const Vec& x, const Vec& y) const;
 };
+
+/// The task's capability C (Rollout, SceneView, Diagnostics, ConditionRules), nullptr when it
+/// has none. Example: if (const auto* r = ds::capability<ds::Rollout>(task)) r->rollout(x, y);
+template <class C>
+const C* capability(const Task& task) {
+  return dynamic_cast<const C*>(&task);
+}
 
 /// Throws InvalidInput unless x has size n and is finite. `what` names the input in the message.
 void check_point(const Task& task, const Vec& x, const std::string& what);

@@ -19,6 +19,7 @@
 
 #include "diffusolve/experiment/records.hpp"
 #include "diffusolve/generator.hpp"
+#include "diffusolve/metrics.hpp"
 #include "diffusolve/plugin.hpp"
 #include "diffusolve/provenance.hpp"
 
@@ -82,15 +83,12 @@ class Perturbed final : public ds::Generator {
     if (count < 0) throw ds::InvalidInput("generator 'perturbed': count must be >= 0");
     const std::vector<double> key(y.data(), y.data() + y.size());
     auto it = optima_.find(key);
-    if (it == optima_.end()) {
-      // Tolerate round-off in y written as text.
-      for (auto cand = optima_.begin(); cand != optima_.end(); ++cand) {
-        double d = 0;
-        for (std::size_t i = 0; i < key.size(); ++i)
-          d = std::max(d, std::abs(cand->first[i] - key[i]));
-        if (d <= 1e-9) it = cand;
-      }
-    }
+    // Else "the same condition" (diffusolve/metrics.hpp): round-off in y written as text.
+    for (auto cand = optima_.begin(); it == optima_.end() && cand != optima_.end(); ++cand)
+      if (ds::same_condition(
+              Eigen::Map<const ds::Vec>(cand->first.data(), static_cast<Eigen::Index>(key.size())),
+              y))
+        it = cand;
     if (it == optima_.end())
       throw ds::InvalidInput(
           "generator 'perturbed': the reference has no verified optimum for "

@@ -12,6 +12,7 @@
 #pragma once
 
 #include <cstddef>
+#include <map>
 #include <nlohmann/json.hpp>
 #include <string>
 #include <vector>
@@ -51,5 +52,32 @@ Dataset filter_dataset(Dataset d, const FilterOptions& options, FilterCounts* co
 nlohmann::json compare_collections(const Dataset& base, const Dataset& other, double dedupe_tol,
                                    const std::string& base_name = "base",
                                    const std::string& other_name = "other");
+
+/// What `dsrun data info` says of a collection or training set: attempts and verified optima,
+/// by status, by condition and by the generator that proposed them, the verified objectives,
+/// solver time and throughput.
+struct DatasetDescription {
+  std::size_t attempts = 0, verified = 0, distinct_jobs = 0;
+  std::map<int, int> status;                ///< SolveStatus -> attempts
+  std::vector<double> verified_objectives;  ///< J of every verified attempt
+  std::vector<int> attempts_per_condition, verified_per_condition;
+  std::vector<double> success_ratios;  ///< verified / attempts of each condition with attempts
+  int conditions_without_success = 0;
+  double objective_threshold = 0.0;  ///< NaN: unknown (the task could not be loaded)
+  std::size_t under_threshold = 0;
+  double solver_time_s = 0.0;  ///< sum of the solves' wall times (core-seconds)
+  /// The proposing generators (a mixture's components, else the one generator) and per each:
+  /// attempts, verified, solver time.
+  std::vector<std::string> proposers;
+  std::vector<std::size_t> proposer_attempts, proposer_verified;
+  std::vector<double> proposer_time_s;
+  /// Verified optima per hour of solver time (NaN without solver time).
+  double verified_per_solver_core_hour() const;
+};
+/// threshold: the task's objective_threshold (NaN when unknown).
+DatasetDescription describe_dataset(const Dataset& d, double threshold);
+/// The JSON of `dsrun data info --json`: the description with the file's provenance.
+nlohmann::json dataset_info_json(const Dataset& d, const DatasetDescription& desc,
+                                 const std::string& path);
 
 }  // namespace ds

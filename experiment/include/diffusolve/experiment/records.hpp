@@ -107,4 +107,15 @@ void write_trajectories(const std::string& path, const Task& task,
                         const std::vector<Vec>& conditions,
                         const std::vector<ExperimentRecord>& records);
 
+/// A trajectories.jsonl file in memory: the header line and the solve lines, in file order.
+struct Trajectories {
+  nlohmann::json header;
+  std::vector<nlohmann::json> solves;
+};
+/// Writes the header and solve lines, one compact JSON per line (atomically).
+void write_trajectories(const std::string& path, const Trajectories& t);
+/// Reads a trajectories.jsonl file; throws InvalidInput naming the file (and the line) when it
+/// cannot be read, a line is not JSON or there is no header line.
+Trajectories read_trajectories(const std::string& path);
+
 }  // namespace ds

@@ -39,4 +39,9 @@ std::string chart_colour(int i);
 /// Renders the series; points that are not finite (or <= 0 on a log axis) are left out.
 std::string line_chart(const std::vector<ChartSeries>& series, const ChartOptions& options);
 
+/// The loss curves of a training run's MODEL.loss.csv (`dsrun train`: columns epoch, ..., and
+/// every column named *_loss) as a log-scale line chart over epochs. An unreadable or empty file
+/// gives a chart without series.
+std::string loss_chart(const std::string& csv_path, const std::string& title);
+
 }  // namespace ds
