@@ -27,8 +27,10 @@ for task in "${tasks[@]}"; do
       "$dsrun" collect --task quadrotor --solver ipopt --conditions 2400 --guesses 25 --seed 1 \
         --jobs "$jobs" --time-limit 10 --no-progress --out "$dir/quadrotor_scale.h5" ;;
     cr3bp)
+      # Rounds of 25 guesses per thrust: whenever it stops, every thrust has its share.
       "$dsrun" collect --task cr3bp --solver slsqp --grid --guesses 2500 --seed 1 \
-        --jobs "$jobs" --time-limit 60 --no-progress --out "$dir/cr3bp_scale.h5" ;;
+        --jobs "$jobs" --time-limit 60 --interleave 25 --no-progress \
+        --out "$dir/cr3bp_scale.h5" ;;
     *) echo "unknown task $task (two_car, quadrotor, cr3bp)" >&2; exit 2 ;;
   esac
 done

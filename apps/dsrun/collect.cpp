@@ -106,6 +106,7 @@ int cmd_collect(const CollectArgs& a, const std::string& command_line) {
   s.out = a.out;
   s.guesses = a.guesses;
   s.checkpoint_s = a.checkpoint_s;
+  s.interleave = a.interleave;
   s.shard = ds::parse_shard(a.shard);
   ds::check(s);  // refused by name before any plugin is loaded
   MpiGuard mg;

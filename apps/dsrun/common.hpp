@@ -59,6 +59,7 @@ struct CollectArgs : CommonArgs {
   bool grid = false;
   std::string shard;
   double checkpoint_s = 60.0;
+  int interleave = 0;
 };
 
 /// dsrun data info | merge | filter | compare | seal

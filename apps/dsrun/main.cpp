@@ -331,6 +331,12 @@ CLI::App* add_collect(CLI::App& app, dsrun::CollectArgs& a) {
       ->add_option("--checkpoint", a.checkpoint_s,
                    "Fold the journal into the HDF5 file every this many seconds")
       ->capture_default_str();
+  collect
+      ->add_option("--interleave", a.interleave,
+                   "Run K guesses of every condition per round (0: condition by condition), "
+                   "so that a partial collection covers every condition; the same attempts in "
+                   "the end, and a stopped collection may resume in another order")
+      ->capture_default_str();
   return collect;
 }
 

@@ -12,6 +12,7 @@
 #include <filesystem>
 #include <fstream>
 #include <limits>
+#include <map>
 #include <set>
 #include <unordered_set>
 
@@ -350,34 +351,47 @@ class Collection {
       r_.pool_s += seconds_since(t_pool);
       batch.clear(), batch_job.clear(), batch_seed.clear();
     };
-    for (std::uint64_t c = 0; c < s_.conditions.size() && !stopped(); ++c) {
-      std::vector<std::uint64_t> todo;
-      for (std::uint64_t g = 0; g < m_; ++g)
-        if (mine(c * m_ + g) && !done_.count(c * m_ + g)) todo.push_back(c * m_ + g);
-      if (todo.empty()) continue;
-      const std::uint64_t gseed = derive_seed(s_.seed, c);
-      const auto t_gen = Clock::now();
-      const Mat guesses = p_.generator->generate(*p_.task, s_.conditions[c], s_.guesses, gseed);
-      r_.sampling_s += seconds_since(t_gen);
-      if (guesses.rows() != s_.guesses || guesses.cols() != n_)
-        throw InvalidInput("generator '" + p_.generator_info.name + "' returned a " +
-                           std::to_string(guesses.rows()) + "x" + std::to_string(guesses.cols()) +
-                           " matrix, expected " + std::to_string(s_.guesses) + "x" +
-                           std::to_string(n_));
-      for (std::uint64_t j : todo) {
-        Job job;
-        job.index = static_cast<int>(batch.size());
-        job.condition = static_cast<int>(c);
-        job.y = s_.conditions[c];
-        job.x0 = guesses.row(static_cast<Eigen::Index>(j % m_)).transpose();
-        batch.push_back(std::move(job));
-        batch_job.push_back(j);
-        batch_seed.push_back(gseed);
-        if (batch.size() >= batch_size) run_batch();
-        if (stopped()) break;
+    // Rounds of `per_round` guesses of every condition (one round: condition by condition).
+    const std::uint64_t per_round =
+        s_.interleave > 0 ? std::min<std::uint64_t>(static_cast<std::uint64_t>(s_.interleave), m_)
+                          : m_;
+    std::map<std::uint64_t, Mat> guesses;  // the conditions in flight
+    for (std::uint64_t first = 0; first < m_ && !stopped(); first += per_round)
+      for (std::uint64_t c = 0; c < s_.conditions.size() && !stopped(); ++c) {
+        std::vector<std::uint64_t> todo;
+        for (std::uint64_t g = first; g < std::min(first + per_round, m_); ++g)
+          if (mine(c * m_ + g) && !done_.count(c * m_ + g)) todo.push_back(c * m_ + g);
+        if (todo.empty()) continue;
+        const std::uint64_t gseed = derive_seed(s_.seed, c);
+        if (!guesses.count(c)) guesses[c] = generate(c, gseed);
+        for (std::uint64_t j : todo) {
+          Job job;
+          job.index = static_cast<int>(batch.size());
+          job.condition = static_cast<int>(c);
+          job.y = s_.conditions[c];
+          job.x0 = guesses[c].row(static_cast<Eigen::Index>(j % m_)).transpose();
+          batch.push_back(std::move(job));
+          batch_job.push_back(j);
+          batch_seed.push_back(gseed);
+          if (batch.size() >= batch_size) run_batch();
+          if (stopped()) break;
+        }
+        if (per_round == m_) guesses.erase(c);  // condition by condition: not needed again
       }
-    }
     if (!stopped()) run_batch();
+  }
+
+  /// All guesses of condition c (its seed: gseed), checked.
+  Mat generate(std::uint64_t c, std::uint64_t gseed) {
+    const auto t_gen = Clock::now();
+    Mat g = p_.generator->generate(*p_.task, s_.conditions[c], s_.guesses, gseed);
+    r_.sampling_s += seconds_since(t_gen);
+    if (g.rows() != s_.guesses || g.cols() != n_)
+      throw InvalidInput("generator '" + p_.generator_info.name + "' returned a " +
+                         std::to_string(g.rows()) + "x" + std::to_string(g.cols()) +
+                         " matrix, expected " + std::to_string(s_.guesses) + "x" +
+                         std::to_string(n_));
+    return g;
   }
 
   const Plugins& p_;
@@ -432,6 +446,9 @@ void check(const CollectSettings& s) {
                        ": expected at least 1 guess per condition");
   if (!(s.checkpoint_s > 0))
     throw InvalidInput("--checkpoint: expected a positive number of seconds");
+  if (s.interleave < 0)
+    throw InvalidInput("--interleave " + std::to_string(s.interleave) +
+                       ": expected 0 (condition by condition) or K >= 1 guesses per round");
   if (s.shard.count < 1 || s.shard.index < 0 || s.shard.index >= s.shard.count)
     throw InvalidInput("--shard " + std::to_string(s.shard.index) + "/" +
                        std::to_string(s.shard.count) + ": expected i/N with 0 <= i < N");

@@ -7,6 +7,7 @@
 #include <filesystem>
 #include <fstream>
 #include <map>
+#include <set>
 #include <string>
 
 #include "diffusolve/experiment/collect.hpp"
@@ -81,6 +82,30 @@ TEST(Collect, ARunStoppedHalfwayContinuesToTheSameFile) {
   EXPECT_EQ(third.new_attempts, 0u);
   EXPECT_EQ(third.recovered, 12u);
   EXPECT_EQ(ds::sha256_file(f.settings.out), sha);
+}
+
+// Interleaved rounds: a stopped collection has covered every condition; resumed condition by
+// condition, it ends with the same attempts as a collection that never interleaved.
+TEST(Collect, InterleavedRoundsCoverEveryConditionAndGiveTheSameAttempts) {
+  Fixture whole("whole");
+  ds::collect(whole.plugins, whole.settings);
+  Fixture f;
+  f.settings.interleave = 1;
+  std::atomic<bool> stop{false};
+  f.settings.stop = &stop;
+  ds::collect(f.plugins, f.settings, [&](std::size_t done, std::size_t, int) {
+    if (done == 3) stop.store(true);
+  });
+  std::set<int> covered;
+  for (const auto& a : ds::read_dataset(f.settings.out).attempts) covered.insert(a.condition);
+  EXPECT_EQ(covered.size(), 3u);  // one guess of each of the 3 conditions
+  stop.store(false);
+  f.settings.interleave = 0;
+  const ds::CollectReport rest = ds::collect(f.plugins, f.settings);
+  EXPECT_TRUE(rest.complete);
+  EXPECT_EQ(attempts_of(f.settings.out), attempts_of(whole.settings.out));
+  f.settings.interleave = -1;
+  EXPECT_THROW(ds::check(f.settings), ds::InvalidInput);
 }
 
 TEST(Collect, AttemptsOnlyInTheJournalAreAdopted) {

@@ -57,7 +57,13 @@ struct CollectSettings {
   Shard shard;                  ///< the user's share (--shard i/N)
   int rank = 0, ranks = 1;      ///< MPI: this rank's share of the shard, in its own rank file
   double checkpoint_s = 60.0;   ///< fold the journal into the file this often (s; > 0)
-  std::string command_line;     ///< provenance (DatasetInfo::command)
+  /// The order the jobs run in (not what they are: the same attempts in the end, and a stopped
+  /// collection may resume in another order). 0: condition by condition; k > 0: rounds of k
+  /// guesses of every condition, so that a partial collection covers every condition evenly
+  /// (e.g. cr3bp's 12 thrusts over many sessions). The guesses of the conditions in flight stay
+  /// in memory (conditions x guesses x n doubles).
+  int interleave = 0;
+  std::string command_line;  ///< provenance (DatasetInfo::command)
   /// Set (e.g. by a signal handler) to stop: the running solves are abandoned, what is done is
   /// saved, and the report says interrupted.
   const std::atomic<bool>* stop = nullptr;
