@@ -41,6 +41,61 @@ std::string fmt17(double v) {
   return buf;
 }
 
+/// What differs between the collection recorded in a file (`was`, with its conditions) and the
+/// one asked for (`now`), as "guesses per condition 4 there, 5 here; solver option
+/// max_variables: not set there, 1000 here"; empty when nothing the file records differs (the
+/// generator's model or data, which only the key holds).
+std::string key_differences(const DatasetInfo& was, const std::vector<Vec>& was_conditions,
+                            const DatasetInfo& now, const std::vector<Vec>& now_conditions) {
+  std::vector<std::string> d;
+  const auto cmp = [&](const std::string& what, const std::string& a, const std::string& b) {
+    if (a != b) d.push_back(what + " " + (a.empty() ? "(none)" : a) + " there, " + b + " here");
+  };
+  cmp("task", was.task, now.task);
+  cmp("solver", was.solver, now.solver);
+  cmp("generator", was.generator, now.generator);
+  cmp("seed", std::to_string(was.seed), std::to_string(now.seed));
+  cmp("guesses per condition", std::to_string(was.guesses_per_condition),
+      std::to_string(now.guesses_per_condition));
+  cmp("time limit [s]", fmt17(was.time_limit_s), fmt17(now.time_limit_s));
+  cmp("feasibility tolerance", fmt17(was.feas_tol), fmt17(now.feas_tol));
+  const std::pair<const char*, std::pair<const std::string*, const std::string*>> opts[] = {
+      {"task", {&was.task_options, &now.task_options}},
+      {"solver", {&was.solver_options, &now.solver_options}},
+      {"generator", {&was.generator_options, &now.generator_options}}};
+  for (const auto& [kind, texts] : opts) {
+    const json a = json::parse(*texts.first, nullptr, false);
+    const json b = json::parse(*texts.second, nullptr, false);
+    if (!a.is_object() || !b.is_object()) continue;
+    std::set<std::string> names;
+    for (const auto& [k, v] : a.items()) names.insert(k);
+    for (const auto& [k, v] : b.items()) names.insert(k);
+    for (const auto& k : names) {
+      const auto text = [&](const json& o) {
+        if (!o.contains(k)) return std::string("not set");
+        return o[k].is_string() ? o[k].get<std::string>() : o[k].dump();
+      };
+      if (text(a) != text(b))
+        d.push_back(std::string(kind) + " option " + k + ": " + text(a) + " there, " + text(b) +
+                    " here");
+    }
+  }
+  if (was_conditions.size() != now_conditions.size()) {
+    d.push_back(std::to_string(was_conditions.size()) + " conditions there, " +
+                std::to_string(now_conditions.size()) + " here");
+  } else {
+    for (std::size_t c = 0; c < now_conditions.size(); ++c)
+      if (was_conditions[c].size() != now_conditions[c].size() ||
+          was_conditions[c] != now_conditions[c]) {
+        d.push_back("condition " + std::to_string(c) + " differs");
+        break;
+      }
+  }
+  std::string out;
+  for (const auto& s : d) out += (out.empty() ? "" : "; ") + s;
+  return out;
+}
+
 bool file_exists(const std::string& p) {
   std::error_code ec;
   return std::filesystem::exists(p, ec);
@@ -255,10 +310,14 @@ class Collection {
     for (const std::string& f : sources) {
       if (!file_exists(f)) continue;
       Dataset prev = read_dataset(f);
-      if (prev.info.collection_key != r_.key)
+      if (prev.info.collection_key != r_.key) {
+        const std::string what =
+            key_differences(prev.info, prev.conditions, r_.info, s_.conditions);
         throw InvalidInput("--out " + f + " holds a different collection (task '" + prev.info.task +
                            "', command: " + prev.info.command +
-                           "); use another --out, or delete it to start over");
+                           "): " + (what.empty() ? "the generator's model or data differ" : what) +
+                           "; use another --out, or delete it to start over");
+      }
       for (auto& at : prev.attempts) adopt(std::move(at));
     }
     std::vector<Attempt> from_journal;

@@ -167,6 +167,18 @@ TEST(Collect, AnotherCollectionOnTheSameFileIsRefused) {
   } catch (const ds::InvalidInput& e) {
     EXPECT_NE(std::string(e.what()).find("holds a different collection"), std::string::npos)
         << e.what();
+    // It says what differs.
+    EXPECT_NE(std::string(e.what()).find("seed 3 there, 4 here"), std::string::npos) << e.what();
+  }
+  other = f.settings;
+  other.guesses = 5;
+  try {
+    ds::collect(f.plugins, other);
+    FAIL() << "another collection was appended";
+  } catch (const ds::InvalidInput& e) {
+    EXPECT_NE(std::string(e.what()).find("guesses per condition 4 there, 5 here"),
+              std::string::npos)
+        << e.what();
   }
   other = f.settings;
   other.guesses = 0;
