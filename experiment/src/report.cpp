@@ -28,6 +28,8 @@ namespace {
 
 using report_format::fmt;
 using report_format::jnum;
+using report_format::report_paper_value;
+using report_format::report_revisions_text;
 
 const double kNaN = std::numeric_limits<double>::quiet_NaN();
 
@@ -39,8 +41,8 @@ struct Row {
   std::string skipped;
   ds::ExperimentSummary pooled;
   std::vector<std::uint64_t> seed_ids;  ///< the seed of each per-seed value below
-  std::vector<double> ratio_s, q25_s, median_s, mean_s, vendi_samples_s, vendi_solutions_s,
-      vraw_mean_s, speedup_s, speedup_best_s;
+  std::vector<double> ratio_s, q25_s, median_s, vendi_samples_s, vendi_solutions_s, vraw_mean_s,
+      speedup_s, speedup_best_s;
   double speedup = kNaN;      ///< pooled: uniform's pooled q25 / this row's pooled q25
   bool baseline = false;      ///< a baseline solver setting (uniform only)
   std::string best_uniform;   ///< the solver setting of the best-configured uniform
@@ -81,7 +83,6 @@ Row pool_row(const BenchTask& t, const std::vector<BenchCell>& cells, const std:
     r.ratio_s.push_back(cs.feasible_optimal_ratio);
     r.q25_s.push_back(cs.time_s.count ? cs.time_s.q25 : kNaN);
     r.median_s.push_back(cs.time_s.count ? cs.time_s.median : kNaN);
-    r.mean_s.push_back(cs.time_s.count ? cs.time_s.mean : kNaN);
     r.vendi_samples_s.push_back(cs.vendi_samples);
     r.vendi_solutions_s.push_back(cs.vendi_solutions);
     r.vraw_mean_s.push_back(cs.violation_raw.count ? cs.violation_raw.mean : kNaN);
@@ -435,23 +436,6 @@ json load_paper() {
 
 }  // namespace
 
-const json* report_paper_value(const json& paper, const char* table, const std::string& task,
-                               const std::string& method) {
-  if (!paper.is_object() || !paper.contains(table) || !paper[table].contains(task) ||
-      !paper[table][task].contains(method))
-    return nullptr;
-  return &paper[table][task][method];
-}
-
-std::string report_revisions_text(const json& report) {
-  std::string text;
-  for (const auto& r : report.value("revisions", json::array()))
-    text += (text.empty() ? "" : ", ") + r.get<std::string>();
-  if (text.empty())
-    text = report.value("provenance", json::object()).value("git_revision", std::string("?"));
-  return text;
-}
-
 json report_json(const ReportInput& in) {
   const json paper = load_paper();
   const std::vector<std::string> methods = report_methods(in.sweep);
@@ -520,22 +504,34 @@ void write_report(const ReportInput& in) {
   // The rollouts behind the trajectory figures are large (megabytes): they go to
   // DIR/figures/<figure>.trajectories.jsonl (the format of `dsrun plot`), not into report.json.
   ds::make_output_dir(in.out + "/figures");
+  std::vector<std::pair<json*, std::string>> plots;  // (plot, its file), still inline
   for (auto& f : report["figures"]) {
     if (!f.contains("plot")) continue;
-    json& plot = f["plot"];
     std::string data = f["file"].get<std::string>();
     data = data.substr(0, data.rfind('.')) + ".trajectories.jsonl";
     Trajectories t;
-    t.header = std::move(plot["header"]);
-    t.solves.assign(plot["lines"].begin(), plot["lines"].end());
+    t.header = f["plot"]["header"];
+    t.solves.assign(f["plot"]["lines"].begin(), f["plot"]["lines"].end());
     write_trajectories(in.out + "/" + data, t);
-    plot.erase("header");
-    plot.erase("lines");
-    plot["trajectories"] = data;
+    plots.emplace_back(&f["plot"], data);
   }
-  // The statistics first: whatever the rendering does, report.json is kept.
-  ds::write_text_atomic(in.out + "/report.json", report.dump(2) + "\n");
-  render_report(report, in.out);
+  // Drawn from the rollouts in memory (not read back from their files); report.json is written
+  // whatever the rendering does.
+  const auto write_json = [&] {
+    for (auto& [plot, data] : plots) {
+      plot->erase("header");
+      plot->erase("lines");
+      (*plot)["trajectories"] = data;
+    }
+    ds::write_text_atomic(in.out + "/report.json", report.dump(2) + "\n");
+  };
+  try {
+    render_report(report, in.out);
+  } catch (...) {
+    write_json();
+    throw;
+  }
+  write_json();
 }
 
 json read_report(const std::string& path) {

@@ -41,4 +41,25 @@ inline double num(const nlohmann::json& j, const char* key) {
                                           : std::numeric_limits<double>::quiet_NaN();
 }
 
+/// The paper's value of table / task / method in a report's "paper" object, else nullptr.
+inline const nlohmann::json* report_paper_value(const nlohmann::json& paper, const char* table,
+                                                const std::string& task,
+                                                const std::string& method) {
+  if (!paper.is_object() || !paper.contains(table) || !paper[table].contains(task) ||
+      !paper[table][task].contains(method))
+    return nullptr;
+  return &paper[table][task][method];
+}
+
+/// The revisions a report's cells were computed at, comma-separated (else the report's own).
+inline std::string report_revisions_text(const nlohmann::json& report) {
+  std::string text;
+  for (const auto& r : report.value("revisions", nlohmann::json::array()))
+    text += (text.empty() ? "" : ", ") + r.get<std::string>();
+  if (text.empty())
+    text = report.value("provenance", nlohmann::json::object())
+               .value("git_revision", std::string("?"));
+  return text;
+}
+
 }  // namespace ds::report_format

@@ -24,6 +24,8 @@ using report_format::csv_num;
 using report_format::fmt;
 using report_format::num;
 using report_format::pm;
+using report_format::report_paper_value;
+using report_format::report_revisions_text;
 
 const double kNaN = std::numeric_limits<double>::quiet_NaN();
 

@@ -61,10 +61,4 @@ void write_report(const ReportInput& in);
 /// Reads DIR/report.json; throws InvalidInput naming the file when it is not a report.
 nlohmann::json read_report(const std::string& path);
 
-/// The paper's value of table / task / method in the report's "paper" object, else nullptr.
-const nlohmann::json* report_paper_value(const nlohmann::json& paper, const char* table,
-                                         const std::string& task, const std::string& method);
-/// The revisions the report's cells were computed at, comma-separated (else the report's own).
-std::string report_revisions_text(const nlohmann::json& report);
-
 }  // namespace ds
