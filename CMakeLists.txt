@@ -120,6 +120,7 @@ write_basic_package_version_file(${CMAKE_BINARY_DIR}/diffusolveConfigVersion.cma
 install(FILES ${CMAKE_BINARY_DIR}/diffusolveConfig.cmake ${CMAKE_BINARY_DIR}/diffusolveConfigVersion.cmake
         cmake/DiffusolvePlugin.cmake DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/diffusolve)
 
-# Shipped datasets (data/README.md): found at run time on the data search path.
+# Shipped datasets (data/README.md): found at run time on the data search path. The collection
+# shards (data/<task>/collection/) are the source of train.h5, not something dsrun reads.
 install(DIRECTORY data/ DESTINATION ${CMAKE_INSTALL_DATADIR}/diffusolve/data
-        FILES_MATCHING PATTERN "*.h5" PATTERN "*.md")
+        FILES_MATCHING PATTERN "*.h5" PATTERN "*.md" PATTERN "collection" EXCLUDE)

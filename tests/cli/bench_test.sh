@@ -87,7 +87,7 @@ PY
 for h in "## Headline" "oracle (bound)" "speedup vs best uniform" "lbfgs \\*baseline\\*" "Estimator"; do
   grep -q "$h" "$work/bs/report.md" && ok "report has '$h'" || bad "report lacks '$h'"
 done
-sed -n '/## Headline/,/## Table 1/p' "$work/bs/report.md" | grep -q "| oracle" && bad "the oracle is in the headline"
+sed -n '/## Headline/,/## Table 1/p' "$work/bs/report.md" | grep -c "| oracle" > /dev/null && bad "the oracle is in the headline"
 # A changed plugin binary changes every cell key of its task: the cells run again.
 mkdir -p "$work/plug" && cp "$build/plugins/libtwo_car.so" "$work/plug/"
 "$ds" bench --sweep "$work/base.json" --tasks "$work/plug/libtwo_car.so" --no-oracle --jobs 2 --no-progress --out "$work/bp" 2> /dev/null

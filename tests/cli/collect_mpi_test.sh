@@ -15,7 +15,7 @@ args=(collect --task "$build/plugins/libtwo_car.so" --solver ipopt --conditions 
 mpirun -np 2 "$build/dsrun" "${args[@]}" --out "$work/mpi.h5" 2> "$work/mpi.log" || { cat "$work/mpi.log"; exit 1; }
 cat "$work/mpi.log"
 grep -q "merged 2 rank files" "$work/mpi.log" || { echo "FAIL: no merge"; exit 1; }
-ls "$work" | grep -q rank && { echo "FAIL: rank files left behind"; exit 1; }
+ls "$work" | grep -c rank > /dev/null && { echo "FAIL: rank files left behind"; exit 1; }
 "$py" "$here/compare_datasets.py" "$work/one.h5" "$work/mpi.h5" || exit 1
 # Resuming a finished MPI collection does nothing and keeps the file.
 mpirun -np 2 "$build/dsrun" "${args[@]}" --out "$work/mpi.h5" 2> "$work/again.log" || exit 1
@@ -30,5 +30,5 @@ kill -TERM "$pid" 2> /dev/null
 wait "$pid"
 "$build/dsrun" "${args[@]}" --out "$work/r.h5" 2> "$work/r2.log" || { cat "$work/r2.log"; exit 1; }
 "$py" "$here/compare_datasets.py" "$work/one.h5" "$work/r.h5" || exit 1
-ls "$work" | grep -q "r.h5.rank" && { echo "FAIL: rank files left after the resume"; ls "$work"; exit 1; }
+ls "$work" | grep -c "r.h5.rank" > /dev/null && { echo "FAIL: rank files left after the resume"; ls "$work"; exit 1; }
 echo "ok: interrupted MPI collection resumed without MPI equals the one-process collection"

@@ -163,7 +163,7 @@ assert f.attrs["generator"] in ("uniform:0.6,dm:0.4", b"uniform:0.6,dm:0.4"), f.
 g, p = f["attempts/guess"][:], f["attempts/proposer"][:]
 assert len(g) == 24 and np.array_equal(p, (g >= 5).astype(p.dtype)), (g, p)
 PY
-"$dsrun" data info "$work/mix.h5" | grep -q "proposed by uniform: 15 attempts" &&
+"$dsrun" data info "$work/mix.h5" | grep -c "proposed by uniform: 15 attempts" > /dev/null &&
   ok "data info: by proposer" || bad "data info by proposer"
 "$dsrun" "${mix[@]}" --generator uniform --out "$work/mixu.h5" 2> /dev/null
 "$dsrun" data compare "$work/mixu.h5" "$work/mix.h5" --json "$work/cmp.json" > "$work/cmp.txt" &&

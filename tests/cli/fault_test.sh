@@ -74,7 +74,7 @@ for f in throw nan inf segv hang; do
   fi
 done
 "$ds" --task "$tp/libfaulty_segv.so" --solver "$tp/libsolver_toy.so" "${run[@]}" \
-  --out "$work/run-print" 2>&1 | grep -qE "failures +[0-9]+ of 48 solves, by cause" &&
+  --out "$work/run-print" 2>&1 | grep -cE "failures +[0-9]+ of 48 solves, by cause" > /dev/null &&
   ok "run prints the failures by cause" || bad "run failure summary"
 "$ds" --task "$tp/libtoy.so" --solver "$tp/libsolver_garbage.so" "${run[@]}" -q --out "$work/run-garbage" ||
   bad "run with the garbage solver"

@@ -14,7 +14,7 @@ cmake -S "$src/examples/out_of_tree_task" -B "$work/example" -G Ninja \
 cmake --build "$work/example" -j 1 > "$work/build.log"
 # The documented invocation works from the prefix: plugins/ beside the directory we run from.
 cd "$work/prefix"
-bin/dsrun list | grep -q two_car
+bin/dsrun list | grep -c two_car > /dev/null
 for solver in ipopt slsqp; do
   bin/dsrun --task "$work/example/libpoint_mass.so" --solver "$solver" --samples 8 --seed 3 \
     --jobs 2 --no-progress --json "$work/$solver.json" > "$work/$solver.out"
@@ -34,7 +34,7 @@ cmake --build "$work/cartpole" -j 1 > "$work/cp-build.log"
 cp_plugin="$work/cartpole/libcartpole_collocation.so"
 bin/dsrun info --task "$cp_plugin" > "$work/cp-info.txt"
 grep -q "variables n = 5000" "$work/cp-info.txt"
-bin/dsrun info --solver slsqp | grep -q "max_variables"
+bin/dsrun info --solver slsqp | grep -c "max_variables" > /dev/null
 bin/dsrun --task "$cp_plugin" --task-opt intervals=40 --solver ipopt \
   --solver-opt hessian_approximation=exact --samples 4 --conditions 1 --seed 2 --jobs 2 \
   --no-progress -q --json "$work/cp.json"
@@ -54,8 +54,11 @@ bin/dsrun --task plugins/libtwo_car.so --samples 2 --conditions 1 --no-progress 
 test -f "$work/prefix/include/diffusolve/experiment/run.hpp"
 # A program (unlike a plugin, loaded into dsrun) links the libraries itself: against a sanitizer
 # build (scripts/sanitize.sh) it must be built with the same sanitizers.
+# (grep -c, not -q, in pipes here: -q exits at the first match, the writer then dies of SIGPIPE
+# and pipefail turns the match into a failure, at random; CI once built this program without
+# the sanitizers so.)
 san_flags=""
-if ldd "$work/prefix/lib/libds_core.so" | grep -q libasan; then
+if ldd "$work/prefix/lib/libds_core.so" | grep -c libasan > /dev/null; then
   san_flags="-fsanitize=address,undefined"
 fi
 cmake -S "$src/examples/experiment_library" -B "$work/explib" -G Ninja \
