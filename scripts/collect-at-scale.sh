@@ -111,24 +111,29 @@ assemble() {
   "$dsrun" data info "data/$task/train.h5" | head -5
 }
 
-case ${1:-} in
-  --status) shift; for t in "${@:-two_car quadrotor cr3bp}"; do for u in $t; do status "$u"; done; done ;;
-  --assemble) [ $# -eq 2 ] || { echo "usage: $0 --assemble TASK" >&2; exit 2; }
-    shards_of "$2" > /dev/null; assemble "$2" ;;
-  -*) echo "collect-at-scale: unknown option '$1' (expected --status or --assemble)" >&2; exit 2 ;;
-  *)
-    tasks=("$@")
-    [ ${#tasks[@]} -gt 0 ] || tasks=(two_car quadrotor cr3bp)
-    for t in "${tasks[@]}"; do shards_of "$t" > /dev/null; done
-    # The tasks take turns, a shard each, so that all of them grow.
-    max=0
-    for t in "${tasks[@]}"; do n=$(shards_of "$t"); [ "$n" -gt "$max" ] && max=$n; done
-    for ((i = 0; i < max; i++)); do
-      for t in "${tasks[@]}"; do
-        [ "$i" -lt "$(shards_of "$t")" ] || continue
-        [ -s "$(done_file "$t" "$i")" ] && continue
-        collect_shard "$t" "$i"
+# All in functions, and main called on the last line with its exit: the script can be edited
+# while a collection runs (bash reads a script as it goes).
+main() {
+  case ${1:-} in
+    --status) shift; for t in "${@:-two_car quadrotor cr3bp}"; do for u in $t; do status "$u"; done; done ;;
+    --assemble) [ $# -eq 2 ] || { echo "usage: $0 --assemble TASK" >&2; exit 2; }
+      shards_of "$2" > /dev/null; assemble "$2" ;;
+    -*) echo "collect-at-scale: unknown option '$1' (expected --status or --assemble)" >&2; exit 2 ;;
+    *)
+      tasks=("$@")
+      [ ${#tasks[@]} -gt 0 ] || tasks=(two_car quadrotor cr3bp)
+      for t in "${tasks[@]}"; do shards_of "$t" > /dev/null; done
+      # The tasks take turns, a shard each, so that all of them grow.
+      max=0
+      for t in "${tasks[@]}"; do n=$(shards_of "$t"); [ "$n" -gt "$max" ] && max=$n; done
+      for ((i = 0; i < max; i++)); do
+        for t in "${tasks[@]}"; do
+          [ "$i" -lt "$(shards_of "$t")" ] || continue
+          [ -s "$(done_file "$t" "$i")" ] && continue
+          collect_shard "$t" "$i"
+        done
       done
-    done
-    echo "collect-at-scale: all shards of ${tasks[*]} done; now --assemble each task" ;;
-esac
+      echo "collect-at-scale: all shards of ${tasks[*]} done; now --assemble each task" ;;
+  esac
+}
+main "$@"; exit $?
