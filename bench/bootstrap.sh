@@ -11,7 +11,10 @@
 # its output exists, so the script resumes where it stopped.
 #   Usage: bench/bootstrap.sh TASK   (two_car: SLSQP, quadrotor: Ipopt; any task with a solver)
 #   ROUNDS (2) CONDITIONS (60) GUESSES (16) UNIFORM (0.3) EPOCHS (300) JOBS (nproc)
-#   SOLVER (task's collection solver) OUT (/work/bootstrap/TASK) BUILD (build)
+#   SOLVER (task's collection solver) SOLVER_OPTS (NAME=VALUE ..., e.g. hessian_approximation=exact)
+#   OUT (/work/bootstrap/TASK) BUILD (build)
+# A mixture's guesses are solved with their own component's start hint (dm: near-optimal, so the
+# solver's warm profile under profile=auto; uniform: cold).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 task=${1:?usage: bench/bootstrap.sh TASK}
@@ -32,7 +35,9 @@ collect() {  # SEED GENERATOR FILE [extra flags]
   local seed=$1 gen=$2 file=$3
   shift 3
   [ -s "$file" ] && [ ! -e "$file.journal" ] && return 0
-  "$ds" collect --task "$task" --solver "$solver" --conditions "$nc" --guesses "$ng" \
+  local sopts=()
+  for o in ${SOLVER_OPTS:-}; do sopts+=(--solver-opt "$o"); done
+  "$ds" collect --task "$task" --solver "$solver" "${sopts[@]}" --conditions "$nc" --guesses "$ng" \
     --seed "$seed" --generator "$gen" --jobs "$jobs" --time-limit "$limit" --no-progress \
     --out "$file" "$@" 2> "$file.log" || { cat "$file.log"; exit 1; }
 }
@@ -54,7 +59,7 @@ train "$out/r0.h5" "$out/dm0.h5"
 data=("$out/r0.h5")
 {
   echo "$(machine_line)"
-  echo "revision $rev; task $task, solver $solver, $nc conditions x $ng guesses per collection,"
+  echo "revision $rev; task $task, solver $solver ${SOLVER_OPTS:-(defaults)}, $nc conditions x $ng guesses per collection,"
   echo "bootstrapped generator uniform:$u,dm:$w (dm of the previous round), dm trained $epochs epochs"
   echo
   echo "| round | collection | attempts | verified | solver core-h | verified per core-h | distinct optima per condition | Vendi of optima per condition | conditions: best J worse / better | fewer / more distinct |"

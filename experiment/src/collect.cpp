@@ -176,6 +176,10 @@ std::string collection_key(const Plugins& p, const CollectSettings& s) {
     cj.push_back(row);
   }
   keyj["conditions"] = cj;
+  // A mixture's guesses are solved with their own component's start hint (a dm's near-optimal
+  // guesses with the solver's warm profile); earlier builds gave all of them the mixture's one.
+  if (dynamic_cast<const MixtureGenerator*>(p.generator.get()) != nullptr)
+    keyj["hint"] = "per component";
   return sha256_hex(keyj.dump());
 }
 
@@ -247,7 +251,16 @@ class Collection {
     po.in_process = s_.in_process;
     po.hard_timeout_s = s_.hard_timeout_s;
     po.cancel = s_.stop;
-    WorkerPool pool([&](const Job& j) { return solve_job(*p_.task, *p_.solver, j, ctx, vo); }, po);
+    // Each guess is solved with its proposer's start hint (batch_hint_, filled before a batch
+    // runs: forked workers see it as it was when they started, which is for the whole batch).
+    WorkerPool pool(
+        [&](const Job& j) {
+          SolveContext c = ctx;
+          const auto i = static_cast<std::size_t>(j.index);
+          if (i < batch_hint_.size()) c.hint = batch_hint_[i];
+          return solve_job(*p_.task, *p_.solver, j, c, vo);
+        },
+        po);
     last_checkpoint_ = Clock::now();
     checkpoint_every_ = s_.checkpoint_s;
     std::string failure;
@@ -288,6 +301,12 @@ class Collection {
   /// does not store it, the allocation does not change).
   std::int8_t proposer_of(std::int32_t guess) const {
     return static_cast<std::int8_t>(mixture_ ? mixture_->component_of(s_.guesses, guess) : 0);
+  }
+
+  /// The start hint of component i's guesses (the generator's own when it is not a mixture).
+  StartHint hint_of(std::int8_t i) const {
+    return mixture_ ? mixture_->components()[static_cast<std::size_t>(i)].generator->hint()
+                    : p_.generator->hint();
   }
 
   /// What earlier runs recorded: FILE (a finished or checkpointed run, or an MPI merge), this
@@ -408,7 +427,7 @@ class Collection {
         record(r, batch_job[pos], batch[pos], batch_seed[pos], progress);
       });
       r_.pool_s += seconds_since(t_pool);
-      batch.clear(), batch_job.clear(), batch_seed.clear();
+      batch.clear(), batch_job.clear(), batch_seed.clear(), batch_hint_.clear();
     };
     // Rounds of `per_round` guesses of every condition (one round: condition by condition).
     const std::uint64_t per_round =
@@ -432,6 +451,7 @@ class Collection {
           batch.push_back(std::move(job));
           batch_job.push_back(j);
           batch_seed.push_back(gseed);
+          batch_hint_.push_back(hint_of(proposer_of(static_cast<std::int32_t>(j % m_))));
           if (batch.size() >= batch_size) run_batch();
           if (stopped()) break;
         }
@@ -455,6 +475,7 @@ class Collection {
 
   const Plugins& p_;
   const CollectSettings& s_;
+  std::vector<StartHint> batch_hint_;  // the start hint of each job of the batch in flight
   const int n_;
   const std::uint64_t m_, total_jobs_;
   const Shard share_;  ///< this process's share: the user's shard split over the ranks

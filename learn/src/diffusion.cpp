@@ -5,12 +5,14 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
 #include <numeric>
 
 #include "diffusolve/dataset.hpp"
 #include "diffusolve/learn/diffusion_generator.hpp"
+#include "diffusolve/learn/task_violation.hpp"
 #include "diffusolve/learn/torch_loader.hpp"
 #include "diffusolve/learn/torch_util.hpp"
 #include "diffusolve/loader.hpp"
@@ -188,6 +190,14 @@ DiffusionGenerator::DiffusionGenerator(bool constrained)
                      "paper's), alpha_bar (the signal fraction alpha_bar_k: x0_hat is reliable "
                      "only when it is near 1) or low_noise (1 for k <= K/10, else 0)",
                      {"inverse_k", "alpha_bar", "low_noise"}});
+    specs.push_back({"violation_source",
+                     OptionType::kString,
+                     "auto",
+                     "training: what computes V: companion (the task's LibTorch companion, its "
+                     "constraint templates on tensors), task (the plugin's own double-precision "
+                     "constraints and sparse Jacobian, row by row: exact, and no companion "
+                     "needed) or auto (companion when the plugin has one, else task)",
+                     {"auto", "companion", "task"}});
     specs.push_back({"violation_task_options", OptionType::kString, "{}",
                      "training: JSON object of task options for the LibTorch companion that "
                      "computes V, applied after the dataset's (e.g. {\"fixed_steps\":20} for a "
@@ -365,16 +375,33 @@ class DiffusionTrainer {
     torch::Tensor t, eps, abt, xt;
   };
 
-  /// cdm: the task's LibTorch companion, with the dataset's and the generator's task options.
+  /// cdm: what computes V (violation_source): the task's LibTorch companion, or a second
+  /// instance of the task plugin itself; with the dataset's and the generator's task options.
   void load_companion() {
     if (req_.task_plugin.empty())
-      throw InvalidInput(
-          "generator 'cdm' needs the task plugin's path (for its LibTorch companion)");
-    tt_ = load_torch_task(req_.task_plugin);
-    apply_json_options(tt_->task(), data_.info.task_options,
-                       "dataset " + req_.data + " task_options");
-    apply_json_options(tt_->task(), o_.get_string("violation_task_options"),
+      throw InvalidInput("generator 'cdm' needs the task plugin's path (for V)");
+    std::string source = o_.get_string("violation_source");
+    std::error_code ec;
+    if (source == "auto")
+      source = std::filesystem::exists(torch_companion_path(req_.task_plugin), ec) ? "companion"
+                                                                                   : "task";
+    vio_source_ = source;
+    Task* t = nullptr;
+    if (source == "companion") {
+      tt_ = load_torch_task(req_.task_plugin);
+      t = &tt_->task();
+    } else {
+      vio_task_ = load_task(req_.task_plugin);
+      t = vio_task_.get();
+    }
+    apply_json_options(*t, data_.info.task_options, "dataset " + req_.data + " task_options");
+    apply_json_options(*t, o_.get_string("violation_task_options"),
                        "--generator-opt violation_task_options");
+    if (vio_task_) task_violation_ = std::make_unique<TaskViolation>(*vio_task_);
+  }
+
+  torch::Tensor violation_of(const torch::Tensor& x, const torch::Tensor& y) const {
+    return tt_ ? tt_->violation(x, y) : (*task_violation_)(x, y);
   }
 
   /// Both the trained and the averaged weights start from the given model's (EMA) weights.
@@ -413,6 +440,7 @@ class DiffusionTrainer {
       hyper["violation_task_options"] = o_.get_string("violation_task_options");
       hyper["violation_grad_cap"] = grad_cap_;
       hyper["violation_schedule"] = vio_schedule_;
+      hyper["violation_source"] = vio_source_;
     }
     if (!init_.empty()) hyper["init_sha256"] = sha256_file(init_);
     return json_text(hyper);
@@ -476,15 +504,20 @@ class DiffusionTrainer {
     torch::Tensor yb =
         data_.norm.y_from_unit(y.index_select(0, keep).to(torch::kCPU)).to(torch::kFloat64);
     torch::Tensor w = violation_weights(q, keep);
-    torch::Tensor v = tt_->violation(xb, yb);
+    torch::Tensor v = violation_of(xb, yb);
     // A row whose V is not finite (a rollout through a primary) would poison every gradient
     // (0 * inf in its backward): such rows are left out of the graph altogether.
     torch::Tensor finite = torch::isfinite(v.detach());
     if (!finite.all().item<bool>()) {
       torch::Tensor ok = finite.nonzero().squeeze(1);
       nonfinite_rows_ += v.size(0) - ok.size(0);
-      v = ok.numel() > 0 ? tt_->violation(xb.index_select(0, ok), yb.index_select(0, ok))
-                         : torch::zeros({0}, xb.options());
+      // The companion's rows are evaluated again without the bad ones; TaskViolation already
+      // gave them a zero gradient, so selecting the others is enough.
+      if (tt_)
+        v = ok.numel() > 0 ? violation_of(xb.index_select(0, ok), yb.index_select(0, ok))
+                           : torch::zeros({0}, xb.options());
+      else
+        v = v.index_select(0, ok);
       w = w.index_select(0, ok);
     }
     if (v.numel() == 0) return {};
@@ -586,7 +619,10 @@ class DiffusionTrainer {
   int epochs_ = 0, batch_ = 0;
   std::string vio_schedule_, init_, hyper_;
   torch::Device device_;
-  std::shared_ptr<TorchTask> tt_;
+  std::shared_ptr<TorchTask> tt_;                  // violation_source companion
+  std::shared_ptr<Task> vio_task_;                 // violation_source task
+  std::unique_ptr<TaskViolation> task_violation_;  // ... its V
+  std::string vio_source_;
   Denoiser net_{nullptr}, ema_{nullptr};
   std::unique_ptr<torch::optim::Adam> opt_;
   torch::Tensor ab_, vx_, vy_;

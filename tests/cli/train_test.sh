@@ -85,6 +85,32 @@ PY
   --threads 1 --no-progress 2> "$work/cdm.log" && grep -q "violation" "$work/cdm.h5.loss.csv" \
   && ok "cdm trains with the violation term" || { bad "cdm train"; cat "$work/cdm.log"; }
 
+# cdm's two sources of V give the same V and gradient (torch_task_test), so the same training;
+# a task plugin without a LibTorch companion (a copy of two_car's, alone) trains cdm on V from
+# the plugin itself (violation_source=auto), and the model says which source it used.
+for src in companion task; do
+  "$dsrun" train --task "$task" --generator cdm --data "$work/t.h5" --out "$work/cdm-$src.h5" \
+    --epochs 2 --threads 1 --no-progress --generator-opt "violation_source=$src" \
+    2> "$work/cdm-$src.log" || { bad "cdm violation_source=$src"; cat "$work/cdm-$src.log"; }
+done
+mkdir -p "$work/alone" && cp "$task" "$work/alone/libtwo_car.so"
+"$dsrun" train --task "$work/alone/libtwo_car.so" --generator cdm --data "$work/t.h5" \
+  --out "$work/cdm-alone.h5" --epochs 2 --threads 1 --no-progress 2> "$work/cdm-alone.log" \
+  || { bad "cdm without a companion"; cat "$work/cdm-alone.log"; }
+"$py" - "$work" <<'PY' && ok "cdm: V from the companion or the plugin itself, the same training" || bad "cdm violation_source"
+import json, sys, h5py
+w = sys.argv[1]
+rows = lambda p: [[float(v) for v in l.split(",")[:-1]] for l in open(p).read().strip().split("\n")[1:]]
+src = lambda p: json.loads(h5py.File(p, "r").attrs["hyperparameters"])["violation_source"]
+a, b, c = (rows(f"{w}/cdm-{s}.h5.loss.csv") for s in ("companion", "task", "alone"))
+assert len(a) == len(b) == len(c) == 2, (a, b, c)
+for ra, rb, rc in zip(a, b, c):
+    for x, y, z in zip(ra, rb, rc):
+        assert abs(x - y) <= 1e-4 * (1 + abs(x)) and y == z, (ra, rb, rc)
+assert (src(f"{w}/cdm-companion.h5"), src(f"{w}/cdm-task.h5"), src(f"{w}/cdm-alone.h5")) == ("companion", "task", "task")
+PY
+expect 2 "violation_source" -- "$dsrun" train --task "$task" --generator cdm --data "$work/t.h5" --out "$work/x.h5" --epochs 1 --generator-opt violation_source=nosuch
+
 # cdm: the capped violation gradient's weight is a column of the loss curve; a cdm fine-tuned from
 # the dm starts from its weights (epoch 1's validation loss is the dm's, not a fresh network's).
 "$py" - "$work/cdm.h5.loss.csv" <<'PY' && ok "cdm loss curve has the violation weight" || bad "cdm weight column"

@@ -189,6 +189,33 @@ TEST(Collect, AnotherCollectionOnTheSameFileIsRefused) {
   EXPECT_EQ(ds::parse_shard("").count, 1);
 }
 
+// A mixture's guesses are solved with their own proposer's start hint: the toy solver reports
+// the hint it was given as its iteration count (0 unknown, uniform; 1 near-optimal, toy_near).
+TEST(Collect, AMixtureSolvesEachGuessWithItsProposersHint) {
+  Fixture f;
+  ds::PluginChoice c;
+  c.task = ds::test::test_plugin_path("libtoy.so");
+  c.solver = ds::test::test_plugin_path("libsolver_toy.so");
+  c.solver_options = {"report_hint=1"};
+  c.generator = "uniform:0.5," + ds::test::test_plugin_path("libgenerator_toy_near.so") + ":0.5";
+  f.plugins = ds::load_plugins(c);
+  for (const bool in_process : {true, false}) {  // in this process, then in worker processes
+    f.settings.in_process = in_process;
+    f.settings.workers = 2;
+    f.settings.out = f.dir + (in_process ? "/in.h5" : "/workers.h5");
+    ds::collect(f.plugins, f.settings);
+    const ds::Dataset d = ds::read_dataset(f.settings.out);
+    ASSERT_EQ(d.attempts.size(), 12u);
+    std::set<int> proposers;
+    for (const auto& a : d.attempts) {
+      proposers.insert(a.proposer);
+      EXPECT_EQ(a.iterations, a.proposer)
+          << "job " << a.job << " proposed by " << int(a.proposer) << ", in process " << in_process;
+    }
+    EXPECT_EQ(proposers, (std::set<int>{0, 1}));
+  }
+}
+
 TEST(Collect, SampledConditionsAreAFunctionOfTheSeed) {
   Fixture f;
   const auto a = ds::sampled_conditions(*f.plugins.task, 7, 4);

@@ -8,6 +8,7 @@ function(ds_test_plugin target out)
 endfunction()
 ds_test_plugin(test_toy_task toy toy_task.cpp)
 ds_test_plugin(test_toy_solver solver_toy toy_solver.cpp)
+ds_test_plugin(test_toy_generator generator_toy_near toy_generator.cpp)
 ds_test_plugin(test_bad_abi bad_abi bad_abi.cpp)
 ds_test_plugin(test_no_entry no_entry no_entry.cpp)
 ds_test_plugin(test_throwing_ctor throwing_ctor throwing_ctor.cpp)
@@ -33,6 +34,6 @@ ds_test_plugin(test_other_eigen other_eigen toy_task.cpp)
 target_compile_definitions(test_other_eigen PRIVATE EIGEN_MAX_ALIGN_BYTES=64)
 target_compile_definitions(test_solver_garbage PRIVATE TOY_SOLVER_GARBAGE)
 file(WRITE ${TP_DIR}/libnot_a_library.so "this is a text file, not an ELF shared object\n")
-add_custom_target(ds_test_plugins DEPENDS test_toy_task test_toy_solver test_bad_abi test_no_entry
+add_custom_target(ds_test_plugins DEPENDS test_toy_task test_toy_solver test_toy_generator test_bad_abi test_no_entry
                   test_throwing_ctor ${DS_FAULTY_TASKS} test_solver_garbage test_other_headers
                   test_other_eigen)

@@ -11,7 +11,14 @@ class ToySolver final : public ds::Solver {
  public:
   ToySolver() {
     options_ =
-        ds::OptionSet({{"max_iter", ds::OptionType::kInt, "2000", "iteration limit", {}, 1, 1e9}});
+        ds::OptionSet({{"max_iter", ds::OptionType::kInt, "2000", "iteration limit", {}, 1, 1e9},
+                       {"report_hint",
+                        ds::OptionType::kInt,
+                        "0",
+                        "1: report the start hint as the iteration count (tests)",
+                        {},
+                        0,
+                        1}});
   }
 #ifdef TOY_SOLVER_GARBAGE
   std::string name() const override {
@@ -23,7 +30,7 @@ class ToySolver final : public ds::Solver {
   }
 #endif
   ds::SolveResult solve(const ds::Task& task, const ds::Vec& y, const ds::Vec& x0,
-                        const ds::SolveContext&) const override {
+                        const ds::SolveContext& ctx) const override {
     ds::SolveResult r;
     ds::Vec x = x0.cwiseMax(task.lower_bounds()).cwiseMin(task.upper_bounds());
     const long long max_iter = options_.get_int("max_iter");
@@ -46,6 +53,7 @@ class ToySolver final : public ds::Solver {
     }
     r.x = x;
     r.objective = task.objective(x, y);
+    if (options_.get_int("report_hint") == 1) r.iterations = static_cast<int>(ctx.hint);
 #ifdef TOY_SOLVER_GARBAGE
     if (y[0] >= 1.5) {
       r.status = ds::SolveStatus::kConverged;

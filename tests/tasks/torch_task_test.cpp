@@ -3,8 +3,11 @@
 // Jet Jacobian. cr3bp is compared on its fixed-step integrator (the companion's path).
 #include <gtest/gtest.h>
 
+#include <cmath>
+#include <limits>
 #include <ostream>
 
+#include "diffusolve/learn/task_violation.hpp"
 #include "diffusolve/learn/torch_loader.hpp"
 #include "diffusolve/loader.hpp"
 #include "test_support.hpp"
@@ -26,8 +29,8 @@ void PrintTo(const Case& c, std::ostream* os) {
 
 class TorchTaskTest : public ::testing::TestWithParam<Case> {};
 
-TEST_P(TorchTaskTest, TensorInstantiationMatchesDoubleAndJet) {
-  const Case& c = GetParam();
+/// The case's task plugin and its companion, both with the case's options.
+std::pair<std::shared_ptr<ds::Task>, std::shared_ptr<ds::TorchTask>> load(const Case& c) {
   const std::string path = ds::test::plugin_path(c.plugin);
   auto task = ds::load_task(path);
   auto tt = ds::load_torch_task(path);
@@ -35,6 +38,12 @@ TEST_P(TorchTaskTest, TensorInstantiationMatchesDoubleAndJet) {
     task->set_option(k, v);
     tt->task().set_option(k, v);
   }
+  return {task, tt};
+}
+
+TEST_P(TorchTaskTest, TensorInstantiationMatchesDoubleAndJet) {
+  const Case& c = GetParam();
+  const auto [task, tt] = load(c);
   const int n = task->num_variables(), k = task->num_conditions();
   const int mi = task->num_inequalities(), me = task->num_equalities(), m = mi + me;
   constexpr int kBatch = 6;
@@ -88,6 +97,53 @@ TEST_P(TorchTaskTest, TensorInstantiationMatchesDoubleAndJet) {
     const double vd = gd.cwiseMax(0.0).sum() + hd.cwiseAbs().sum();
     EXPECT_NEAR(v[b].item<double>(), vd, 1e-9 * (1 + vd)) << c.plugin;
   }
+}
+
+// cdm's other source of V (violation_source=task): the plugin's own constraints and sparse
+// Jacobian give the companion's V and the same gradient of w . V; a row that cannot be evaluated
+// (NaN in x) gets V = NaN and passes no gradient to the others once it is left out.
+TEST_P(TorchTaskTest, TaskViolationMatchesTheCompanion) {
+  const Case& c = GetParam();
+  const auto [task, tt] = load(c);
+  const int n = task->num_variables(), k = task->num_conditions();
+  constexpr int kBatch = 5;
+  ds::Rng rng(77);
+  const auto f64 = torch::TensorOptions().dtype(torch::kFloat64);
+  torch::Tensor x = torch::empty({kBatch, n}, f64), y = torch::empty({kBatch, k}, f64);
+  for (int b = 0; b < kBatch; ++b) {
+    const ds::Vec xb = ds::test::random_point(*task, rng), yb = task->sample_condition(rng);
+    for (int i = 0; i < n; ++i) x[b][i] = xb[i];
+    for (int i = 0; i < k; ++i) y[b][i] = yb[i];
+  }
+  const ds::TaskViolation task_v(*task);
+  torch::Tensor w = torch::rand({kBatch}, f64) + 0.5;
+  torch::Tensor xa = x.clone().requires_grad_(true), xb = x.clone().requires_grad_(true);
+  torch::Tensor va = tt->violation(xa, y), vb = task_v(xb, y);
+  (w * va).sum().backward();
+  (w * vb).sum().backward();
+  for (int b = 0; b < kBatch; ++b) {
+    const double ref = va[b].item<double>();
+    EXPECT_NEAR(vb[b].item<double>(), ref, 1e-9 * (1 + ref)) << c.plugin << " row " << b;
+    const double scale = 1 + xa.grad()[b].abs().max().item<double>();
+    for (int i = 0; i < n; ++i)
+      EXPECT_NEAR(xb.grad()[b][i].item<double>(), xa.grad()[b][i].item<double>(), 1e-8 * scale)
+          << c.plugin << " row " << b << " d/dx" << i;
+  }
+  // Row 1 cannot be evaluated: NaN, and the others' V and gradients are unchanged.
+  torch::Tensor xc = x.clone();
+  xc[1][0] = std::numeric_limits<double>::quiet_NaN();
+  xc.requires_grad_(true);
+  torch::Tensor vc = task_v(xc, y);
+  EXPECT_TRUE(std::isnan(vc[1].item<double>()));
+  torch::Tensor ok = torch::isfinite(vc.detach()).nonzero().squeeze(1);
+  ASSERT_EQ(ok.size(0), kBatch - 1);
+  (w.index_select(0, ok) * vc.index_select(0, ok)).sum().backward();
+  EXPECT_EQ(xc.grad()[1].abs().sum().item<double>(), 0.0);
+  for (int b : {0, 2, 3, 4})
+    EXPECT_TRUE(torch::allclose(xc.grad()[b], xb.grad()[b])) << c.plugin << " row " << b;
+  // Wrong shapes or dtype are refused by name.
+  EXPECT_THROW(task_v(x.to(torch::kFloat32), y), std::invalid_argument);
+  EXPECT_THROW(task_v(x.slice(1, 0, n - 1), y), std::invalid_argument);
 }
 
 INSTANTIATE_TEST_SUITE_P(
