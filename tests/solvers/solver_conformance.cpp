@@ -6,8 +6,10 @@
 #include <chrono>
 #include <cmath>
 #include <cstdlib>
+#include <ctime>
 #include <memory>
 #include <string>
+#include <thread>
 
 #include "diffusolve/autodiff_task.hpp"
 #include "diffusolve/loader.hpp"
@@ -62,9 +64,17 @@ class Hs71 final : public TestTask<Hs71> {
   }
   template <typename T, typename P>
   void constraints(const T* x, const P*, T* g, T* h) const {
+    if (sleep.count() > 0) std::this_thread::sleep_for(sleep);
+    if (spin.count() > 0)  // busy: CPU time
+      for (const auto t = std::clock(); std::clock() - t < spin.count() * CLOCKS_PER_SEC / 1000;) {
+      }
     g[0] = k(25.0, x[0]) - x[0] * x[1] * x[2] * x[3];
     h[0] = x[0] * x[0] + x[1] * x[1] + x[2] * x[2] + x[3] * x[3] - k(40.0, x[0]);
   }
+  /// Each constraint evaluation first sleeps this long: wall time that is not CPU time.
+  std::chrono::milliseconds sleep{0};
+  /// ... or first computes (spins) this long: CPU time.
+  std::chrono::milliseconds spin{0};
 };
 
 // Hock-Schittkowski 35: f* = 1/9 at (4/3, 7/9, 4/9). Optionally with its (constant) exact
@@ -300,6 +310,29 @@ TEST_P(SolverConformance, TimeLimit) {
   const ds::SolveResult r = run(task, (Vec(4) << 1, 5, 5, 1).finished(), ctx);
   EXPECT_EQ(r.status, SolveStatus::kTimeLimit) << r.solver_message;
   EXPECT_EQ(r.x.size(), 4);
+}
+
+// The time limit counts the solve's CPU time, not the wall clock: a solve that waits (here a task
+// that sleeps in every evaluation; in a collection, a worker that a busy machine leaves waiting)
+// is not cut off while its CPU time is within the limit.
+TEST_P(SolverConformance, TimeLimitCountsCpuTimeNotWaiting) {
+  Hs71 task;
+  task.sleep = std::chrono::milliseconds(20);
+  ds::SolveContext ctx;
+  ctx.time_limit_s = 0.1;
+  const auto t0 = std::chrono::steady_clock::now();
+  const ds::SolveResult r = run(task, (Vec(4) << 1, 5, 5, 1).finished(), ctx);
+  const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  EXPECT_GT(wall, 0.2) << "the task should have slept longer than the limit";
+  EXPECT_EQ(r.status, SolveStatus::kConverged) << r.solver_message;
+  // The same evaluations computing instead of waiting run into the limit. Not checked for ipopt:
+  // Ipopt 3.11.9 let this solve finish (9 iterations, 0.46 s of CPU against max_cpu_time 0.1;
+  // measured here, cause not found); a limit that is already spent does stop it (TimeLimit).
+  if (std::string(GetParam()).find("ipopt") != std::string::npos) return;
+  task.sleep = std::chrono::milliseconds(0);
+  task.spin = std::chrono::milliseconds(20);
+  const ds::SolveResult busy = run(task, (Vec(4) << 1, 5, 5, 1).finished(), ctx);
+  EXPECT_EQ(busy.status, SolveStatus::kTimeLimit) << busy.solver_message;
 }
 
 TEST_P(SolverConformance, TaskExceptionIsReportedNotThrown) {

@@ -46,6 +46,7 @@
 #include <chrono>
 #include <cmath>
 #include <cstring>
+#include <ctime>
 #include <exception>
 #include <limits>
 #include <new>
@@ -94,6 +95,14 @@ bool is_success(nlopt::result r) {
 }
 
 /// Per-solve evaluation state shared by the NLopt callbacks.
+/// CPU seconds of the calling thread: the time limit counts CPU time, as Ipopt's max_cpu_time
+/// does, so a solve that a loaded machine leaves waiting is not cut off for it.
+double thread_cpu_seconds() {
+  timespec ts{};
+  ::clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
+  return static_cast<double>(ts.tv_sec) + 1e-9 * static_cast<double>(ts.tv_nsec);
+}
+
 struct Problem {
   Problem(const ds::Task& t, const ds::Vec& cond)
       : task(t), y(cond), n(t.num_variables()), mi(t.num_inequalities()), me(t.num_equalities()) {}
@@ -104,6 +113,16 @@ struct Problem {
   int evaluations = 0;
   int jacobian_evaluations = 0;  // constraint Jacobians computed (NLopt asked for gradients)
   std::string error;             // first task exception, if any
+  double cpu_deadline = 0.0;     // thread_cpu_seconds() at which the run stops (0: none)
+  bool out_of_time = false;      // the run stopped at cpu_deadline
+
+  // Called at every objective evaluation (NLopt's own maxtime counts wall-clock time).
+  void check_time() {
+    if (cpu_deadline > 0 && thread_cpu_seconds() > cpu_deadline) {
+      out_of_time = true;
+      throw nlopt::forced_stop();
+    }
+  }
 
   // Constraint cache (values and, when computed, the Jacobian) at cx.
   std::vector<double> cx;
@@ -158,6 +177,7 @@ struct Problem {
 
 // The feasibility phase's objective: J = 0 (counted as an evaluation like the real one).
 double zero_objective_cb(unsigned n, const double*, double* grad, void* data) {
+  static_cast<Problem*>(data)->check_time();
   ++static_cast<Problem*>(data)->evaluations;
   if (grad) std::fill(grad, grad + n, 0.0);
   return 0.0;
@@ -165,6 +185,7 @@ double zero_objective_cb(unsigned n, const double*, double* grad, void* data) {
 
 double objective_cb(unsigned n, const double* x, double* grad, void* data) {
   auto& p = *static_cast<Problem*>(data);
+  p.check_time();
   ++p.evaluations;
   double f = 0.0;
   p.guard(grad ? "objective_gradient" : "objective", [&] {
@@ -298,6 +319,7 @@ class SlsqpSolver final : public ds::Solver {
                         const ds::SolveContext& ctx) const override {
     using clock = std::chrono::steady_clock;
     const auto t0 = clock::now();
+    const double cpu0 = thread_cpu_seconds();
     const auto elapsed = [&] { return std::chrono::duration<double>(clock::now() - t0).count(); };
     ds::check_point(task, x0, "initial guess");
     task.check_condition(y);
@@ -369,7 +391,7 @@ class SlsqpSolver final : public ds::Solver {
       }
       double remaining_time = 0.0;
       if (ctx.time_limit_s > 0) {
-        remaining_time = ctx.time_limit_s - elapsed();
+        remaining_time = ctx.time_limit_s - (thread_cpu_seconds() - cpu0);
         if (remaining_time <= 0) {
           code = nlopt::MAXTIME_REACHED;
           return false;
@@ -393,13 +415,14 @@ class SlsqpSolver final : public ds::Solver {
         opt.set_ftol_rel(zero_objective ? 0.0 : ftol_rel);
         opt.set_xtol_rel(xtol_rel);
         opt.set_maxeval(static_cast<int>(std::min<long long>(budget, 2147483647LL)));
-        if (remaining_time > 0) opt.set_maxtime(remaining_time);
+        p.cpu_deadline = remaining_time > 0 ? thread_cpu_seconds() + remaining_time : 0.0;
+        p.out_of_time = false;
         double f = 0.0;
         code = opt.optimize(x_run, f);
       } catch (const nlopt::roundoff_limited&) {
         code = nlopt::ROUNDOFF_LIMITED;
       } catch (const nlopt::forced_stop&) {
-        code = nlopt::FORCED_STOP;
+        code = p.out_of_time ? nlopt::MAXTIME_REACHED : nlopt::FORCED_STOP;
       } catch (const std::bad_alloc&) {
         code = nlopt::OUT_OF_MEMORY;
       } catch (const std::invalid_argument& e) {
