@@ -5,7 +5,6 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
-#include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
 #include <numeric>
@@ -192,12 +191,12 @@ DiffusionGenerator::DiffusionGenerator(bool constrained)
                      {"inverse_k", "alpha_bar", "low_noise"}});
     specs.push_back({"violation_source",
                      OptionType::kString,
-                     "auto",
-                     "training: what computes V: companion (the task's LibTorch companion, its "
-                     "constraint templates on tensors), task (the plugin's own double-precision "
-                     "constraints and sparse Jacobian, row by row: exact, and no companion "
-                     "needed) or auto (companion when the plugin has one, else task)",
-                     {"auto", "companion", "task"}});
+                     "task",
+                     "training: what computes V: task (the plugin's own double-precision "
+                     "constraints and sparse Jacobian, row by row: exact, no companion needed, "
+                     "and faster on every shipped task: bench/violation_source.sh) or companion "
+                     "(the task's LibTorch companion, its constraint templates on tensors)",
+                     {"task", "companion"}});
     specs.push_back({"violation_task_options", OptionType::kString, "{}",
                      "training: JSON object of task options for the LibTorch companion that "
                      "computes V, applied after the dataset's (e.g. {\"fixed_steps\":20} for a "
@@ -380,11 +379,7 @@ class DiffusionTrainer {
   void load_companion() {
     if (req_.task_plugin.empty())
       throw InvalidInput("generator 'cdm' needs the task plugin's path (for V)");
-    std::string source = o_.get_string("violation_source");
-    std::error_code ec;
-    if (source == "auto")
-      source = std::filesystem::exists(torch_companion_path(req_.task_plugin), ec) ? "companion"
-                                                                                   : "task";
+    const std::string source = o_.get_string("violation_source");
     vio_source_ = source;
     Task* t = nullptr;
     if (source == "companion") {

@@ -87,7 +87,7 @@ PY
 
 # cdm's two sources of V give the same V and gradient (torch_task_test), so the same training;
 # a task plugin without a LibTorch companion (a copy of two_car's, alone) trains cdm on V from
-# the plugin itself (violation_source=auto), and the model says which source it used.
+# the plugin itself (the default, violation_source=task); the model says which source it used.
 for src in companion task; do
   "$dsrun" train --task "$task" --generator cdm --data "$work/t.h5" --out "$work/cdm-$src.h5" \
     --epochs 2 --threads 1 --no-progress --generator-opt "violation_source=$src" \
