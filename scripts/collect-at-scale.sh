@@ -44,13 +44,14 @@ shards_of() {
 }
 # The time limits count CPU time (docs/protocol.md), so a collection that waits for the CPU (nice
 # 19 beside other work) loses no solve to them; the hard timeout, wall time, is set far above
-# the limit for the same reason (it is there for a hung worker only).
+# the limit for the same reason (it is there for a hung worker only: at nice 19 beside two busy
+# processes a worker gets ~1.5% of a core, and 300 s still cut off two 5 s solves of 478).
 flags_of() {
   case $1 in
-    two_car) echo "--task two_car --solver slsqp --conditions 2500 --guesses 64 --seed 1 --time-limit 5 --hard-timeout 300" ;;
-    quadrotor) echo "--task quadrotor --solver ipopt --conditions 2400 --guesses 25 --seed 1 --time-limit 10 --hard-timeout 600" ;;
+    two_car) echo "--task two_car --solver slsqp --conditions 2500 --guesses 64 --seed 1 --time-limit 5 --hard-timeout 3600" ;;
+    quadrotor) echo "--task quadrotor --solver ipopt --conditions 2400 --guesses 25 --seed 1 --time-limit 10 --hard-timeout 3600" ;;
     # Rounds of 25 guesses per thrust: every thrust has its share whenever a shard stops.
-    cr3bp) echo "--task cr3bp --solver slsqp --grid --guesses 2500 --seed 1 --time-limit 60 --hard-timeout 1800 --interleave 25" ;;
+    cr3bp) echo "--task cr3bp --solver slsqp --grid --guesses 2500 --seed 1 --time-limit 60 --hard-timeout 7200 --interleave 25" ;;
   esac
 }
 done_file() { echo "data/$1/collection/shard-$2-of-$(shards_of "$1").h5"; }
