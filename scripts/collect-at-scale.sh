@@ -3,8 +3,8 @@
 # optima in the training set, quadrotor >= 50k, cr3bp >= 20k over the 12-thrust grid): the
 # training data, and the baseline a bootstrapped collection is compared with.
 #
-# Each collection is cut into shards (`dsrun collect --shard i/N`: job j is shard i's when
-# j % N == i, so every shard covers every condition). The shards run one after the other, the
+# Each collection is cut into 32 shards (`dsrun collect --shard i/32`: job j is shard i's when
+# j % 32 == i, so every shard covers every condition; a shard is 0.3-1 core-hour on this machine). The shards run one after the other, the
 # tasks taking turns. A finished shard leaves two small files in the repository, in
 # data/<task>/collection/: shard-i-of-N.h5 (its verified optima below the task's threshold,
 # de-duplicated, float32: `dsrun data filter --float32`) and shard-i-of-N.json (`dsrun data info
@@ -35,8 +35,8 @@ nice=${NICE:-19}
 # The collection of TASK: its shard count and the dsrun collect flags (the same for every shard).
 shards_of() {
   case $1 in
-    two_car) echo 16 ;;
-    quadrotor) echo 16 ;;
+    two_car) echo 32 ;;
+    quadrotor) echo 32 ;;
     cr3bp) echo 32 ;;
     *) echo "collect-at-scale: unknown task '$1' (expected two_car, quadrotor or cr3bp)" >&2
        exit 2 ;;
