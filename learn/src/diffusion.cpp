@@ -198,9 +198,9 @@ DiffusionGenerator::DiffusionGenerator(bool constrained)
                      "(the task's LibTorch companion, its constraint templates on tensors)",
                      {"task", "companion"}});
     specs.push_back({"violation_task_options", OptionType::kString, "{}",
-                     "training: JSON object of task options for the LibTorch companion that "
-                     "computes V, applied after the dataset's (e.g. {\"fixed_steps\":20} for a "
-                     "cheaper cr3bp rollout)"});
+                     "training: JSON object of task options for the task that computes V (the "
+                     "plugin or its companion, violation_source), applied after the dataset's "
+                     "(e.g. {\"fixed_steps\":20} for a cheaper cr3bp rollout)"});
   }
   options_ = OptionSet(std::move(specs));
 }
