@@ -193,9 +193,10 @@ DiffusionGenerator::DiffusionGenerator(bool constrained)
                      OptionType::kString,
                      "task",
                      "training: what computes V: task (the plugin's own double-precision "
-                     "constraints and sparse Jacobian, row by row: exact, no companion needed, "
-                     "and faster on every shipped task: bench/violation_source.sh) or companion "
-                     "(the task's LibTorch companion, its constraint templates on tensors)",
+                     "constraints and sparse Jacobian, row by row: exact, no companion needed; "
+                     "cr3bp 16x cheaper per update, two_car and quadrotor within 20%: "
+                     "bench/violation_source.sh) or companion (the task's LibTorch companion, "
+                     "its constraint templates on tensors)",
                      {"task", "companion"}});
     specs.push_back({"violation_task_options", OptionType::kString, "{}",
                      "training: JSON object of task options for the task that computes V (the "
