@@ -89,11 +89,12 @@ collect_shard() {
   # shellcheck disable=SC2046
   nice -n "$nice" "$dsrun" collect $(flags_of "$task") --shard "$i/$n" --jobs "$jobs" \
     --no-progress --out "$raw"
-  local info filt
-  info=$("$dsrun" data info --json "$raw")
+  local filt
+  "$dsrun" data info "$raw" --json "${out%.h5}.info.tmp" > /dev/null
   filt=$("$dsrun" data filter "$raw" --float32 --out "${out%.h5}.tmp.h5")
   mv "${out%.h5}.tmp.h5" "$out"
-  echo "$info" | python3 -c "$annotate" "$out" "$filt" > "${out%.h5}.json.tmp"
+  python3 -c "$annotate" "$out" "$filt" < "${out%.h5}.info.tmp" > "${out%.h5}.json.tmp"
+  rm -f "${out%.h5}.info.tmp"
   mv "${out%.h5}.json.tmp" "${out%.h5}.json"
   echo "collect-at-scale: $task shard $i/$n done: $filt"
 }
@@ -111,8 +112,9 @@ assemble() {
   tmp=$(mktemp -d)
   "$dsrun" data merge "${files[@]}" --float32 --out "$tmp/merged.h5"
   "$dsrun" data filter "$tmp/merged.h5" --float32 --out "data/$task/train.h5"
+  "$dsrun" data info "data/$task/train.h5" > "$tmp/info.txt"  # (not piped: pipefail, SIGPIPE)
+  head -5 "$tmp/info.txt"
   rm -rf "$tmp"
-  "$dsrun" data info "data/$task/train.h5" | head -5
 }
 
 # All in functions, and main called on the last line with its exit: the script can be edited
