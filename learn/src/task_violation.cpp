@@ -1,5 +1,6 @@
 #include "diffusolve/learn/task_violation.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <limits>
 #include <stdexcept>
