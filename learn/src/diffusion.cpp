@@ -326,7 +326,8 @@ class DiffusionTrainer {
     ema_decay_ = o.get_double("ema");
     epochs_ = req.epochs > 0 ? req.epochs : 200;
     // cdm's default batch is the dm's: at 1024 a cdm made a quarter of the dm's updates per
-    // epoch, which made quadrotor's cdm worse than its dm (bench/results/quadrotor/cdm_violation_*).
+    // epoch, which made quadrotor's cdm worse than its dm
+    // (bench/results/quadrotor/cdm_violation_*).
     batch_ = req.batch > 0 ? req.batch : 256;
     lr_ = req.lr > 0 ? req.lr : 1e-3;
     lambda_ = constrained ? (req.lambda >= 0 ? req.lambda : 1.0) : 0.0;
