@@ -2,8 +2,9 @@
 // the task plugin itself: its double-precision constraints and sparse constraint Jacobian, as a
 // LibTorch autograd function. No LibTorch companion is needed, the constraints are exactly the
 // solver's (cr3bp: the adaptive integrator, not a fixed-step rollout), and a row costs one
-// Task::constraint_jacobian_values (cr3bp: ~0.6 ms, against ~30 ms per row for its companion's
-// 40-step RK4 tensor rollout).
+// Task::constraint_jacobian_values. bench/results/violation_source.txt (bench/violation_source.sh):
+// a cr3bp cdm epoch of 256-row batches takes 0.30 s this way against 4.73 s through the
+// companion's 40-step RK4 tensor rollout; two_car and quadrotor within 20% of the companion.
 #pragma once
 
 #include <torch/torch.h>
