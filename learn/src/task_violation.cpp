@@ -2,9 +2,12 @@
 
 #include <algorithm>
 #include <cmath>
+#include <exception>
 #include <limits>
 #include <stdexcept>
 #include <string>
+#include <thread>
+#include <vector>
 
 namespace ds {
 namespace {
@@ -26,32 +29,56 @@ struct ViolationFunction : torch::autograd::Function<ViolationFunction> {
     const double* yp = yc.data_ptr<double>();
     double* vp = v.data_ptr<double>();
     double* dp = dv.data_ptr<double>();
-    Vec xv(n), yv(k), g, h, values;
-    for (std::int64_t r = 0; r < b; ++r) {
-      xv = Eigen::Map<const Vec>(xp + r * n, n);
-      yv = Eigen::Map<const Vec>(yp + r * k, k);
-      double total = std::numeric_limits<double>::quiet_NaN();
-      try {
-        task->constraint_jacobian_values(xv, yv, g, h, values);
-        total = g.cwiseMax(0.0).sum() + h.cwiseAbs().sum();
-      } catch (const std::exception&) {
-        // A guess the task cannot evaluate (e.g. a rollout through a primary): NaN, no gradient.
+    const auto rows = [&](std::int64_t begin, std::int64_t end) {
+      Vec xv(n), yv(k), g, h, values;
+      for (std::int64_t r = begin; r < end; ++r) {
+        xv = Eigen::Map<const Vec>(xp + r * n, n);
+        yv = Eigen::Map<const Vec>(yp + r * k, k);
+        double total = std::numeric_limits<double>::quiet_NaN();
+        try {
+          task->constraint_jacobian_values(xv, yv, g, h, values);
+          total = g.cwiseMax(0.0).sum() + h.cwiseAbs().sum();
+        } catch (const std::exception&) {
+          // A guess the task cannot evaluate (e.g. a rollout through a primary): NaN, no gradient.
+        }
+        vp[r] = std::isfinite(total) ? total : std::numeric_limits<double>::quiet_NaN();
+        if (!std::isfinite(total)) continue;
+        double* row = dp + r * n;
+        for (std::size_t q = 0; q < nz->size(); ++q) {
+          const auto [c, col] = (*nz)[q];
+          const double hc = c < mg ? 0.0 : h[c - mg];
+          const double s = c < mg ? (g[c] > 0 ? 1.0 : 0.0) : (hc > 0 ? 1.0 : hc < 0 ? -1.0 : 0.0);
+          if (s != 0) row[col] += s * values[static_cast<Eigen::Index>(q)];
+        }
+        bool finite = true;
+        for (int i = 0; i < n && finite; ++i) finite = std::isfinite(row[i]);
+        if (!finite) {
+          vp[r] = std::numeric_limits<double>::quiet_NaN();
+          std::fill(row, row + n, 0.0);
+        }
       }
-      vp[r] = std::isfinite(total) ? total : std::numeric_limits<double>::quiet_NaN();
-      if (!std::isfinite(total)) continue;
-      double* row = dp + r * n;
-      for (std::size_t q = 0; q < nz->size(); ++q) {
-        const auto [c, col] = (*nz)[q];
-        const double hc = c < mg ? 0.0 : h[c - mg];
-        const double s = c < mg ? (g[c] > 0 ? 1.0 : 0.0) : (hc > 0 ? 1.0 : hc < 0 ? -1.0 : 0.0);
-        if (s != 0) row[col] += s * values[static_cast<Eigen::Index>(q)];
-      }
-      bool finite = true;
-      for (int i = 0; i < n && finite; ++i) finite = std::isfinite(row[i]);
-      if (!finite) {
-        vp[r] = std::numeric_limits<double>::quiet_NaN();
-        std::fill(row, row + n, 0.0);
-      }
+    };
+    // Rows are independent and a task's const members may run concurrently (task.hpp), so the
+    // rows are shared out over LibTorch's thread count (`dsrun train --threads`). Plain threads:
+    // at::parallel_for runs serially in a translation unit built without OpenMP.
+    const std::int64_t threads = std::clamp<std::int64_t>(torch::get_num_threads(), 1, b);
+    if (threads <= 1) {
+      rows(0, b);
+    } else {
+      std::vector<std::thread> pool;
+      std::vector<std::exception_ptr> failed(static_cast<std::size_t>(threads));
+      const std::int64_t chunk = (b + threads - 1) / threads;
+      for (std::int64_t t = 0; t < threads; ++t)
+        pool.emplace_back([&, t] {
+          try {
+            rows(t * chunk, std::min(b, (t + 1) * chunk));
+          } catch (...) {
+            failed[static_cast<std::size_t>(t)] = std::current_exception();
+          }
+        });
+      for (auto& th : pool) th.join();
+      for (const auto& e : failed)
+        if (e) std::rethrow_exception(e);
     }
     ctx->saved_data["dv"] = dv;
     return v;

@@ -116,6 +116,7 @@ TEST_P(TorchTaskTest, TaskViolationMatchesTheCompanion) {
     for (int i = 0; i < k; ++i) y[b][i] = yb[i];
   }
   const ds::TaskViolation task_v(*task);
+  torch::set_num_threads(2);  // the rows are shared out over two threads, as in training
   torch::Tensor w = torch::rand({kBatch}, f64) + 0.5;
   torch::Tensor xa = x.clone().requires_grad_(true), xb = x.clone().requires_grad_(true);
   torch::Tensor va = tt->violation(xa, y), vb = task_v(xb, y);
@@ -141,6 +142,13 @@ TEST_P(TorchTaskTest, TaskViolationMatchesTheCompanion) {
   EXPECT_EQ(xc.grad()[1].abs().sum().item<double>(), 0.0);
   for (int b : {0, 2, 3, 4})
     EXPECT_TRUE(torch::allclose(xc.grad()[b], xb.grad()[b])) << c.plugin << " row " << b;
+  // One thread gives the same V and gradient, bit for bit (each row is computed once, alone).
+  torch::set_num_threads(1);
+  torch::Tensor x1 = x.clone().requires_grad_(true);
+  torch::Tensor v1 = task_v(x1, y);
+  (w * v1).sum().backward();
+  EXPECT_TRUE(torch::equal(v1.detach(), vb.detach())) << c.plugin;
+  EXPECT_TRUE(torch::equal(x1.grad(), xb.grad())) << c.plugin;
   // Wrong shapes or dtype are refused by name.
   EXPECT_THROW(task_v(x.to(torch::kFloat32), y), std::invalid_argument);
   EXPECT_THROW(task_v(x.slice(1, 0, n - 1), y), std::invalid_argument);
