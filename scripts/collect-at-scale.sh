@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
-# The uniform-start collections at the data-at-scale targets (issue 17: two_car >= 100k verified
-# optima in the training set, quadrotor >= 50k, cr3bp >= 20k over the 12-thrust grid): the
-# training data, and the baseline a bootstrapped collection is compared with.
+# The collections at the data-at-scale targets (issue 17: two_car >= 100k verified optima in the
+# training set, quadrotor >= 50k, cr3bp >= 20k over the 12-thrust grid): uniform-start ones, and
+# bootstrapped families (below) that draw most guesses from a dm trained on what came before.
 #
 # Each collection is cut into 32 shards (`dsrun collect --shard i/32`: job j is shard i's when
 # j % 32 == i, so every shard covers every condition; a shard is 0.3-1 core-hour on this machine). The shards run one after the other, the
@@ -13,11 +13,19 @@
 # lives in $COLLECT_DIR (journal and checkpoints) and resumes where it stopped when the script
 # runs again on the same machine; on a new machine it starts over.
 #
-#   Usage: scripts/collect-at-scale.sh [TASK...]          collect (default: two_car quadrotor cr3bp)
+#   Usage: scripts/collect-at-scale.sh [TASK...]          collect (default: cr3bp two_car:b1 quadrotor)
 #          scripts/collect-at-scale.sh --status [TASK...] shards done, optima so far
 #          scripts/collect-at-scale.sh --assemble TASK    data/TASK/train.h5 from the shards done
+#          scripts/collect-at-scale.sh --proposer TASK:bR trains the dm of bootstrapped family R
+#
+# Bootstrapped families (bench/bootstrap.sh measures them against uniform): TASK:bR (e.g.
+# two_car:b1) is a second collection of TASK on new conditions (seed R + 1), its guesses drawn
+# from the mixture uniform:0.3,dm:0.7, the dm being data/TASK/collection/bR-dm.h5: a proposer
+# trained by --proposer on the optima of the shards done before it (of every family before R),
+# committed with the shards so that the family is reproducible. Its shards are
+# bR-shard-i-of-N.h5/.json; --assemble merges every family of the task.
 #   JOBS (default: cores)  DSRUN (default build/dsrun)  COLLECT_DIR (default /work/collections)
-#   NICE (default 19)
+#   NICE (default 19)  PROPOSER_EPOCHS (default 300)
 #
 # Sizes (all shards): two_car 2500 sampled conditions x 64 guesses (160k attempts; about 70%
 # kept after the filter, ~110k optima), quadrotor 2400 x 25 (60k attempts; ~89% kept, ~53k),
@@ -25,6 +33,8 @@
 # filter). --assemble merges the shards done (the same collection, so attempts are matched by job
 # number), filters again (optima found by two shards for one condition are de-duplicated) and
 # writes data/TASK/train.h5; with only some shards done, it is that share of the collection.
+# A bootstrapped family has the sizes of its task (two_car:b1: 2500 new conditions x 64, about
+# 78% kept in bench/bootstrap.sh's rounds); --assemble concatenates the families.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 dsrun=${DSRUN:-build/dsrun}
@@ -32,9 +42,21 @@ dir=${COLLECT_DIR:-/work/collections}
 jobs=${JOBS:-$(nproc)}
 nice=${NICE:-19}
 
-# The collection of TASK: its shard count and the dsrun collect flags (the same for every shard).
+# A collection is TASK (the uniform one) or TASK:bR (bootstrapped family R).
+task_of() { echo "${1%%:*}"; }
+family_of() { case $1 in *:*) echo "${1#*:}" ;; *) echo "" ;; esac; }
+prefix_of() { local f; f=$(family_of "$1"); [ -n "$f" ] && echo "$f-" || echo ""; }
+proposer_of() { echo "data/$(task_of "$1")/collection/$(family_of "$1")-dm.h5"; }
+# The collection's shard count and dsrun collect flags (the same for every shard).
 shards_of() {
-  case $1 in
+  local fam
+  fam=$(family_of "$1")
+  case $fam in
+    "") ;;
+    b[1-9]*) [[ ${fam#b} =~ ^[0-9]+$ ]] || { echo "collect-at-scale: family '$fam' of '$1': expected bR (R = 1, 2, ...)" >&2; exit 2; } ;;
+    *) echo "collect-at-scale: family '$fam' of '$1': expected bR (R = 1, 2, ...)" >&2; exit 2 ;;
+  esac
+  case $(task_of "$1") in
     two_car) echo 32 ;;
     quadrotor) echo 32 ;;
     cr3bp) echo 32 ;;
@@ -47,6 +69,13 @@ shards_of() {
 # the limit for the same reason (it is there for a hung worker only: at nice 19 beside two busy
 # processes a worker gets ~1.5% of a core, and 300 s still cut off two 5 s solves of 478).
 flags_of() {
+  local fam
+  fam=$(family_of "$1")
+  if [ -n "$fam" ]; then  # the task's flags on the conditions of seed R + 1, from the mixture
+    flags_of "$(task_of "$1")" | sed "s/--seed 1 /--seed $((${fam#b} + 1)) /"
+    echo "--generator uniform:0.3,dm:0.7 --generator-opt dm.model=$(proposer_of "$1")"
+    return
+  fi
   case $1 in
     two_car) echo "--task two_car --solver slsqp --conditions 2500 --guesses 64 --seed 1 --time-limit 5 --hard-timeout 3600" ;;
     quadrotor) echo "--task quadrotor --solver ipopt --conditions 2400 --guesses 25 --seed 1 --time-limit 10 --hard-timeout 3600" ;;
@@ -54,7 +83,7 @@ flags_of() {
     cr3bp) echo "--task cr3bp --solver slsqp --grid --guesses 2500 --seed 1 --time-limit 60 --hard-timeout 7200 --interleave 25" ;;
   esac
 }
-done_file() { echo "data/$1/collection/shard-$2-of-$(shards_of "$1").h5"; }
+done_file() { echo "data/$(task_of "$1")/collection/$(prefix_of "$1")shard-$2-of-$(shards_of "$1").h5"; }
 
 status() {
   local task=$1 n i done=0 optima=0
@@ -83,8 +112,12 @@ collect_shard() {
   local task=$1 i=$2 n raw out
   n=$(shards_of "$task")
   out=$(done_file "$task" "$i")
-  raw=$dir/$task/shard-$i-of-$n.h5
-  mkdir -p "$dir/$task" "$(dirname "$out")"
+  raw=$dir/$(task_of "$task")/$(prefix_of "$task")shard-$i-of-$n.h5
+  if [ -n "$(family_of "$task")" ] && [ ! -s "$(proposer_of "$task")" ]; then
+    echo "collect-at-scale: $task needs its proposer $(proposer_of "$task"): run $0 --proposer $task" >&2
+    exit 1
+  fi
+  mkdir -p "$(dirname "$raw")" "$(dirname "$out")"
   echo "collect-at-scale: $task shard $i/$n -> $raw ($(date -u +%FT%TZ))"
   # shellcheck disable=SC2046
   nice -n "$nice" "$dsrun" collect $(flags_of "$task") --shard "$i/$n" --jobs "$jobs" \
@@ -99,35 +132,96 @@ collect_shard() {
   echo "collect-at-scale: $task shard $i/$n done: $filt"
 }
 
-assemble() {
-  local task=$1 n i files=()
-  n=$(shards_of "$task")
+# The families of TASK with a shard done: TASK, then TASK:b1, TASK:b2, ... (as far as they go).
+families_of() {
+  local task=$1 r
+  echo "$task"
+  for ((r = 1; ; r++)); do
+    compgen -G "data/$task/collection/b$r-shard-*.h5" > /dev/null || break
+    echo "$task:b$r"
+  done
+}
+# merge_done COLLECTION OUT: the shards done of one collection, merged into OUT (1 if none).
+merge_done() {
+  local c=$1 n i files=()
+  n=$(shards_of "$c")
   for ((i = 0; i < n; i++)); do
     local f
-    f=$(done_file "$task" "$i")
+    f=$(done_file "$c" "$i")
     [ -s "$f" ] && files+=("$f")
   done
-  [ ${#files[@]} -gt 0 ] || { echo "collect-at-scale: no shard of $task is done" >&2; exit 1; }
-  local tmp
+  [ ${#files[@]} -gt 0 ] || return 1
+  "$dsrun" data merge "${files[@]}" --float32 --out "$2" > /dev/null
+}
+# collected TASK OUT [BEFORE]: the optima of every family's shards done (families before
+# BEFORE only, e.g. b2), de-duplicated, into OUT.
+collected() {
+  local task=$1 out=$2 before=${3:-} parts=() tmp c k=0
   tmp=$(mktemp -d)
-  "$dsrun" data merge "${files[@]}" --float32 --out "$tmp/merged.h5"
-  "$dsrun" data filter "$tmp/merged.h5" --float32 --out "data/$task/train.h5"
-  "$dsrun" data info "data/$task/train.h5" > "$tmp/info.txt"  # (not piped: pipefail, SIGPIPE)
-  head -5 "$tmp/info.txt"
+  for c in $(families_of "$task"); do
+    [ -n "$before" ] && [ "$(family_of "$c")" = "$before" ] && break
+    merge_done "$c" "$tmp/$k.h5" && parts+=("$tmp/$k.h5")
+    k=$((k + 1))
+  done
+  [ ${#parts[@]} -gt 0 ] || { echo "collect-at-scale: no shard of $task is done" >&2; rm -rf "$tmp"; exit 1; }
+  if [ ${#parts[@]} -gt 1 ]; then
+    "$dsrun" data merge --concat "${parts[@]}" --float32 --out "$tmp/all.h5" > /dev/null
+  else
+    mv "${parts[0]}" "$tmp/all.h5"
+  fi
+  "$dsrun" data filter "$tmp/all.h5" --float32 --out "$out"
   rm -rf "$tmp"
+}
+assemble() {
+  local task=$1 tmp
+  collected "$task" "data/$task/train.h5"
+  tmp=$(mktemp)
+  "$dsrun" data info "data/$task/train.h5" > "$tmp"  # (not piped: pipefail, SIGPIPE)
+  head -5 "$tmp"
+  rm -f "$tmp"
+}
+# The proposer of family TASK:bR: a dm (300 epochs, seed 1) on the optima collected before it.
+proposer() {
+  local c=$1 task fam model tmp
+  task=$(task_of "$c") fam=$(family_of "$c")
+  [ -n "$fam" ] || { echo "usage: $0 --proposer TASK:bR (e.g. two_car:b1)" >&2; exit 2; }
+  shards_of "$c" > /dev/null
+  model=$(proposer_of "$c")
+  [ -s "$model" ] && { echo "collect-at-scale: $model exists (delete it to train it again)"; return 0; }
+  tmp=$(mktemp -d)
+  collected "$task" "$tmp/data.h5" "$fam"
+  "$dsrun" train --task "$task" --generator dm --data "$tmp/data.h5" --out "$model.tmp.h5" \
+    --seed 1 --epochs "${PROPOSER_EPOCHS:-300}" --threads "$jobs"
+  mv "$model.tmp.h5" "$model"
+  mv "$model.tmp.h5.loss.csv" "$model.loss.csv"
+  rm -f "$model.tmp.h5.loss.svg"
+  rm -rf "$tmp"
+  echo "collect-at-scale: wrote $model; commit it before collecting $c"
 }
 
 # All in functions, and main called on the last line with its exit: the script can be edited
 # while a collection runs (bash reads a script as it goes).
 main() {
   case ${1:-} in
-    --status) shift; for t in "${@:-two_car quadrotor cr3bp}"; do for u in $t; do status "$u"; done; done ;;
+    --status) shift
+      for t in "${@:-two_car quadrotor cr3bp}"; do
+        for u in $t; do
+          if [ -n "$(family_of "$u")" ]; then status "$u"; else
+            for c in $(families_of "$u"); do status "$c"; done
+          fi
+        done
+      done ;;
     --assemble) [ $# -eq 2 ] || { echo "usage: $0 --assemble TASK" >&2; exit 2; }
-      shards_of "$2" > /dev/null; assemble "$2" ;;
-    -*) echo "collect-at-scale: unknown option '$1' (expected --status or --assemble)" >&2; exit 2 ;;
+      shards_of "$2" > /dev/null; assemble "$(task_of "$2")" ;;
+    --proposer) [ $# -eq 2 ] || { echo "usage: $0 --proposer TASK:bR" >&2; exit 2; }
+      proposer "$2" ;;
+    -*) echo "collect-at-scale: unknown option '$1' (expected --status, --assemble or --proposer)" >&2; exit 2 ;;
     *)
       tasks=("$@")
-      [ ${#tasks[@]} -gt 0 ] || tasks=(two_car quadrotor cr3bp)
+      # cr3bp first: its shards are the cheapest (~0.25 core-hour) and its set the smallest.
+      # two_car from its bootstrapped family (1.3-1.7x the verified optima per core-hour of
+      # uniform at no mode loss beyond chance: bench/results/two_car/bootstrap.md).
+      [ ${#tasks[@]} -gt 0 ] || tasks=(cr3bp two_car:b1 quadrotor)
       for t in "${tasks[@]}"; do shards_of "$t" > /dev/null; done
       # The tasks take turns, a shard each, so that all of them grow.
       max=0
