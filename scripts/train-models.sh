@@ -23,14 +23,12 @@ train() {  # TASK GENERATOR: the exact command for one shipped model
     two_car:dm | two_car:cdm | quadrotor:dm | quadrotor:cdm) args=(--epochs 600) ;;
     two_car:cvae-lstm) args=(--epochs 60) ;;
     quadrotor:cvae-lstm) args=(--epochs 40) ;;
-    # cr3bp: 147 optima; small batches for enough updates. cdm: V from the fixed-step RK4
-    # rollout with 40 steps per piece (10 is too coarse: V of the training optima is 20x the
-    # adaptive one), whose cost per update (~3 s) allows no from-scratch training here, so the
-    # cdm is the dm fine-tuned with L_vio for 150 full-batch updates (needs cr3bp:dm first).
-    cr3bp:dm) args=(--epochs 400 --batch 32) ;;
-    cr3bp:cdm) args=(--epochs 150 --batch 256 --generator-opt "init=$out/cr3bp/dm.h5"
-      --generator-opt 'violation_task_options={"fixed_steps":40}') ;;
-    cr3bp:cvae-lstm) args=(--epochs 1500 --batch 32) ;;
+    # cr3bp: the at-scale collection's shards (data/cr3bp/collection, --assemble). dm and cdm
+    # at the same batch (256) and epochs, so the same number of updates; the cdm from scratch,
+    # its V from the task plugin itself (violation_source=task, the default: the adaptive
+    # integrator the solver sees, ~0.35 s per update of 256 rows with 2 threads).
+    cr3bp:dm | cr3bp:cdm) args=(--epochs 600) ;;
+    cr3bp:cvae-lstm) args=(--epochs 300) ;;
     *) echo "train-models.sh: unknown model $task:$gen" >&2; return 2 ;;
   esac
   mkdir -p "$out/$task"
