@@ -151,7 +151,9 @@ merge_done() {
     [ -s "$f" ] && files+=("$f")
   done
   [ ${#files[@]} -gt 0 ] || return 1
-  "$dsrun" data merge "${files[@]}" --float32 --out "$2" > /dev/null
+  # (called in an && list, where set -e does not apply: a failed merge must stop by itself)
+  "$dsrun" data merge "${files[@]}" --float32 --out "$2" > /dev/null \
+    || { echo "collect-at-scale: merging the shards of $c failed" >&2; exit 1; }
 }
 # collected TASK OUT [BEFORE]: the optima of every family's shards done (families before
 # BEFORE only, e.g. b2), de-duplicated, into OUT.
