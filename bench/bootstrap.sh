@@ -13,7 +13,7 @@
 #   collections that differ only in their guesses: best-of-GUESSES J and the distinct count vary
 #   by chance alone). dm_r is trained on the optima of round 0 and B_1..B_r (not after the last
 #   round: no row uses it).
-# Writes $OUT/bootstrap.md (the table) and $OUT/r<r>.compare.json; every step is skipped when
+# Writes $OUT/bootstrap.md (the table), $OUT/r<r>.compare.json and $OUT/r<r>.control.json; every step is skipped when
 # its output exists, so the script resumes where it stopped.
 #   Usage: bench/bootstrap.sh TASK   (two_car: SLSQP, quadrotor: Ipopt; any task with a solver)
 #   ROUNDS (2) CONDITIONS (60) GUESSES (16) UNIFORM (0.3) EPOCHS (300) JOBS (nproc)
@@ -110,7 +110,7 @@ for s, name, j in rows:
           f'{s["distinct_optima_per_condition"]:.2f} | {s["vendi_solutions_per_condition"]:.3f} | {cmp} | {few} |')
 PY
   data+=("$out/b$r.h5")
-  [ "$r" -lt "$rounds" ] && train "${data[@]}" "$out/dm$r.h5"
+  if [ "$r" -lt "$rounds" ]; then train "${data[@]}" "$out/dm$r.h5"; fi
 done
 {
   echo
