@@ -23,7 +23,10 @@
 # from the mixture uniform:0.3,dm:0.7, the dm being data/TASK/collection/bR-dm.h5: a proposer
 # trained by --proposer on the optima of the shards done before it (of every family before R),
 # committed with the shards so that the family is reproducible. Its shards are
-# bR-shard-i-of-N.h5/.json; --assemble merges every family of the task.
+# bR-shard-i-of-N.h5/.json; --assemble merges every family of the task. The mix holds over all
+# 32 shards, not per shard: a mixture gives each component a block of guess indices (two_car:
+# guesses 0-18 of a condition uniform, 19-63 dm) and shard i holds guesses i and i + 32, so
+# two_car:b1's shards 0-18 are half uniform and shards 19-31 all dm.
 #   JOBS (default: cores)  DSRUN (default build/dsrun)  COLLECT_DIR (default /work/collections)
 #   NICE (default 19)  PROPOSER_EPOCHS (default 300)
 #
