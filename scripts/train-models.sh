@@ -26,7 +26,7 @@ train() {  # TASK GENERATOR: the exact command for one shipped model
     # cr3bp: the at-scale collection's shards (data/cr3bp/collection, --assemble). dm and cdm
     # at the same batch (256) and epochs, so the same number of updates; the cdm from scratch,
     # its V from the task plugin itself (violation_source=task, the default: the adaptive
-    # integrator the solver sees, ~0.35 s per update of 256 rows with 2 threads).
+    # integrator the solver sees; 1031 s for 600 epochs of 5 updates on one thread).
     cr3bp:dm | cr3bp:cdm) args=(--epochs 600) ;;
     cr3bp:cvae-lstm) args=(--epochs 300) ;;
     *) echo "train-models.sh: unknown model $task:$gen" >&2; return 2 ;;
