@@ -433,7 +433,7 @@ class Collection {
     const std::uint64_t per_round =
         s_.interleave > 0 ? std::min<std::uint64_t>(static_cast<std::uint64_t>(s_.interleave), m_)
                           : m_;
-    std::map<std::uint64_t, Mat> guesses;  // the conditions in flight
+    std::map<std::uint64_t, Guesses> guesses;  // the conditions in flight
     for (std::uint64_t first = 0; first < m_ && !stopped(); first += per_round)
       for (std::uint64_t c = 0; c < s_.conditions.size() && !stopped(); ++c) {
         std::vector<std::uint64_t> todo;
@@ -441,13 +441,13 @@ class Collection {
           if (mine(c * m_ + g) && !done_.count(c * m_ + g)) todo.push_back(c * m_ + g);
         if (todo.empty()) continue;
         const std::uint64_t gseed = derive_seed(s_.seed, c);
-        if (!guesses.count(c)) guesses[c] = generate(c, gseed);
+        if (!guesses.count(c)) generate_from(c, guesses);
         for (std::uint64_t j : todo) {
           Job job;
           job.index = static_cast<int>(batch.size());
           job.condition = static_cast<int>(c);
           job.y = s_.conditions[c];
-          job.x0 = guesses[c].row(static_cast<Eigen::Index>(j % m_)).transpose();
+          job.x0 = guesses[c].row(static_cast<int>(j % m_));
           batch.push_back(std::move(job));
           batch_job.push_back(j);
           batch_seed.push_back(gseed);
@@ -460,17 +460,56 @@ class Collection {
     if (!stopped()) run_batch();
   }
 
-  /// All guesses of condition c (its seed: gseed), checked.
-  Mat generate(std::uint64_t c, std::uint64_t gseed) {
+  /// The guesses of a condition that this process still has to solve: rows `rows` (ascending)
+  /// of the condition's m guesses.
+  struct Guesses {
+    std::vector<int> rows;
+    Mat x;
+    Vec row(int g) const {
+      const auto it = std::lower_bound(rows.begin(), rows.end(), g);
+      return x.row(it - rows.begin()).transpose();
+    }
+  };
+
+  /// The guesses of condition c (its seed: derive_seed(seed, c)) that are this process's and
+  /// not yet done: those are the only ones generated.
+  std::vector<int> rows_to_do(std::uint64_t c) const {
+    std::vector<int> rows;
+    for (std::uint64_t g = 0; g < m_; ++g)
+      if (mine(c * m_ + g) && !done_.count(c * m_ + g)) rows.push_back(static_cast<int>(g));
+    return rows;
+  }
+
+  /// Generates the guesses of condition c and of the next conditions not generated yet, about
+  /// kBatchRows rows in all, in one generate_many (a learned generator's batch), and checks them.
+  void generate_from(std::uint64_t c, std::map<std::uint64_t, Guesses>& guesses) {
+    constexpr std::size_t kBatchRows = 512;
+    std::vector<GuessRequest> req;
+    std::vector<std::uint64_t> which;
+    std::size_t rows = 0;
+    for (std::uint64_t d = c; d < s_.conditions.size() && (d == c || rows < kBatchRows); ++d) {
+      if (guesses.count(d)) continue;
+      GuessRequest r{s_.conditions[d], s_.guesses, derive_seed(s_.seed, d), rows_to_do(d)};
+      if (r.rows.empty() && d != c) continue;
+      rows += r.rows.size();
+      req.push_back(std::move(r));
+      which.push_back(d);
+    }
     const auto t_gen = Clock::now();
-    Mat g = p_.generator->generate(*p_.task, s_.conditions[c], s_.guesses, gseed);
+    std::vector<Mat> x = p_.generator->generate_many(*p_.task, req);
     r_.sampling_s += seconds_since(t_gen);
-    if (g.rows() != s_.guesses || g.cols() != n_)
-      throw InvalidInput("generator '" + p_.generator_info.name + "' returned a " +
-                         std::to_string(g.rows()) + "x" + std::to_string(g.cols()) +
-                         " matrix, expected " + std::to_string(s_.guesses) + "x" +
-                         std::to_string(n_));
-    return g;
+    if (x.size() != req.size())
+      throw InvalidInput("generator '" + p_.generator_info.name + "' answered " +
+                         std::to_string(x.size()) + " of " + std::to_string(req.size()) +
+                         " conditions");
+    for (std::size_t i = 0; i < req.size(); ++i) {
+      if (x[i].rows() != static_cast<Eigen::Index>(req[i].rows.size()) || x[i].cols() != n_)
+        throw InvalidInput("generator '" + p_.generator_info.name + "' returned a " +
+                           std::to_string(x[i].rows()) + "x" + std::to_string(x[i].cols()) +
+                           " matrix, expected " + std::to_string(req[i].rows.size()) + "x" +
+                           std::to_string(n_));
+      guesses[which[i]] = Guesses{std::move(req[i].rows), std::move(x[i])};
+    }
   }
 
   const Plugins& p_;

@@ -118,6 +118,19 @@ int MixtureGenerator::component_of(int count, int row) const {
   return static_cast<int>(n.size()) - 1;
 }
 
+namespace {
+
+/// Throws unless component `name` returned a rows x cols matrix.
+void check_part(const std::string& name, const ds::Mat& part, int rows, int cols) {
+  if (part.rows() != rows || part.cols() != cols)
+    throw ds::InvalidInput("mixture component '" + name + "' returned a " +
+                           std::to_string(part.rows()) + "x" + std::to_string(part.cols()) +
+                           " matrix, expected " + std::to_string(rows) + "x" +
+                           std::to_string(cols));
+}
+
+}  // namespace
+
 ds::Mat MixtureGenerator::generate(const ds::Task& task, const ds::Vec& y, int count,
                                    std::uint64_t seed) {
   const std::vector<int> n = allocation(count);
@@ -127,13 +140,56 @@ ds::Mat MixtureGenerator::generate(const ds::Task& task, const ds::Vec& y, int c
     if (n[i] == 0) continue;
     const ds::Mat part =
         components_[i].generator->generate(task, y, n[i], ds::derive_seed(seed, i + 1));
-    if (part.rows() != n[i] || part.cols() != task.num_variables())
-      throw ds::InvalidInput("mixture component '" + components_[i].name + "' returned a " +
-                             std::to_string(part.rows()) + "x" + std::to_string(part.cols()) +
-                             " matrix, expected " + std::to_string(n[i]) + "x" +
-                             std::to_string(task.num_variables()));
+    check_part(components_[i].name, part, n[i], task.num_variables());
     out.middleRows(row, n[i]) = part;
     row += n[i];
+  }
+  return out;
+}
+
+std::vector<ds::Mat> MixtureGenerator::generate_many(
+    const ds::Task& task, const std::vector<ds::GuessRequest>& requests) {
+  std::vector<ds::Mat> out;
+  for (const ds::GuessRequest& r : requests) {
+    for (int row : r.rows)
+      if (row < 0 || row >= r.count)
+        throw ds::InvalidInput("generator '" + name_ + "': row " + std::to_string(row) +
+                               " asked of " + std::to_string(r.count) + " guesses");
+    out.emplace_back(static_cast<Eigen::Index>(r.rows.size()), task.num_variables());
+  }
+  for (std::size_t i = 0; i < components_.size(); ++i) {
+    // Component i's share of every request (rows in its own numbering), and where each goes.
+    std::vector<ds::GuessRequest> sub;
+    std::vector<std::pair<std::size_t, std::vector<int>>> places;  // request, rows of out
+    for (std::size_t q = 0; q < requests.size(); ++q) {
+      const ds::GuessRequest& r = requests[q];
+      const std::vector<int> n = allocation(r.count);
+      int first = 0;
+      for (std::size_t j = 0; j < i; ++j) first += n[j];
+      ds::GuessRequest part{r.y, n[i], ds::derive_seed(r.seed, i + 1), {}};
+      std::vector<int> at;
+      for (std::size_t k = 0; k < r.rows.size(); ++k)
+        if (r.rows[k] >= first && r.rows[k] < first + n[i]) {
+          part.rows.push_back(r.rows[k] - first);
+          at.push_back(static_cast<int>(k));
+        }
+      if (part.rows.empty()) continue;
+      sub.push_back(std::move(part));
+      places.emplace_back(q, std::move(at));
+    }
+    if (sub.empty()) continue;
+    const std::vector<ds::Mat> parts = components_[i].generator->generate_many(task, sub);
+    if (parts.size() != sub.size())
+      throw ds::InvalidInput("mixture component '" + components_[i].name + "' answered " +
+                             std::to_string(parts.size()) + " of " + std::to_string(sub.size()) +
+                             " requests");
+    for (std::size_t k = 0; k < sub.size(); ++k) {
+      check_part(components_[i].name, parts[k], static_cast<int>(sub[k].rows.size()),
+                 task.num_variables());
+      const auto& [q, at] = places[k];
+      for (std::size_t j = 0; j < at.size(); ++j)
+        out[q].row(at[j]) = parts[k].row(static_cast<Eigen::Index>(j));
+    }
   }
   return out;
 }

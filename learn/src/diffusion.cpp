@@ -239,32 +239,73 @@ void DiffusionGenerator::prepare(const Task& task) {
 }
 
 Mat DiffusionGenerator::generate(const Task& task, const Vec& y, int count, std::uint64_t seed) {
+  if (count < 0) throw InvalidInput("generator '" + name() + "': count must be >= 0");
+  GuessRequest r{y, count, seed, {}};
+  for (int i = 0; i < count; ++i) r.rows.push_back(i);
+  return sample(task, {r}).front();
+}
+
+std::vector<Mat> DiffusionGenerator::generate_many(const Task& task,
+                                                   const std::vector<GuessRequest>& requests) {
+  for (const GuessRequest& r : requests)
+    for (int row : r.rows)
+      if (row < 0 || row >= r.count)
+        throw InvalidInput("generator '" + name() + "': row " + std::to_string(row) + " asked of " +
+                           std::to_string(r.count) + " guesses");
+  return sample(task, requests);
+}
+
+// Each request's noise is drawn from its own seed, count x n as for all its rows, so a row does
+// not depend on which rows or which other conditions are asked with it; the network then runs
+// once per step on the asked rows of every request together.
+std::vector<Mat> DiffusionGenerator::sample(const Task& task,
+                                            const std::vector<GuessRequest>& requests) {
   Impl& s = *impl_;
   if (!s.net) throw InvalidInput("generator '" + name() + "': prepare() was not called");
-  if (count < 0) throw InvalidInput("generator '" + name() + "': count must be >= 0");
-  if (count == 0) return Mat(0, task.num_variables());
+  int b = 0;  // rows computed, over all requests
+  for (const GuessRequest& r : requests) b += static_cast<int>(r.rows.size());
+  std::vector<Mat> out;
+  if (b == 0) {
+    for (std::size_t i = 0; i < requests.size(); ++i) out.emplace_back(0, task.num_variables());
+    return out;
+  }
   torch::NoGradGuard no_grad;
   const torch::Device device = pick_device(options_.get_string("device"));
   s.net->to(device);
-  at::Generator g = make_generator(seed);
-  const auto f32 = torch::TensorOptions().dtype(torch::kFloat32);
   const int n = s.arch.n, K = s.arch.diffusion_steps;
+  std::vector<at::Generator> gens;
+  std::vector<torch::Tensor> picks, conds;
+  for (const GuessRequest& r : requests) {
+    gens.push_back(make_generator(r.seed));
+    picks.push_back(
+        torch::tensor(std::vector<std::int64_t>(r.rows.begin(), r.rows.end()), torch::kLong));
+    conds.push_back(s.norm.condition(r.y).unsqueeze(0).expand(
+        {static_cast<std::int64_t>(r.rows.size()), std::max(s.arch.k, 1)}));
+  }
+  // One draw of noise for every request: its count x n, its asked rows kept.
+  const auto draw = [&] {
+    std::vector<torch::Tensor> z;
+    for (std::size_t i = 0; i < requests.size(); ++i)
+      z.push_back(torch::randn({requests[i].count, n}, gens[i],
+                               torch::TensorOptions().dtype(torch::kFloat32))
+                      .index_select(0, picks[i]));
+    return torch::cat(z, 0).to(device);
+  };
   const double c = options_.get_double("guidance");
-  torch::Tensor yn = s.norm.condition(y).unsqueeze(0).expand({count, std::max(s.arch.k, 1)});
+  torch::Tensor yn = torch::cat(conds, 0);
   torch::Tensor y2 = torch::cat({yn, yn}, 0).to(device);
   torch::Tensor drop =
-      torch::cat({torch::zeros({count}, torch::kBool), torch::ones({count}, torch::kBool)})
-          .to(device);
-  torch::Tensor x = torch::randn({count, n}, g, f32).to(device);
+      torch::cat({torch::zeros({b}, torch::kBool), torch::ones({b}, torch::kBool)}).to(device);
+  torch::Tensor x = draw();
   const auto ab = s.sched->alpha_bar, al = s.sched->alpha, be = s.sched->beta;
   const auto eps_at = [&](const torch::Tensor& xt, int t) {
     if (c == 1.0) {  // the conditional noise alone: half the work
       torch::Tensor tt =
-          torch::full({count}, t - 1, torch::TensorOptions().dtype(torch::kLong)).to(device);
-      return s.net->forward(xt, tt, y2.narrow(0, 0, count), drop.narrow(0, 0, count));
+          torch::full({b}, t - 1, torch::TensorOptions().dtype(torch::kLong)).to(device);
+      return s.net->forward(xt, tt, y2.narrow(0, 0, b), drop.narrow(0, 0, b));
     }
     torch::Tensor tt =
-        torch::full({2 * count}, t - 1, torch::TensorOptions().dtype(torch::kLong)).to(device);
+        torch::full({2 * b}, t - 1, torch::TensorOptions().dtype(torch::kLong)).to(device);
     torch::Tensor e = s.net->forward(torch::cat({xt, xt}, 0), tt, y2, drop);
     auto parts = e.chunk(2, 0);
     return c * parts[0] + (1.0 - c) * parts[1];
@@ -280,7 +321,7 @@ Mat DiffusionGenerator::generate(const Task& task, const Vec& y, int count, std:
           (std::sqrt(abp) * bt / (1 - abt)) * x0 + (std::sqrt(at) * (1 - abp) / (1 - abt)) * x;
       if (t > 1) {
         const double var = bt * (1 - abp) / (1 - abt);
-        x = mean + std::sqrt(var) * torch::randn({count, n}, g, f32).to(device);
+        x = mean + std::sqrt(var) * draw();
       } else {
         x = mean;
       }
@@ -300,7 +341,14 @@ Mat DiffusionGenerator::generate(const Task& task, const Vec& y, int count, std:
       x = std::sqrt(abp) * x0 + std::sqrt(1 - abp) * e;
     }
   }
-  return s.norm.to_box(x.clamp(-1, 1).to(torch::kCPU), task);
+  const Mat all = s.norm.to_box(x.clamp(-1, 1).to(torch::kCPU), task);
+  Eigen::Index at = 0;
+  for (const GuessRequest& r : requests) {
+    const auto rows = static_cast<Eigen::Index>(r.rows.size());
+    out.push_back(all.middleRows(at, rows));
+    at += rows;
+  }
+  return out;
 }
 
 namespace {

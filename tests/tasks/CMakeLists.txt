@@ -20,3 +20,8 @@ if(TARGET ds_learn)
   add_dependencies(torch_task_test two_car two_car_torch quadrotor quadrotor_torch cr3bp_task
                    cr3bp_task_torch cartpole_collocation cartpole_collocation_torch)
 endif()
+
+if(TARGET generator_dm)
+  ds_add_test(generate_rows_test SOURCES generate_rows_test.cpp LIBS ds_experiment)
+  add_dependencies(generate_rows_test two_car generator_uniform generator_dm generator_cdm)
+endif()

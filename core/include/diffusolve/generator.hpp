@@ -48,6 +48,15 @@ struct TrainProgress {
 };
 using TrainProgressFn = std::function<void(const TrainProgress&)>;
 
+/// One condition's share of Generator::generate_many: rows `rows` of generate(task, y, count,
+/// seed).
+struct GuessRequest {
+  Vec y;
+  int count = 0;
+  std::uint64_t seed = 0;
+  std::vector<int> rows;
+};
+
 class Generator : public Configurable {
  public:
   ~Generator() override = default;
@@ -57,6 +66,36 @@ class Generator : public Configurable {
   virtual void prepare(const Task& task) { (void)task; }
   /// `count` guesses for condition y, one per row (count x n). Deterministic for a given seed.
   virtual Mat generate(const Task& task, const Vec& y, int count, std::uint64_t seed) = 0;
+  /// For each request r, rows r.rows of generate(task, r.y, r.count, r.seed), in the order
+  /// given (each in [0, r.count)), computing only those where the generator can: a
+  /// `dsrun collect --shard i/N` process needs 2 of a condition's 64 guesses, for hundreds of
+  /// conditions at a time. The default calls generate() for each request and keeps the asked
+  /// rows. Generators whose rows are separate draws (dm, cdm) override it and compute the asked
+  /// rows of all requests as one batch; their rows then equal generate()'s up to the float
+  /// rounding of another batch.
+  virtual std::vector<Mat> generate_many(const Task& task,
+                                         const std::vector<GuessRequest>& requests) {
+    std::vector<Mat> out;
+    for (const GuessRequest& r : requests) {
+      const Mat all = generate(task, r.y, r.count, r.seed);
+      Mat part(static_cast<Eigen::Index>(r.rows.size()), all.cols());
+      for (std::size_t i = 0; i < r.rows.size(); ++i) {
+        if (r.rows[i] < 0 || r.rows[i] >= all.rows())
+          throw InvalidInput("generator '" + name() + "': row " + std::to_string(r.rows[i]) +
+                             " asked of " + std::to_string(all.rows()) + " guesses");
+        part.row(static_cast<Eigen::Index>(i)) = all.row(r.rows[i]);
+      }
+      out.push_back(std::move(part));
+    }
+    return out;
+  }
+  /// Rows `rows` of generate(task, y, count, seed): generate_many for one condition.
+  ///
+  /// Example: `generator.generate_rows(task, y, 64, seed, {3, 35})` is a 2 x n matrix.
+  Mat generate_rows(const Task& task, const Vec& y, int count, std::uint64_t seed,
+                    const std::vector<int>& rows) {
+    return generate_many(task, {GuessRequest{y, count, seed, rows}}).front();
+  }
   /// What the guesses are expected to be (lets the solver choose a warm-start profile).
   virtual StartHint hint() const { return StartHint::kUnknown; }
   /// Provenance: e.g. the model file hash; empty when not applicable.

@@ -50,6 +50,10 @@ class MixtureGenerator final : public ds::Generator {
   std::string name() const override { return name_; }
   void prepare(const ds::Task& task) override;
   ds::Mat generate(const ds::Task& task, const ds::Vec& y, int count, std::uint64_t seed) override;
+  /// Each component computes only its own asked rows, of all requests at once (its
+  /// generate_many).
+  std::vector<ds::Mat> generate_many(const ds::Task& task,
+                                     const std::vector<ds::GuessRequest>& requests) override;
   ds::StartHint hint() const override;
   std::string provenance() const override;
   void options_changed() override;

@@ -1,0 +1,102 @@
+// Generator::generate_many / generate_rows: the asked rows of generate(), computed alone where the
+// generator can (dm, cdm, mixtures of them), for several conditions in one batch, as
+// `dsrun collect --shard` asks for them.
+#include <gtest/gtest.h>
+
+#include <cstdlib>
+#include <string>
+#include <vector>
+
+#include "diffusolve/experiment/mixture.hpp"
+#include "diffusolve/loader.hpp"
+#include "test_support.hpp"
+
+namespace {
+
+const std::vector<int> kRows = {45, 3, 17, 60};  // unsorted on purpose: the asked order is kept
+
+ds::Vec two_car_condition() {
+  return (ds::Vec(6) << 3, 5, 7, 5, 1, 1).finished();
+}
+ds::Vec other_condition() {
+  return (ds::Vec(6) << 2, 6, 6, 4, 1, 2).finished();
+}
+
+std::string shipped_model(const std::string& file) {
+  const char* src = std::getenv("DS_SOURCE_DIR");
+  return std::string(src != nullptr ? src : ".") + "/data/two_car/" + file;
+}
+
+void expect_rows_of(const ds::Mat& rows, const ds::Mat& all, double tol) {
+  ASSERT_EQ(rows.rows(), static_cast<Eigen::Index>(kRows.size()));
+  ASSERT_EQ(rows.cols(), all.cols());
+  for (std::size_t i = 0; i < kRows.size(); ++i)
+    EXPECT_LE((rows.row(static_cast<Eigen::Index>(i)) - all.row(kRows[i])).cwiseAbs().maxCoeff(),
+              tol)
+        << "asked row " << kRows[i];
+}
+
+TEST(GenerateRows, DefaultKeepsTheAskedRowsExactly) {
+  auto task = ds::load_task(ds::test::plugin_path("libtwo_car.so"));
+  auto gen = ds::load_generator(ds::test::plugin_path("libgenerator_uniform.so"));
+  gen->prepare(*task);
+  const ds::Mat all = gen->generate(*task, two_car_condition(), 64, 7);
+  expect_rows_of(gen->generate_rows(*task, two_car_condition(), 64, 7, kRows), all, 0.0);
+  EXPECT_EQ(gen->generate_rows(*task, two_car_condition(), 64, 7, {}).rows(), 0);
+  EXPECT_THROW(gen->generate_rows(*task, two_car_condition(), 64, 7, {64}), ds::InvalidInput);
+}
+
+class DiffusionRows : public ::testing::TestWithParam<std::string> {};
+
+// The noise of every row is drawn as for all 64, so a row does not depend on which are asked;
+// only the batch's float32 rounding differs.
+TEST_P(DiffusionRows, EqualTheRowsOfTheFullBatch) {
+  auto task = ds::load_task(ds::test::plugin_path("libtwo_car.so"));
+  auto gen = ds::load_generator(ds::test::plugin_path("libgenerator_" + GetParam() + ".so"));
+  gen->set_option("model", shipped_model(GetParam() + ".h5"));
+  gen->set_option("threads", "1");
+  gen->prepare(*task);
+  const double span = (task->upper_bounds() - task->lower_bounds()).maxCoeff();
+  for (const char* sampler : {"ddim", "ddpm"}) {
+    SCOPED_TRACE(sampler);
+    gen->set_option("sampler", sampler);
+    const ds::Mat all = gen->generate(*task, two_car_condition(), 64, 11);
+    expect_rows_of(gen->generate_rows(*task, two_car_condition(), 64, 11, kRows), all, 1e-4 * span);
+    // Two conditions in one batch: each request's rows are its own condition's and seed's.
+    const ds::Mat all2 = gen->generate(*task, other_condition(), 32, 99);
+    const std::vector<ds::Mat> both = gen->generate_many(
+        *task, {{two_car_condition(), 64, 11, kRows}, {other_condition(), 32, 99, {31, 0}}});
+    ASSERT_EQ(both.size(), 2u);
+    expect_rows_of(both[0], all, 1e-4 * span);
+    ASSERT_EQ(both[1].rows(), 2);
+    EXPECT_LE((both[1].row(0) - all2.row(31)).cwiseAbs().maxCoeff(), 1e-4 * span);
+    EXPECT_LE((both[1].row(1) - all2.row(0)).cwiseAbs().maxCoeff(), 1e-4 * span);
+    // Other seeds give other rows: the checks above are not vacuous.
+    const ds::Mat other = gen->generate_rows(*task, two_car_condition(), 64, 12, kRows);
+    EXPECT_GT((other.row(0) - all.row(kRows[0])).cwiseAbs().maxCoeff(), 1e-2 * span);
+  }
+  EXPECT_THROW(gen->generate_rows(*task, two_car_condition(), 64, 11, {-1}), ds::InvalidInput);
+}
+
+INSTANTIATE_TEST_SUITE_P(Shipped, DiffusionRows, ::testing::Values("dm", "cdm"));
+
+TEST(GenerateRows, MixtureAsksEachComponentForItsOwnRows) {
+  auto task = ds::load_task(ds::test::plugin_path("libtwo_car.so"));
+  ds::MixtureGenerator mix("uniform:0.3,dm:0.7");  // rows 0-18 uniform, 19-63 dm
+  mix.set_option("dm.model", shipped_model("dm.h5"));
+  mix.set_option("dm.threads", "1");
+  mix.prepare(*task);
+  const double span = (task->upper_bounds() - task->lower_bounds()).maxCoeff();
+  const ds::Mat all = mix.generate(*task, two_car_condition(), 64, 5);
+  const ds::Mat all2 = mix.generate(*task, other_condition(), 10, 6);  // rows 0-2 uniform
+  const std::vector<ds::Mat> got = mix.generate_many(
+      *task, {{two_car_condition(), 64, 5, kRows}, {other_condition(), 10, 6, {9, 2}}});
+  ASSERT_EQ(got.size(), 2u);
+  expect_rows_of(got[0], all, 1e-4 * span);
+  EXPECT_EQ(got[0].row(1), all.row(3));  // the uniform row: exact
+  EXPECT_LE((got[1].row(0) - all2.row(9)).cwiseAbs().maxCoeff(), 1e-4 * span);
+  EXPECT_EQ(got[1].row(1), all2.row(2));
+  EXPECT_THROW(mix.generate_rows(*task, two_car_condition(), 64, 5, {70}), ds::InvalidInput);
+}
+
+}  // namespace
