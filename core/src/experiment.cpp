@@ -44,6 +44,7 @@ ExperimentPlan plan_experiment(const Task& task, Generator& generator,
       rec.x0 = j.x0;
       plan.records.push_back(std::move(rec));
       plan.jobs.push_back(std::move(j));
+      plan.hints.push_back(generator.hint_of_row(count, s));
     }
   }
   plan.context = req.context;
@@ -75,7 +76,7 @@ ExperimentResult run_experiment(const Task& task, Generator& generator, const So
   ExperimentPlan plan = plan_experiment(task, generator, req);
   ExperimentResult out;
   out.records = std::move(plan.records);
-  WorkerPool pool([&](const Job& j) { return run_job(task, solver, j, plan.context, req); },
+  WorkerPool pool([&](const Job& j) { return run_job(task, solver, j, plan.context_of(j), req); },
                   req.pool);
   int successes = 0;
   pool.run(plan.jobs, [&](const JobResult& r, std::size_t done) {

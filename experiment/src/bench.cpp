@@ -234,7 +234,7 @@ void run_cells(std::vector<std::unique_ptr<PendingCell>>& group, int workers, bo
         PendingCell& p = owner(gj.index);
         Job j = gj;
         j.index -= static_cast<int>(p.offset);
-        JobResult r = run_job(*p.task->task, *p.solver, j, p.plan.context, p.req);
+        JobResult r = run_job(*p.task->task, *p.solver, j, p.plan.context_of(j), p.req);
         r.index = gj.index;
         return r;
       },

@@ -303,12 +303,6 @@ class Collection {
     return static_cast<std::int8_t>(mixture_ ? mixture_->component_of(s_.guesses, guess) : 0);
   }
 
-  /// The start hint of component i's guesses (the generator's own when it is not a mixture).
-  StartHint hint_of(std::int8_t i) const {
-    return mixture_ ? mixture_->components()[static_cast<std::size_t>(i)].generator->hint()
-                    : p_.generator->hint();
-  }
-
   /// What earlier runs recorded: FILE (a finished or checkpointed run, or an MPI merge), this
   /// rank's own file, rank files of earlier MPI runs with any number of ranks (so an MPI
   /// collection resumes with another rank count, or without MPI), and the journals.
@@ -451,7 +445,8 @@ class Collection {
           batch.push_back(std::move(job));
           batch_job.push_back(j);
           batch_seed.push_back(gseed);
-          batch_hint_.push_back(hint_of(proposer_of(static_cast<std::int32_t>(j % m_))));
+          batch_hint_.push_back(
+              p_.generator->hint_of_row(static_cast<int>(m_), static_cast<int>(j % m_)));
           if (batch.size() >= batch_size) run_batch();
           if (stopped()) break;
         }

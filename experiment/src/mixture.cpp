@@ -194,6 +194,10 @@ std::vector<ds::Mat> MixtureGenerator::generate_many(
   return out;
 }
 
+ds::StartHint MixtureGenerator::hint_of_row(int count, int row) const {
+  return components_[static_cast<std::size_t>(component_of(count, row))].generator->hint();
+}
+
 ds::StartHint MixtureGenerator::hint() const {
   for (const auto& c : components_)
     if (c.generator->hint() != ds::StartHint::kNearOptimal) return ds::StartHint::kUnknown;

@@ -4,7 +4,10 @@
 #include <numeric>
 #include <string>
 
+#include "diffusolve/experiment.hpp"
 #include "diffusolve/experiment/mixture.hpp"
+#include "diffusolve/loader.hpp"
+#include "test_support.hpp"
 
 namespace {
 
@@ -37,6 +40,36 @@ TEST(Mixture, EveryGuessHasOneComponentWhateverTheCount) {
   // The components' options are the mixture's, prefixed by the component's name.
   EXPECT_TRUE(mix.options().has("perturbed.sigma"));
   EXPECT_THROW(ds::MixtureGenerator("uniform:1,no-such-generator:1"), ds::PluginError);
+}
+
+// run_experiment (dsrun run; bench plans its cells the same way) solves each guess with its own
+// component's start hint: the toy solver reports the hint it was given as its iteration count
+// (0 unknown: uniform; 1 near-optimal: toy_near).
+TEST(Mixture, ARunSolvesEachGuessWithItsProposersHint) {
+  auto task = ds::load_task(ds::test::test_plugin_path("libtoy.so"));
+  auto solver = ds::load_solver(ds::test::test_plugin_path("libsolver_toy.so"));
+  solver->set_option("report_hint", "1");
+  ds::MixtureGenerator mix("uniform:0.5," + ds::test::test_plugin_path("libgenerator_toy_near.so") +
+                           ":0.5");
+  EXPECT_EQ(mix.hint(), ds::StartHint::kUnknown);
+  EXPECT_EQ(mix.hint_of_row(4, 0), ds::StartHint::kUnknown);
+  EXPECT_EQ(mix.hint_of_row(4, 3), ds::StartHint::kNearOptimal);
+  for (const bool in_process : {true, false}) {
+    ds::ExperimentRequest req;
+    req.conditions = task->test_conditions();
+    req.samples = 4 * static_cast<int>(req.conditions.size());
+    req.pool.workers = 2;
+    req.pool.in_process = in_process;
+    const ds::ExperimentResult r = ds::run_experiment(*task, mix, *solver, req, nullptr);
+    int near = 0;
+    for (const auto& rec : r.records) {
+      const int expected = rec.sample < 2 ? 0 : 1;  // rows 0-1 uniform, 2-3 toy_near
+      EXPECT_EQ(rec.job.result.iterations, expected) << "condition " << rec.condition << " guess "
+                                                     << rec.sample << ", in process " << in_process;
+      near += expected;
+    }
+    EXPECT_EQ(near, 2 * static_cast<int>(req.conditions.size()));
+  }
 }
 
 }  // namespace

@@ -113,7 +113,15 @@ ExperimentResult run_experiment(const Task& task, Generator& generator, const So
 struct ExperimentPlan {
   std::vector<Job> jobs;
   std::vector<ExperimentRecord> records;
-  SolveContext context;  ///< request.context with the generator's start hint
+  SolveContext context;          ///< request.context with the generator's start hint
+  std::vector<StartHint> hints;  ///< per job (by index): its guess's Generator::hint_of_row
+  /// `context` with job j's own start hint: a mixture's dm guesses get the dm's.
+  SolveContext context_of(const Job& j) const {
+    SolveContext c = context;
+    if (j.index >= 0 && static_cast<std::size_t>(j.index) < hints.size())
+      c.hint = hints[static_cast<std::size_t>(j.index)];
+    return c;
+  }
 };
 ExperimentPlan plan_experiment(const Task& task, Generator& generator,
                                const ExperimentRequest& request);

@@ -98,6 +98,12 @@ class Generator : public Configurable {
   }
   /// What the guesses are expected to be (lets the solver choose a warm-start profile).
   virtual StartHint hint() const { return StartHint::kUnknown; }
+  /// The start hint of row `row` of a condition's `count` guesses: hint(), unless rows come
+  /// from different generators (a mixture: its component's hint).
+  virtual StartHint hint_of_row(int count, int row) const {
+    (void)count, (void)row;
+    return hint();
+  }
   /// Provenance: e.g. the model file hash; empty when not applicable.
   virtual std::string provenance() const { return {}; }
   /// True for generators that `dsrun train` can fit.

@@ -109,6 +109,7 @@ class PreparedGenerator final : public Generator {
     return g_.generate_many(t, r);
   }
   StartHint hint() const override { return g_.hint(); }
+  StartHint hint_of_row(int count, int row) const override { return g_.hint_of_row(count, row); }
   std::string provenance() const override { return g_.provenance(); }
 
  private:

@@ -10,7 +10,8 @@
 //
 // Options: every option NAME of component C is the mixture's option "C.NAME", e.g.
 //   dsrun collect --generator uniform:0.3,dm:0.7 --generator-opt dm.model=round1/dm.h5
-// The hint is near_optimal only when every component's is (one solver profile for all guesses).
+// hint() is near_optimal only when every component's is; hint_of_row() gives each guess its own
+// component's (run, bench and collect solve every guess with it).
 //
 // Example:
 //   ds::MixtureGenerator mix("uniform:0.3,dm:0.7");   // loads both plugins
@@ -55,6 +56,8 @@ class MixtureGenerator final : public ds::Generator {
   std::vector<ds::Mat> generate_many(const ds::Task& task,
                                      const std::vector<ds::GuessRequest>& requests) override;
   ds::StartHint hint() const override;
+  /// The hint of the component that proposes the row.
+  ds::StartHint hint_of_row(int count, int row) const override;
   std::string provenance() const override;
   void options_changed() override;
 
