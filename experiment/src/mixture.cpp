@@ -147,15 +147,13 @@ ds::Mat MixtureGenerator::generate(const ds::Task& task, const ds::Vec& y, int c
   return out;
 }
 
-std::vector<ds::Mat> MixtureGenerator::generate_many(
-    const ds::Task& task, const std::vector<ds::GuessRequest>& requests) {
+std::vector<ds::Mat> MixtureGenerator::compute_rows(const ds::Task& task,
+                                                    const std::vector<ds::GuessRequest>& requests) {
   std::vector<ds::Mat> out;
+  std::vector<std::vector<int>> alloc;  // per request: guesses per component
   for (const ds::GuessRequest& r : requests) {
-    for (int row : r.rows)
-      if (row < 0 || row >= r.count)
-        throw ds::InvalidInput("generator '" + name_ + "': row " + std::to_string(row) +
-                               " asked of " + std::to_string(r.count) + " guesses");
     out.emplace_back(static_cast<Eigen::Index>(r.rows.size()), task.num_variables());
+    alloc.push_back(allocation(r.count));
   }
   for (std::size_t i = 0; i < components_.size(); ++i) {
     // Component i's share of every request (rows in its own numbering), and where each goes.
@@ -163,7 +161,7 @@ std::vector<ds::Mat> MixtureGenerator::generate_many(
     std::vector<std::pair<std::size_t, std::vector<int>>> places;  // request, rows of out
     for (std::size_t q = 0; q < requests.size(); ++q) {
       const ds::GuessRequest& r = requests[q];
-      const std::vector<int> n = allocation(r.count);
+      const std::vector<int>& n = alloc[q];
       int first = 0;
       for (std::size_t j = 0; j < i; ++j) first += n[j];
       ds::GuessRequest part{r.y, n[i], ds::derive_seed(r.seed, i + 1), {}};

@@ -242,24 +242,14 @@ Mat DiffusionGenerator::generate(const Task& task, const Vec& y, int count, std:
   if (count < 0) throw InvalidInput("generator '" + name() + "': count must be >= 0");
   GuessRequest r{y, count, seed, {}};
   for (int i = 0; i < count; ++i) r.rows.push_back(i);
-  return sample(task, {r}).front();
-}
-
-std::vector<Mat> DiffusionGenerator::generate_many(const Task& task,
-                                                   const std::vector<GuessRequest>& requests) {
-  for (const GuessRequest& r : requests)
-    for (int row : r.rows)
-      if (row < 0 || row >= r.count)
-        throw InvalidInput("generator '" + name() + "': row " + std::to_string(row) + " asked of " +
-                           std::to_string(r.count) + " guesses");
-  return sample(task, requests);
+  return compute_rows(task, {r}).front();
 }
 
 // Each request's noise is drawn from its own seed, count x n as for all its rows, so a row does
 // not depend on which rows or which other conditions are asked with it; the network then runs
 // once per step on the asked rows of every request together.
-std::vector<Mat> DiffusionGenerator::sample(const Task& task,
-                                            const std::vector<GuessRequest>& requests) {
+std::vector<Mat> DiffusionGenerator::compute_rows(const Task& task,
+                                                  const std::vector<GuessRequest>& requests) {
   Impl& s = *impl_;
   if (!s.net) throw InvalidInput("generator '" + name() + "': prepare() was not called");
   int b = 0;  // rows computed, over all requests

@@ -67,27 +67,16 @@ class Generator : public Configurable {
   /// `count` guesses for condition y, one per row (count x n). Deterministic for a given seed.
   virtual Mat generate(const Task& task, const Vec& y, int count, std::uint64_t seed) = 0;
   /// For each request r, rows r.rows of generate(task, r.y, r.count, r.seed), in the order
-  /// given (each in [0, r.count)), computing only those where the generator can: a
-  /// `dsrun collect --shard i/N` process needs 2 of a condition's 64 guesses, for hundreds of
-  /// conditions at a time. The default calls generate() for each request and keeps the asked
-  /// rows. Generators whose rows are separate draws (dm, cdm) override it and compute the asked
-  /// rows of all requests as one batch; their rows then equal generate()'s up to the float
-  /// rounding of another batch.
-  virtual std::vector<Mat> generate_many(const Task& task,
-                                         const std::vector<GuessRequest>& requests) {
-    std::vector<Mat> out;
-    for (const GuessRequest& r : requests) {
-      const Mat all = generate(task, r.y, r.count, r.seed);
-      Mat part(static_cast<Eigen::Index>(r.rows.size()), all.cols());
-      for (std::size_t i = 0; i < r.rows.size(); ++i) {
-        if (r.rows[i] < 0 || r.rows[i] >= all.rows())
-          throw InvalidInput("generator '" + name() + "': row " + std::to_string(r.rows[i]) +
-                             " asked of " + std::to_string(all.rows()) + " guesses");
-        part.row(static_cast<Eigen::Index>(i)) = all.row(r.rows[i]);
-      }
-      out.push_back(std::move(part));
-    }
-    return out;
+  /// given, computing only those where the generator can: a `dsrun collect --shard i/N` process
+  /// needs 2 of a condition's 64 guesses, for hundreds of conditions at a time. Throws
+  /// InvalidInput for a row outside [0, r.count); then calls compute_rows().
+  std::vector<Mat> generate_many(const Task& task, const std::vector<GuessRequest>& requests) {
+    for (const GuessRequest& r : requests)
+      for (int row : r.rows)
+        if (row < 0 || row >= r.count)
+          throw InvalidInput("generator '" + name() + "': row " + std::to_string(row) +
+                             " asked of " + std::to_string(r.count) + " guesses");
+    return compute_rows(task, requests);
   }
   /// Rows `rows` of generate(task, y, count, seed): generate_many for one condition.
   ///
@@ -112,6 +101,27 @@ class Generator : public Configurable {
   virtual void train(const Task& task, const TrainRequest& req, const TrainProgressFn& progress) {
     (void)task, (void)req, (void)progress;
     throw InvalidInput("generator '" + name() + "' is not trainable");
+  }
+
+ protected:
+  /// generate_many's work, its rows already checked. The default calls generate() for each
+  /// request and keeps the asked rows. Generators whose rows are separate draws (dm, cdm)
+  /// override it and compute the asked rows of all requests as one batch; their rows then equal
+  /// generate()'s up to the float rounding of another batch.
+  virtual std::vector<Mat> compute_rows(const Task& task,
+                                        const std::vector<GuessRequest>& requests) {
+    std::vector<Mat> out;
+    for (const GuessRequest& r : requests) {
+      const Mat all = generate(task, r.y, r.count, r.seed);
+      if (all.rows() != r.count)
+        throw InvalidInput("generator '" + name() + "' returned " + std::to_string(all.rows()) +
+                           " guesses, asked for " + std::to_string(r.count));
+      Mat part(static_cast<Eigen::Index>(r.rows.size()), all.cols());
+      for (std::size_t i = 0; i < r.rows.size(); ++i)
+        part.row(static_cast<Eigen::Index>(i)) = all.row(r.rows[i]);
+      out.push_back(std::move(part));
+    }
+    return out;
   }
 };
 

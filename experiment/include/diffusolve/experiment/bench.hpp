@@ -105,11 +105,14 @@ class PreparedGenerator final : public Generator {
   Mat generate(const Task& t, const Vec& y, int count, std::uint64_t seed) override {
     return g_.generate(t, y, count, seed);
   }
-  std::vector<Mat> generate_many(const Task& t, const std::vector<GuessRequest>& r) override {
-    return g_.generate_many(t, r);
-  }
   StartHint hint() const override { return g_.hint(); }
   StartHint hint_of_row(int count, int row) const override { return g_.hint_of_row(count, row); }
+
+ protected:
+  std::vector<Mat> compute_rows(const Task& t, const std::vector<GuessRequest>& r) override {
+    return g_.generate_many(t, r);
+  }
+
   std::string provenance() const override { return g_.provenance(); }
 
  private:

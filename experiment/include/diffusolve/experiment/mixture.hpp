@@ -51,10 +51,6 @@ class MixtureGenerator final : public ds::Generator {
   std::string name() const override { return name_; }
   void prepare(const ds::Task& task) override;
   ds::Mat generate(const ds::Task& task, const ds::Vec& y, int count, std::uint64_t seed) override;
-  /// Each component computes only its own asked rows, of all requests at once (its
-  /// generate_many).
-  std::vector<ds::Mat> generate_many(const ds::Task& task,
-                                     const std::vector<ds::GuessRequest>& requests) override;
   ds::StartHint hint() const override;
   /// The hint of the component that proposes the row.
   ds::StartHint hint_of_row(int count, int row) const override;
@@ -66,6 +62,12 @@ class MixtureGenerator final : public ds::Generator {
   std::vector<int> allocation(int count) const;
   /// The component that proposes row `row` of a condition's `count` guesses.
   int component_of(int count, int row) const;
+
+ protected:
+  /// Each component computes only its own asked rows, of all requests at once (its
+  /// generate_many).
+  std::vector<ds::Mat> compute_rows(const ds::Task& task,
+                                    const std::vector<ds::GuessRequest>& requests) override;
 
  private:
   std::string name_;

@@ -32,17 +32,18 @@ class DiffusionGenerator : public Generator {
   std::string name() const override { return constrained_ ? "cdm" : "dm"; }
   void prepare(const Task& task) override;
   Mat generate(const Task& task, const Vec& y, int count, std::uint64_t seed) override;
-  /// Draws each request's noise for all its `count` rows, then denoises only the asked rows, of
-  /// every request in one batch.
-  std::vector<Mat> generate_many(const Task& task,
-                                 const std::vector<GuessRequest>& requests) override;
   std::string provenance() const override;
   StartHint hint() const override;
   bool trainable() const override { return true; }
   void train(const Task& task, const TrainRequest& req, const TrainProgressFn& progress) override;
 
+ protected:
+  /// Draws each request's noise for all its `count` rows, then denoises only the asked rows, of
+  /// every request in one batch.
+  std::vector<Mat> compute_rows(const Task& task,
+                                const std::vector<GuessRequest>& requests) override;
+
  private:
-  std::vector<Mat> sample(const Task& task, const std::vector<GuessRequest>& requests);
   struct Impl;
   bool constrained_;
   std::unique_ptr<Impl> impl_;
