@@ -33,9 +33,14 @@ set_tests_properties(Cli.CollectMpiTwoRanksEqualsOneProcess PROPERTIES TIMEOUT $
 add_test(NAME Cli.TrainResumeModelsAndErrors
   COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/train_test.sh ${CMAKE_BINARY_DIR} ${DS_DEBIAN_PYTHON})
 set_tests_properties(Cli.TrainResumeModelsAndErrors PROPERTIES TIMEOUT ${DS_T600} SKIP_RETURN_CODE 77)
+# bench_test.sh in two parts that run side by side (the second SKIPPED in the sanitizer suite:
+# the script's header says why).
 add_test(NAME Cli.BenchReportResumeAndErrors
-  COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/bench_test.sh ${CMAKE_BINARY_DIR} ${DS_DEBIAN_PYTHON})
+  COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/bench_test.sh ${CMAKE_BINARY_DIR} ${DS_DEBIAN_PYTHON} report)
 set_tests_properties(Cli.BenchReportResumeAndErrors PROPERTIES TIMEOUT ${DS_T600})
+add_test(NAME Cli.BenchBaselinesKillResume
+  COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/bench_test.sh ${CMAKE_BINARY_DIR} ${DS_DEBIAN_PYTHON} robust)
+set_tests_properties(Cli.BenchBaselinesKillResume PROPERTIES TIMEOUT ${DS_T600} SKIP_RETURN_CODE 77)
 add_test(NAME Cli.FileGeneratorReadsGuessesFromH5py
   COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/file_generator_test.sh ${CMAKE_BINARY_DIR} ${DS_DEBIAN_PYTHON})
 set_tests_properties(Cli.FileGeneratorReadsGuessesFromH5py PROPERTIES TIMEOUT ${DS_T300})
@@ -55,4 +60,21 @@ add_test(NAME Cli.BadInputRefusedClearly
   COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/bad_input_test.sh ${CMAKE_BINARY_DIR} ${DS_DEBIAN_PYTHON})
 set_tests_properties(Cli.BadInputRefusedClearly PROPERTIES TIMEOUT ${DS_T600})
 get_property(ds_cli_tests DIRECTORY PROPERTY TESTS)
-set_tests_properties(${ds_cli_tests} PROPERTIES ENVIRONMENT DS_TEST_SLOWDOWN=${DS_TIMEOUT_FACTOR})
+set(DS_TEST_SANITIZED 0)
+if(DS_SANITIZE)
+  set(DS_TEST_SANITIZED 1)
+endif()
+set_tests_properties(${ds_cli_tests} PROPERTIES ENVIRONMENT
+                     "DS_TEST_SLOWDOWN=${DS_TIMEOUT_FACTOR};DS_TEST_SANITIZED=${DS_TEST_SANITIZED}")
+# ctest -j2 starts the longest tests first (CI has no timing file from an earlier run): without
+# this they came last, in the order above, and left one slot idle at the end. Seconds measured in
+# the sanitizer suite (ctest keeps the order by COST, not the value).
+set(ds_cli_costs Cli.BenchReportResumeAndErrors 400 Cli.BenchBaselinesKillResume 650
+    Cli.BenchQuickSweep 460 Cli.TrainResumeModelsAndErrors 265 Cli.BenchMpiTwoRanksEqualsOneProcess 136
+    Cli.CollectMpiTwoRanksEqualsOneProcess 130 Cli.CollectResumeShardsDataAndErrors 110
+    Cli.InstalledPackageOutOfTreePlugin 109 Cli.FaultyPluginsRecordedOrRefused 81
+    Cli.BadInputRefusedClearly 81 Cli.RunListInfoAndErrors 24)
+while(ds_cli_costs)
+  list(POP_FRONT ds_cli_costs ds_name ds_cost)
+  set_tests_properties(${ds_name} PROPERTIES COST ${ds_cost})
+endwhile()

@@ -1,7 +1,14 @@
 #!/usr/bin/env bash
 # dsrun bench: a small sweep end to end (report, tables, figures), resume by cell, a changed
 # sweep reruns only what changed, kill -9 and resume, TOML and JSON sweeps alike, bad input.
-# Arguments: BUILD_DIR PYTHON.
+# Arguments: BUILD_DIR PYTHON [PART]: PART report (sections 1, 2, 4, 6: Cli.BenchReportResumeAndErrors),
+# robust (1b and 3: baseline settings, cell keys of a changed plugin, --in-process, kill -9 and
+# resume: Cli.BenchBaselinesKillResume) or all (the default). ctest runs the two parts side by side.
+# The robust part says SKIPPED in the sanitizer suite (DS_TEST_SANITIZED=1): there its ~60 Ipopt
+# solves take 8x longer (ASan's allocator page-faults on MUMPS's work arrays: 8 two_car solves,
+# 1.7 s -> 16.4 s, 6.7 s of it system time), and it tests processes and cell keys; the bench code
+# runs under the sanitizers in the report part, Cli.BenchQuickSweep, Cli.BenchMpi and the
+# experiment library's unit tests.
 set -uo pipefail
 build=$1 py=$2
 work=$(mktemp -d /tmp/ds_bench_XXXXXX)
@@ -10,6 +17,15 @@ trap 'rm -rf "$work"' EXIT
 ds=$build/dsrun
 small=(bench --sweep quick --tasks two_car --generators uniform,dm --no-progress)
 
+part=${3:-all}  # report (1, 2, 4, 6), robust (1b, 3) or all
+want() { [ "$part" = all ] || [ "$part" = "$1" ]; }
+case $part in report | robust | all) ;; *) echo "bench_test.sh: PART '$part': expected report, robust or all" >&2; exit 2 ;; esac
+if [ "$part" = robust ] && [ "${DS_TEST_SANITIZED:-0}" = 1 ]; then
+  echo "SKIPPED in the sanitizer suite: baselines, cell keys, --in-process, kill -9 (see the script's header)"
+  exit 77
+fi
+
+if want report; then
 # 1. The report: three tables, the paper side by side, figures, CSV and JSON.
 "$ds" "${small[@]}" --samples 4 --jobs 2 --seeds 2 --out "$work/b" 2> "$work/b.log" || { cat "$work/b.log"; bad "bench failed"; }
 grep -q "6 cells run, 0 resumed" "$work/b.log" && ok "6 cells (uniform, dm, oracle x 2 seeds)" ||
@@ -51,6 +67,58 @@ assert float(orc["raw_feasible_permille"]) > 900, orc  # the oracle starts at ve
 assert len(rep["figures"]) == 4
 PY
 
+# 2. Resume: a rerun runs nothing; a lost cell is the only one run again.
+"$ds" "${small[@]}" --samples 4 --jobs 2 --seeds 2 --out "$work/b" 2> "$work/r.log"
+grep -q "0 cells run, 6 resumed" "$work/r.log" && ok "rerun resumes every cell" || { bad "resume"; cat "$work/r.log"; }
+rm "$work/b/cells/two_car/ipopt/dm/seed-2/summary.json"
+"$ds" "${small[@]}" --samples 4 --jobs 2 --seeds 2 --out "$work/b" 2> "$work/r.log"
+grep -q "1 cells run, 5 resumed" "$work/r.log" && ok "only the lost cell reruns" || { bad "partial resume"; cat "$work/r.log"; }
+# A changed axis reruns only the cells it changes (the seeds 1, 2 cells of --seeds 3 are kept).
+"$ds" "${small[@]}" --samples 4 --jobs 2 --seeds 3 --out "$work/b" 2> "$work/r.log"
+grep -q "5 cells run, 4 resumed" "$work/r.log" && ok "--seeds 3 adds the seed-3 cells and redoes the oracle" ||
+  { bad "changed sweep"; cat "$work/r.log"; }
+
+# 4. The same sweep as JSON is the same sweep (every cell resumes).
+cat > "$work/s.json" <<'J'
+{"tasks": ["two_car"], "generators": ["uniform", "dm"], "solvers": ["protocol"],
+ "samples": 4, "seeds": 3, "oracle": true,
+ "per_task": {"quadrotor": {"samples": 4}, "cr3bp": {"samples": 2, "time_limit": 20}},
+ "solver_options": {"ipopt": {"hessian_approximation": "exact"}}}
+J
+"$ds" bench --sweep "$work/s.json" --jobs 2 --no-progress --out "$work/b" 2> "$work/j.log"
+grep -q "0 cells run, 9 resumed" "$work/j.log" && ok "JSON sweep = TOML sweep" || { bad "JSON sweep"; cat "$work/j.log"; }
+
+# 5. MPI: tests/cli/bench_mpi_test.sh (its own test, SKIPPED where mpirun is missing).
+
+# 6. Bad input: one clear message naming the input, exit 2 (3 for plugins), no crash.
+expect 2 "no such shipped sweep" -- "$ds" bench --sweep nosuch --out "$work/x"
+expect 2 "expected a .toml or .json" -- "$ds" bench --sweep "$work/s.txt" --out "$work/x"
+echo 'tasks = ["two_car"]' > "$work/bad.toml"; echo 'sampels = 3' >> "$work/bad.toml"
+expect 2 "'sampels' is not a sweep key" -- "$ds" bench --sweep "$work/bad.toml" --out "$work/x"
+printf 'tasks = ["two_car"\nsamples = 3\n' > "$work/syntax.toml"
+expect 2 "syntax.toml: not valid TOML at line" -- "$ds" bench --sweep "$work/syntax.toml" --out "$work/x"
+echo '{"samples": -3}' > "$work/neg.json"
+expect 2 "'samples' is -3, expected 1" -- "$ds" bench --sweep "$work/neg.json" --out "$work/x"
+echo '{"tasks": "two_car"}' > "$work/type.json"
+expect 2 "'tasks' must be a non-empty list" -- "$ds" bench --sweep "$work/type.json" --out "$work/x"
+echo '{"tasks": ["two_car"' > "$work/trunc.json"
+expect 2 "trunc.json: not valid JSON" -- "$ds" bench --sweep "$work/trunc.json" --out "$work/x"
+echo '{"solver_options": {"ipopt": {"no_such_option": 1}}}' > "$work/opt.json"
+expect 2 "solver_options.ipopt.no_such_option" -- "$ds" bench --sweep "$work/opt.json" --tasks two_car --out "$work/x"
+expect 2 "'oracle' is not a generator" -- "$ds" bench --generators uniform,oracle --out "$work/x"
+expect 2 "--seeds 0: expected 1 .. 1000" -- "$ds" bench --seeds 0 --out "$work/x"
+expect 2 "--samples 0: expected at least 1" -- "$ds" bench --samples 0 --out "$work/x"
+expect 2 "'dm' is named twice" -- "$ds" bench --generators dm,dm --out "$work/x"
+expect 3 "nosuchtask" -- "$ds" bench --tasks nosuchtask --out "$work/x"
+expect 2 "no plugin of the sweep has an option 'bogus'" -- "$ds" bench --tasks two_car --solver-opt bogus=1 --out "$work/x"
+echo "not json" > "$work/b/cells/two_car/ipopt/uniform/seed-1/records.jsonl"
+expect 2 "records.jsonl line 1 is not valid JSON" -- "$ds" "${small[@]}" --samples 4 --jobs 2 --seeds 3 --out "$work/b"
+fi
+
+if want robust; then
+# The workers' solves that --in-process must reproduce (section 1b), in a directory of its own.
+"$ds" "${small[@]}" --samples 4 --jobs 2 --seeds 2 --no-oracle --out "$work/w" 2> "$work/w.log" ||
+  { cat "$work/w.log"; bad "bench (workers) failed"; }
 # 1b. Baseline solver settings, the two speedups, the oracle as a bound, --in-process.
 cat > "$work/base.json" <<'J'
 {"tasks": ["two_car"], "generators": ["uniform", "dm"], "samples": 4, "seeds": 2,
@@ -100,7 +168,7 @@ grep -q "6 cells run, 0 resumed" "$work/bp.log" && ok "changed task binary: ever
 "$ds" "${small[@]}" --samples 4 --seeds 2 --no-oracle --in-process --out "$work/ip" 2> "$work/ip.log" ||
   { cat "$work/ip.log"; bad "bench --in-process"; }
 grep -q "in process (no worker processes)" "$work/ip.log" && ok "bench --in-process says so" || bad "in-process banner"
-"$py" - "$work/b" "$work/ip" <<'PY' && ok "--in-process gives the same solves" || bad "--in-process differs"
+"$py" - "$work/w" "$work/ip" <<'PY' && ok "--in-process gives the same solves" || bad "--in-process differs"
 import glob, json, sys
 def cells(d):
     return {f[len(d):]: sorted((r["index"], r["status"], r["x"]) for r in map(json.loads, open(f)))
@@ -109,17 +177,6 @@ a, b = cells(sys.argv[1]), cells(sys.argv[2])
 assert a.keys() == b.keys() and len(a) == 4, (a.keys(), b.keys())
 assert all(a[k] == b[k] for k in a)
 PY
-
-# 2. Resume: a rerun runs nothing; a lost cell is the only one run again.
-"$ds" "${small[@]}" --samples 4 --jobs 2 --seeds 2 --out "$work/b" 2> "$work/r.log"
-grep -q "0 cells run, 6 resumed" "$work/r.log" && ok "rerun resumes every cell" || { bad "resume"; cat "$work/r.log"; }
-rm "$work/b/cells/two_car/ipopt/dm/seed-2/summary.json"
-"$ds" "${small[@]}" --samples 4 --jobs 2 --seeds 2 --out "$work/b" 2> "$work/r.log"
-grep -q "1 cells run, 5 resumed" "$work/r.log" && ok "only the lost cell reruns" || { bad "partial resume"; cat "$work/r.log"; }
-# A changed axis reruns only the cells it changes (the seeds 1, 2 cells of --seeds 3 are kept).
-"$ds" "${small[@]}" --samples 4 --jobs 2 --seeds 3 --out "$work/b" 2> "$work/r.log"
-grep -q "5 cells run, 4 resumed" "$work/r.log" && ok "--seeds 3 adds the seed-3 cells and redoes the oracle" ||
-  { bad "changed sweep"; cat "$work/r.log"; }
 
 # 3. kill -9 at random moments (many times), resume each time: after every kill each file is
 # readable (summary.json parses and carries its key, records.jsonl lines parse), the count of
@@ -180,39 +237,5 @@ PY
 grep -q "0 cells run, 6 resumed" "$work/k2.log" && ok "the resumed sweep is complete: nothing redone" ||
   { bad "rerun after kills"; cat "$work/k2.log"; }
 
-# 4. The same sweep as JSON is the same sweep (every cell resumes).
-cat > "$work/s.json" <<'J'
-{"tasks": ["two_car"], "generators": ["uniform", "dm"], "solvers": ["protocol"],
- "samples": 4, "seeds": 3, "oracle": true,
- "per_task": {"quadrotor": {"samples": 4}, "cr3bp": {"samples": 2, "time_limit": 20}},
- "solver_options": {"ipopt": {"hessian_approximation": "exact"}}}
-J
-"$ds" bench --sweep "$work/s.json" --jobs 2 --no-progress --out "$work/b" 2> "$work/j.log"
-grep -q "0 cells run, 9 resumed" "$work/j.log" && ok "JSON sweep = TOML sweep" || { bad "JSON sweep"; cat "$work/j.log"; }
-
-# 5. MPI: tests/cli/bench_mpi_test.sh (its own test, SKIPPED where mpirun is missing).
-
-# 6. Bad input: one clear message naming the input, exit 2 (3 for plugins), no crash.
-expect 2 "no such shipped sweep" -- "$ds" bench --sweep nosuch --out "$work/x"
-expect 2 "expected a .toml or .json" -- "$ds" bench --sweep "$work/s.txt" --out "$work/x"
-echo 'tasks = ["two_car"]' > "$work/bad.toml"; echo 'sampels = 3' >> "$work/bad.toml"
-expect 2 "'sampels' is not a sweep key" -- "$ds" bench --sweep "$work/bad.toml" --out "$work/x"
-printf 'tasks = ["two_car"\nsamples = 3\n' > "$work/syntax.toml"
-expect 2 "syntax.toml: not valid TOML at line" -- "$ds" bench --sweep "$work/syntax.toml" --out "$work/x"
-echo '{"samples": -3}' > "$work/neg.json"
-expect 2 "'samples' is -3, expected 1" -- "$ds" bench --sweep "$work/neg.json" --out "$work/x"
-echo '{"tasks": "two_car"}' > "$work/type.json"
-expect 2 "'tasks' must be a non-empty list" -- "$ds" bench --sweep "$work/type.json" --out "$work/x"
-echo '{"tasks": ["two_car"' > "$work/trunc.json"
-expect 2 "trunc.json: not valid JSON" -- "$ds" bench --sweep "$work/trunc.json" --out "$work/x"
-echo '{"solver_options": {"ipopt": {"no_such_option": 1}}}' > "$work/opt.json"
-expect 2 "solver_options.ipopt.no_such_option" -- "$ds" bench --sweep "$work/opt.json" --tasks two_car --out "$work/x"
-expect 2 "'oracle' is not a generator" -- "$ds" bench --generators uniform,oracle --out "$work/x"
-expect 2 "--seeds 0: expected 1 .. 1000" -- "$ds" bench --seeds 0 --out "$work/x"
-expect 2 "--samples 0: expected at least 1" -- "$ds" bench --samples 0 --out "$work/x"
-expect 2 "'dm' is named twice" -- "$ds" bench --generators dm,dm --out "$work/x"
-expect 3 "nosuchtask" -- "$ds" bench --tasks nosuchtask --out "$work/x"
-expect 2 "no plugin of the sweep has an option 'bogus'" -- "$ds" bench --tasks two_car --solver-opt bogus=1 --out "$work/x"
-echo "not json" > "$work/b/cells/two_car/ipopt/uniform/seed-1/records.jsonl"
-expect 2 "records.jsonl line 1 is not valid JSON" -- "$ds" "${small[@]}" --samples 4 --jobs 2 --seeds 3 --out "$work/b"
+fi
 exit $fail

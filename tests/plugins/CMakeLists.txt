@@ -6,7 +6,13 @@ function(ds_test_plugin target out)
   set_target_properties(${target} PROPERTIES PREFIX "lib" OUTPUT_NAME ${out} SUFFIX ".so"
     LIBRARY_OUTPUT_DIRECTORY ${TP_DIR} CXX_VISIBILITY_PRESET hidden)
 endfunction()
-ds_test_plugin(test_toy_task toy toy_task.cpp)
+# toy_task.cpp is compiled once (an object library) and linked into "toy" and every faulty
+# plugin with its own toy_variant.cpp (the name and fault): 5 compiles fewer in every build.
+add_library(test_toy_task_obj OBJECT toy_task.cpp)
+target_link_libraries(test_toy_task_obj PRIVATE ds_core ds_warnings)
+set_target_properties(test_toy_task_obj PROPERTIES POSITION_INDEPENDENT_CODE ON
+  CXX_VISIBILITY_PRESET hidden)
+ds_test_plugin(test_toy_task toy toy_variant.cpp $<TARGET_OBJECTS:test_toy_task_obj>)
 ds_test_plugin(test_toy_solver solver_toy toy_solver.cpp)
 ds_test_plugin(test_toy_generator generator_toy_near toy_generator.cpp)
 ds_test_plugin(test_bad_abi bad_abi bad_abi.cpp)
@@ -16,7 +22,8 @@ ds_test_plugin(test_throwing_ctor throwing_ctor throwing_ctor.cpp)
 # conditions y0 >= 1, and a solver that returns garbage there.
 set(DS_FAULTY_TASKS "")
 foreach(fault throw nan inf segv hang)
-  ds_test_plugin(test_faulty_${fault} faulty_${fault} toy_task.cpp)
+  ds_test_plugin(test_faulty_${fault} faulty_${fault} toy_variant.cpp
+                 $<TARGET_OBJECTS:test_toy_task_obj>)
   target_compile_definitions(test_faulty_${fault} PRIVATE TOY_NAME="faulty_${fault}"
                              TOY_FAULT="${fault}" TOY_FAULT_ON="condition")
   list(APPEND DS_FAULTY_TASKS test_faulty_${fault})
@@ -27,10 +34,10 @@ ds_test_plugin(test_solver_garbage solver_garbage toy_solver.cpp)
 # would be), one with another Eigen configuration (its maximum alignment).
 file(WRITE ${CMAKE_CURRENT_BINARY_DIR}/other_headers/diffusolve/abi_hash.hpp
      "#pragma once\n#define DS_PUBLIC_HEADERS_SHA256 \"0000000000000000000000000000000000000000000000000000000000000000\"\n")
-ds_test_plugin(test_other_headers other_headers toy_task.cpp)
+ds_test_plugin(test_other_headers other_headers toy_task.cpp toy_variant.cpp)
 target_include_directories(test_other_headers BEFORE PRIVATE
                            ${CMAKE_CURRENT_BINARY_DIR}/other_headers)
-ds_test_plugin(test_other_eigen other_eigen toy_task.cpp)
+ds_test_plugin(test_other_eigen other_eigen toy_task.cpp toy_variant.cpp)
 target_compile_definitions(test_other_eigen PRIVATE EIGEN_MAX_ALIGN_BYTES=64)
 target_compile_definitions(test_solver_garbage PRIVATE TOY_SOLVER_GARBAGE)
 file(WRITE ${TP_DIR}/libnot_a_library.so "this is a text file, not an ELF shared object\n")

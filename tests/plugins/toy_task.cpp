@@ -3,10 +3,11 @@
 // ("throw"), returns NaN ("nan") or Inf ("inf"), segfaults ("segv") or hangs ("hang") when x0 >= 1
 // (`fault_on` x) or, for every evaluation of a condition, when y0 >= 1 (`fault_on` condition).
 //
-// The same source builds the faulty plugins of the reliability tests
+// The same object builds the faulty plugins of the reliability tests
 // (tests/plugins/CMakeLists.txt): libfaulty_throw.so, libfaulty_nan.so, ... are tasks
 // "faulty_throw", ... with that fault on by default on the conditions y0 >= 1, and otherwise
-// exactly "toy": on the conditions y0 < 1 their results must equal toy's, solve by solve.
+// exactly "toy": on the conditions y0 < 1 their results must equal toy's, solve by solve. Each
+// plugin links this file's object (compiled once) with its own toy_variant.cpp, which names it.
 #include <csignal>
 #include <limits>
 #include <stdexcept>
@@ -15,17 +16,18 @@
 #include "diffusolve/autodiff_task.hpp"
 #include "diffusolve/plugin.hpp"
 
-namespace {
+namespace toy {
+// This plugin's name and default fault (toy_variant.cpp).
+extern const char* const kName;
+extern const char* const kFault;
+extern const char* const kFaultOn;
+}  // namespace toy
 
-#ifndef TOY_NAME
-#define TOY_NAME "toy"
-#define TOY_FAULT "none"
-#define TOY_FAULT_ON "x"
-#endif
+namespace {
 
 ds::TaskSpec toy_spec() {
   ds::TaskSpec s;
-  s.name = TOY_NAME;
+  s.name = toy::kName;
   s.description = "2-D quadratic with one linear inequality (tests)";
   s.num_variables = 2;
   s.num_conditions = 1;
@@ -43,12 +45,12 @@ class Toy final : public ds::AutoDiffTask<Toy> {
   Toy() : AutoDiffTask(toy_spec()) {
     options_ = ds::OptionSet({{"fault",
                                ds::OptionType::kString,
-                               TOY_FAULT,
+                               toy::kFault,
                                "misbehave (see fault_on)",
                                {"none", "throw", "nan", "inf", "segv", "hang"}},
                               {"fault_on",
                                ds::OptionType::kString,
-                               TOY_FAULT_ON,
+                               toy::kFaultOn,
                                "x: when x0 >= 1; condition: on the conditions y0 >= 1",
                                {"x", "condition"}}});
   }
@@ -70,7 +72,7 @@ class Toy final : public ds::AutoDiffTask<Toy> {
     if (!on) return 0.0;
     const std::string f = options_.get_string("fault");
     if (f == "throw")
-      throw std::runtime_error(std::string(TOY_NAME) + ": evaluation failed on purpose");
+      throw std::runtime_error(std::string(toy::kName) + ": evaluation failed on purpose");
     if (f == "nan") return std::numeric_limits<double>::quiet_NaN();
     if (f == "inf") return std::numeric_limits<double>::infinity();
     if (f == "segv") std::raise(SIGSEGV);
@@ -82,4 +84,4 @@ class Toy final : public ds::AutoDiffTask<Toy> {
 
 }  // namespace
 
-DS_TASK_PLUGIN(Toy, TOY_NAME, "2-D quadratic test task")
+DS_TASK_PLUGIN(Toy, toy::kName, "2-D quadratic test task")

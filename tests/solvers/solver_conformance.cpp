@@ -317,20 +317,22 @@ TEST_P(SolverConformance, TimeLimit) {
 // is not cut off while its CPU time is within the limit.
 TEST_P(SolverConformance, TimeLimitCountsCpuTimeNotWaiting) {
   Hs71 task;
-  task.sleep = std::chrono::milliseconds(20);
+  // A limit of 0.3 s: the solve's own CPU time stays well below it even in the sanitizer build
+  // (0.1 s was too tight for Ipopt there); five 60 ms evaluations spend it.
+  task.sleep = std::chrono::milliseconds(60);
   ds::SolveContext ctx;
-  ctx.time_limit_s = 0.1;
+  ctx.time_limit_s = 0.3;
   const auto t0 = std::chrono::steady_clock::now();
   const ds::SolveResult r = run(task, (Vec(4) << 1, 5, 5, 1).finished(), ctx);
   const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-  EXPECT_GT(wall, 0.2) << "the task should have slept longer than the limit";
+  EXPECT_GT(wall, 2 * ctx.time_limit_s) << "the task should have slept longer than the limit";
   EXPECT_EQ(r.status, SolveStatus::kConverged) << r.solver_message;
   // The same evaluations computing instead of waiting run into the limit. Not checked for ipopt:
   // Ipopt 3.11.9 let this solve finish (9 iterations, 0.46 s of CPU against max_cpu_time 0.1;
   // measured here, cause not found); a limit that is already spent does stop it (TimeLimit).
   if (std::string(GetParam()).find("ipopt") != std::string::npos) return;
   task.sleep = std::chrono::milliseconds(0);
-  task.spin = std::chrono::milliseconds(20);
+  task.spin = std::chrono::milliseconds(60);
   const ds::SolveResult busy = run(task, (Vec(4) << 1, 5, 5, 1).finished(), ctx);
   EXPECT_EQ(busy.status, SolveStatus::kTimeLimit) << busy.solver_message;
 }
