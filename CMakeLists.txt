@@ -12,6 +12,8 @@ endif()
 
 option(DS_WERROR "Treat warnings as errors" OFF)
 option(DS_BUILD_TESTS "Build the test suite" ON)
+# The benchmark programs (bench/); no test uses them, so the sanitizer build leaves them out.
+option(DS_BUILD_BENCH "Build the benchmark programs in bench/" ON)
 # Sanitizers for the whole tree, plugins included (scripts/sanitize.sh): e.g. "address,undefined".
 set(DS_SANITIZE "" CACHE STRING "Comma-separated -fsanitize= list for every target (empty = none)")
 # UBSan's alignment and null checks are left out: they make GCC take 10+ minutes per Jet-heavy
@@ -101,7 +103,9 @@ endif()
 add_subdirectory(cr3bp)
 add_subdirectory(plugins)
 add_subdirectory(apps/dsrun)
-add_subdirectory(bench)
+if(DS_BUILD_BENCH)
+  add_subdirectory(bench)
+endif()
 add_subdirectory(examples/cartpole_collocation)
 
 if(DS_BUILD_TESTS)

@@ -12,10 +12,11 @@ BUILD_DIR=${BUILD_DIR:-build-asan}
 # -O1 for the instrumented code (instrumented Jet-heavy sources take many minutes per file at
 # -O3); the uninstrumented task numerics (ds_uninstrumented_here) are compiled at -O3, so solves
 # in the sanitizer suite run at the normal build's speed.
-# (CMakeLists.txt, DS_SANITIZE_EXCLUDE, says which UBSan checks are left out and why).
+# (CMakeLists.txt, DS_SANITIZE_EXCLUDE, says which UBSan checks are left out and why). The
+# benchmark programs are not built here (DS_BUILD_BENCH=OFF): no test runs them.
 cmake -S . -B "$BUILD_DIR" -G Ninja -DCMAKE_BUILD_TYPE=Release -DCMAKE_CXX_FLAGS_RELEASE="-O1 -DNDEBUG" \
   -DCMAKE_C_FLAGS_RELEASE="-O1 -DNDEBUG" -DDS_SANITIZE=address,undefined \
-  -DDS_WERROR="${DS_WERROR:-OFF}" -DDS_WITH_TORCH="${DS_SANITIZE_TORCH:-ON}"
+  -DDS_WERROR="${DS_WERROR:-OFF}" -DDS_WITH_TORCH="${DS_SANITIZE_TORCH:-ON}" -DDS_BUILD_BENCH=OFF
 cmake --build "$BUILD_DIR" -j "${JOBS:-$(nproc)}"
 # Leak checking is off: plugins stay mapped for the life of the process on purpose (RTLD_NODELETE)
 # and Ipopt, OpenMPI and LibTorch keep process-lifetime allocations; everything else is on.
