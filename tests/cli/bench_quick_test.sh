@@ -6,7 +6,14 @@ build=$1 py=$2
 work=$(mktemp -d /tmp/ds_benchq_XXXXXX)
 trap 'rm -rf "$work"' EXIT
 start=$(date +%s)
-"$build/dsrun" bench --sweep quick --no-progress --out "$work/q" 2> "$work/q.log" ||
+# The sanitizer suite runs one seed of the two (the same code; its Ipopt solves are 8x slower
+# under ASan, see bench_test.sh).
+seeds=()
+if [ "${DS_TEST_SANITIZED:-0}" = 1 ]; then
+  seeds=(--seeds 1)
+  echo "sanitizer suite: the quick sweep with --seeds 1"
+fi
+"$build/dsrun" bench --sweep quick "${seeds[@]}" --no-progress --out "$work/q" 2> "$work/q.log" ||
   { cat "$work/q.log"; echo "FAIL: quick sweep"; exit 1; }
 tail -2 "$work/q.log"
 echo "quick sweep: $(( $(date +%s) - start )) s"
