@@ -67,13 +67,14 @@ endif()
 set_tests_properties(${ds_cli_tests} PROPERTIES ENVIRONMENT
                      "DS_TEST_SLOWDOWN=${DS_TIMEOUT_FACTOR};DS_TEST_SANITIZED=${DS_TEST_SANITIZED}")
 # ctest -j2 starts the longest tests first (CI has no timing file from an earlier run): without
-# this they came last, in the order above, and left one slot idle at the end. Seconds measured in
-# the sanitizer suite (ctest keeps the order by COST, not the value).
-set(ds_cli_costs Cli.BenchReportResumeAndErrors 400 Cli.BenchBaselinesKillResume 650
-    Cli.BenchQuickSweep 460 Cli.TrainResumeModelsAndErrors 265 Cli.BenchMpiTwoRanksEqualsOneProcess 136
-    Cli.CollectMpiTwoRanksEqualsOneProcess 130 Cli.CollectResumeShardsDataAndErrors 110
-    Cli.InstalledPackageOutOfTreePlugin 109 Cli.FaultyPluginsRecordedOrRefused 81
-    Cli.BadInputRefusedClearly 81 Cli.RunListInfoAndErrors 24)
+# this they came last, in the order above, and left one slot idle at the end. The costs are the
+# seconds each took in the sanitizer suite here (Cli.BenchBaselinesKillResume, SKIPPED there: the
+# normal suite's, where it is the longest); only their order matters.
+set(ds_cli_costs Cli.BenchBaselinesKillResume 400 Cli.TrainResumeModelsAndErrors 234
+    Cli.BenchReportResumeAndErrors 168 Cli.CollectMpiTwoRanksEqualsOneProcess 164
+    Cli.BenchQuickSweep 150 Cli.BenchMpiTwoRanksEqualsOneProcess 146
+    Cli.InstalledPackageOutOfTreePlugin 109 Cli.CollectResumeShardsDataAndErrors 97
+    Cli.FaultyPluginsRecordedOrRefused 81 Cli.BadInputRefusedClearly 81 Cli.RunListInfoAndErrors 24)
 while(ds_cli_costs)
   list(POP_FRONT ds_cli_costs ds_name ds_cost)
   set_tests_properties(${ds_name} PROPERTIES COST ${ds_cost})
