@@ -13,7 +13,7 @@
 # lives in $COLLECT_DIR (journal and checkpoints) and resumes where it stopped when the script
 # runs again on the same machine; on a new machine it starts over.
 #
-#   Usage: scripts/collect-at-scale.sh [TASK...]          collect (default: cr3bp two_car:b1 quadrotor)
+#   Usage: scripts/collect-at-scale.sh [TASK...]          collect (default: cr3bp:b1 two_car:b1 quadrotor:b1)
 #          scripts/collect-at-scale.sh --status [TASK...] shards done, optima so far
 #          scripts/collect-at-scale.sh --assemble TASK    data/TASK/train.h5 from the shards done
 #          scripts/collect-at-scale.sh --proposer TASK:bR trains the dm of bootstrapped family R
@@ -224,9 +224,10 @@ main() {
     *)
       tasks=("$@")
       # cr3bp first: its shards are the cheapest (~0.25 core-hour) and its set the smallest.
-      # two_car from its bootstrapped family (1.3-1.7x the verified optima per core-hour of
-      # uniform at no mode loss beyond chance: bench/results/two_car/bootstrap.md).
-      [ ${#tasks[@]} -gt 0 ] || tasks=(cr3bp two_car:b1 quadrotor)
+      # Every task from its bootstrapped family: 1.3-1.7x (two_car), 1.3-1.5x (cr3bp) and 1.6x
+      # (quadrotor) the verified optima per solver core-hour of uniform, best J and distinct
+      # optima per condition no worse beyond chance (bench/results/<task>/bootstrap.md).
+      [ ${#tasks[@]} -gt 0 ] || tasks=(cr3bp:b1 two_car:b1 quadrotor:b1)
       for t in "${tasks[@]}"; do shards_of "$t" > /dev/null; done
       # The tasks take turns, a shard each, so that all of them grow.
       max=0
