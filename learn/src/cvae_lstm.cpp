@@ -125,6 +125,7 @@ CvaeLstmGenerator::CvaeLstmGenerator() : impl_(std::make_unique<Impl>()) {
       hint_option("near_optimal"),
       {"beta", OptionType::kDouble, "0.01", "training: weight of the KL term", {}, 0.0, 100.0},
       {"hidden", OptionType::kInt, "128", "training: width of the MLPs and the LSTM", {}, 8, 4096},
+      x_range_option(),
   });
 }
 
@@ -203,7 +204,8 @@ void CvaeLstmGenerator::train(const Task& task, const TrainRequest& req,
   if (req.out.empty()) throw InvalidInput("dsrun train needs --out MODEL");
   Layout l = layout_of(task);
   l.hidden = static_cast<int>(options_.get_int("hidden"));
-  TrainingData data = load_training_data(req.data, task, req.validation, req.seed);
+  TrainingData data =
+      load_training_data(req.data, task, req.validation, req.seed, options_.get_string("x_range"));
   const int epochs = req.epochs > 0 ? req.epochs : 200;
   const int batch = req.batch > 0 ? req.batch : 256;
   const double lr = req.lr > 0 ? req.lr : 1e-3;
@@ -222,6 +224,7 @@ void CvaeLstmGenerator::train(const Task& task, const TrainRequest& req,
                                 {"components", l.components},
                                 {"seed", req.seed},
                                 {"validation", req.validation},
+                                {"x_range", options_.get_string("x_range")},
                                 {"dataset_sha256", data.sha256}};
   const std::string hyper_text = hyper.dump();
 

@@ -170,6 +170,7 @@ DiffusionGenerator::DiffusionGenerator(bool constrained)
        0.0,
        0.999999},
   };
+  specs.push_back(x_range_option());
   specs.push_back({"init", OptionType::kString, "",
                    "training: start from the weights of this dm or cdm model file (same task and "
                    "architecture), e.g. a cdm fine-tuned from a dm"});
@@ -353,7 +354,8 @@ class DiffusionTrainer {
         gen_(constrained ? "cdm" : "dm"),
         task_(task),
         req_(req),
-        data_(load_training_data(req.data, task, req.validation, req.seed)),
+        data_(
+            load_training_data(req.data, task, req.validation, req.seed, o.get_string("x_range"))),
         device_(torch::kCPU) {
     arch_.n = task.num_variables();
     arch_.k = task.num_conditions();
@@ -457,6 +459,7 @@ class DiffusionTrainer {
         throw InvalidInput("--generator-opt init=" + init_ + ": " + a + " = " + m.attr(a) +
                            ", this training uses " + std::to_string(value));
     load_module(*net_, m, "net.", init_);
+    data_.renormalise(Normaliser::from_model(m, init_));  // the weights' unit box
   }
 
   std::string hyper_text() const {
@@ -472,6 +475,7 @@ class DiffusionTrainer {
                             {"ema", ema_decay_},
                             {"seed", req_.seed},
                             {"validation", req_.validation},
+                            {"x_range", o_.get_string("x_range")},
                             {"dataset_sha256", data_.sha256}};
     if (constrained_) {
       hyper["violation_task_options"] = o_.get_string("violation_task_options");

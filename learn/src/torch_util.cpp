@@ -77,6 +77,24 @@ Normaliser Normaliser::from_task(const Task& task) {
           to_tensor(s.condition_upper)};
 }
 
+Normaliser Normaliser::from_data(const Task& task, const torch::Tensor& x, double pad) {
+  Normaliser n = from_task(task);
+  const torch::Tensor xd = x.to(torch::kFloat64);
+  const torch::Tensor lo = std::get<0>(xd.min(0)), hi = std::get<0>(xd.max(0));
+  const torch::Tensor blo = n.x_lo.to(torch::kFloat64), bhi = n.x_hi.to(torch::kFloat64);
+  const torch::Tensor brange = bhi - blo;
+  // Width: the data's range widened by pad on each side, at least 1e-3 of the bounds' range,
+  // at most all of it; the box slides to stay inside the bounds.
+  const torch::Tensor w =
+      torch::minimum(torch::maximum((hi - lo) * (1 + 2 * pad), brange * 1e-3), brange);
+  const torch::Tensor a = torch::minimum(torch::maximum((lo + hi - w) * 0.5, blo), bhi - w);
+  const torch::Tensor b = a + w;
+  const torch::Tensor keep = brange > 0;  // a fixed variable stays as the task has it
+  n.x_lo = torch::where(keep, a, blo).to(torch::kFloat32);
+  n.x_hi = torch::where(keep, b, bhi).to(torch::kFloat32);
+  return n;
+}
+
 Normaliser Normaliser::from_model(const ModelFile& m, const std::string& path) {
   Normaliser n;
   const auto get = [&](const char* name) {
@@ -137,9 +155,30 @@ Mat Normaliser::to_box(const torch::Tensor& u, const Task& task) const {
   return m;
 }
 
+OptionSpec x_range_option() {
+  return {"x_range",
+          OptionType::kString,
+          "data",
+          "training: the box x is scaled to [-1, 1] over: data (where the training optima lie, "
+          "plus 5% each side, within the bounds) or bounds (the task's variable bounds)",
+          {"data", "bounds"}};
+}
+
+void TrainingData::renormalise(const Normaliser& to) {
+  const auto move = [&](const torch::Tensor& u) {
+    return to.x_to_unit(norm.x_from_unit(u.to(torch::kFloat64))).clamp(-1, 1).to(torch::kFloat32);
+  };
+  train_x = move(train_x);
+  val_x = move(val_x);
+  norm.x_lo = to.x_lo;
+  norm.x_hi = to.x_hi;
+}
+
 TrainingData load_training_data(const std::string& path, const Task& task, double validation,
-                                std::uint64_t seed) {
+                                std::uint64_t seed, const std::string& x_range) {
   if (path.empty()) throw InvalidInput("--data: a dataset file is required");
+  if (x_range != "data" && x_range != "bounds")
+    throw InvalidInput("x_range '" + x_range + "': expected data or bounds");
   if (!(validation >= 0 && validation < 1))
     throw InvalidInput("--validation: expected a fraction in [0, 1)");
   const Dataset d = read_dataset(path, task.name());
@@ -148,7 +187,6 @@ TrainingData load_training_data(const std::string& path, const Task& task, doubl
   TrainingData t;
   t.info = d.info;
   t.sha256 = sha256_file(path);
-  t.norm = Normaliser::from_task(task);
   const int n = task.num_variables(), k = std::max(task.num_conditions(), 1);
   std::vector<float> xs, ys;
   std::int64_t rows = 0;
@@ -165,7 +203,9 @@ TrainingData load_training_data(const std::string& path, const Task& task, doubl
   if (rows < 2)
     throw InvalidInput("--data " + path + ": " + std::to_string(rows) +
                        " verified solutions; training needs at least 2");
-  torch::Tensor x = t.norm.x_to_unit(torch::from_blob(xs.data(), {rows, n}).clone()).clamp(-1, 1);
+  torch::Tensor x = torch::from_blob(xs.data(), {rows, n}).clone();
+  t.norm = x_range == "data" ? Normaliser::from_data(task, x) : Normaliser::from_task(task);
+  x = t.norm.x_to_unit(x).clamp(-1, 1);
   torch::Tensor y = torch::from_blob(ys.data(), {rows, k}).clone();
   if (task.num_conditions() > 0) y = t.norm.y_to_unit(y);
   at::Generator g = make_generator(derive_seed(seed, 0x5911ull));

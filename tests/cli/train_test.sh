@@ -132,6 +132,37 @@ assert abs(ft - dm) < abs(fs - dm), (ft, fs, dm)
 a = h5py.File(sys.argv[4], "r").attrs
 assert "init_sha256" in json.loads(a["hyperparameters"]), a["hyperparameters"]
 PY
+# x_range: by default x is scaled over the box of the training optima (their range widened by 5%
+# each side, at least 1e-3 of the bounds, inside the bounds); x_range=bounds over the task's
+# box; a cdm started from another model's weights keeps that model's box.
+"$dsrun" train --task "$task" --generator dm --data "$work/t.h5" --out "$work/xb.h5" --epochs 1 \
+  --threads 1 --no-progress --generator-opt x_range=bounds 2> /dev/null || bad "dm x_range=bounds"
+"$dsrun" train --task "$task" --generator cdm --data "$work/t.h5" --out "$work/xi.h5" --epochs 1 \
+  --threads 1 --no-progress --generator-opt "init=$work/xb.h5" 2> /dev/null || bad "cdm init=bounds dm"
+"$dsrun" train --task "$task" --generator cvae-lstm --data "$work/t.h5" --out "$work/xc.h5" \
+  --epochs 1 --threads 1 --no-progress 2> /dev/null || bad "cvae-lstm x_range"
+"$py" - "$work/t.h5" "$work/u.h5" "$work/xb.h5" "$work/xi.h5" "$work/xc.h5" <<'PY' && ok "x_range: the optima's box by default, the bounds on request, an init model's box kept" || bad "x_range"
+import json, sys, h5py, numpy as np
+d = h5py.File(sys.argv[1], "r")
+lo, hi = d["bounds/lower"][:], d["bounds/upper"][:]
+x = d["attempts/x"][:][d["attempts/verified"][:].astype(bool)]
+norm = lambda p: (h5py.File(p, "r")["params/norm.x_lo"][:], h5py.File(p, "r")["params/norm.x_hi"][:])
+a, b = norm(sys.argv[2])
+dlo, dhi = x.min(0), x.max(0)
+tol = 1e-5 * (hi - lo) + 1e-6
+assert np.all(a >= lo - tol) and np.all(b <= hi + tol), "outside the bounds"
+assert np.all(a <= dlo + tol) and np.all(b >= dhi - tol), "does not cover the data"
+want = np.minimum(np.maximum((dhi - dlo) * 1.1, 1e-3 * (hi - lo)), hi - lo)
+assert np.allclose(b - a, want, rtol=1e-4, atol=1e-5), np.abs(b - a - want).max()
+assert np.any(b - a < 0.5 * (hi - lo)), "no column narrower than the bounds: the test shows nothing"
+for p in sys.argv[3:5]:
+    a, b = norm(p)
+    assert np.allclose(a, lo, atol=1e-5) and np.allclose(b, hi, atol=1e-5), p
+assert json.loads(h5py.File(sys.argv[3], "r").attrs["hyperparameters"])["x_range"] == "bounds"
+a, b = norm(sys.argv[5])
+assert np.allclose(b - a, want, rtol=1e-4, atol=1e-5), "cvae-lstm"
+PY
+expect 2 "option 'x_range': invalid value 'box' .expected one of: data, bounds" -- "$dsrun" train --task "$task" --generator dm --data "$work/t.h5" --out "$work/x.h5" --epochs 1 --generator-opt x_range=box
 expect 2 "hidden = 256, this training uses 32" -- "$dsrun" train --task "$task" --generator cdm --data "$work/t.h5" --out "$work/x.h5" --epochs 1 --generator-opt "init=$work/u.h5" --generator-opt hidden=32
 expect 2 "violation_task_options: option nosuch" -- "$dsrun" train --task "$task" --generator cdm --data "$work/t.h5" --out "$work/x.h5" --epochs 1 --generator-opt 'violation_task_options={"nosuch":1}'
 

@@ -25,10 +25,18 @@ torch::Device pick_device(const std::string& name);
 /// A CPU generator seeded with `seed` (sampling and training are reproducible per seed).
 at::Generator make_generator(std::uint64_t seed);
 
-/// Maps x and y between the task's boxes and [-1, 1] (per column; a degenerate range maps to 0).
+/// Maps x and y between boxes and [-1, 1] (per column; a degenerate range maps to 0). y's box is
+/// the task's condition box; x's is the task's variable box (from_task) or the box the training
+/// optima occupy (from_data), which a model stores (store / from_model).
 struct Normaliser {
   torch::Tensor x_lo, x_hi, y_lo, y_hi;  // float32 (n), (max(k, 1))
   static Normaliser from_task(const Task& task);
+  /// The task's boxes, with x's replaced column by column by the range of `x` (rows, n), widened
+  /// by `pad` of that range on each side and by at least 1e-3 of the task's range in all, and
+  /// kept inside the task's bounds. Optima fill a small part of the bounds on some variables
+  /// (quadrotor's t_f: [4.3, 4.7] s of [1, 10]): over the task's box, the model's unit-scale
+  /// errors on them are large in physical units.
+  static Normaliser from_data(const Task& task, const torch::Tensor& x, double pad = 0.05);
   static Normaliser from_model(const ModelFile& m, const std::string& path);
   void store(ModelFile& m) const;
   torch::Tensor x_to_unit(const torch::Tensor& x) const;
@@ -48,11 +56,18 @@ struct TrainingData {
   Normaliser norm;
   torch::Tensor train_x, train_y, val_x, val_y;  // float32, unit box
   std::int64_t rows() const { return train_x.size(0) + val_x.size(0); }
+  /// Re-expresses the rows over another normaliser's x box (a model trained further from another
+  /// model's weights keeps that model's box).
+  void renormalise(const Normaliser& to);
 };
 /// Reads `path` (must belong to `task`: name and dimensions), keeps verified attempts with finite
-/// x, splits off `validation` of the rows (seeded). Throws InvalidInput naming the file.
+/// x, splits off `validation` of the rows (seeded). `x_range` is "data" (Normaliser::from_data:
+/// the box of these optima, the default) or "bounds" (the task's box). Throws InvalidInput naming
+/// the file or the value.
 TrainingData load_training_data(const std::string& path, const Task& task, double validation = 0.1,
-                                std::uint64_t seed = 1);
+                                std::uint64_t seed = 1, const std::string& x_range = "data");
+/// The training option x_range of the learned generators (values data, bounds).
+OptionSpec x_range_option();
 
 /// Sets every option in a JSON object text {"name": "value", ...} (a dataset's task_options).
 void apply_json_options(Configurable& c, const std::string& json_text, const std::string& what);
