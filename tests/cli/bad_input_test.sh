@@ -69,7 +69,8 @@ check 2 "model file $work/dir.h5: not a regular file" -- "$ds" --task "$tc" --ge
 [ ! -e "$work/never.h5" ] && ok "no output written by a refused command" || bad "a refused command wrote output"
 # An unsealed file is sealed on request, and is then read.
 cp "$work/d-unsealed.h5" "$work/resealed.h5"
-"$ds" data seal --float32 "$work/resealed.h5" | grep -c "dataset sealed (8664 attempts)" > /dev/null &&
+attempts=$("$ds" data info "$data" | sed -n 's/^ *\([0-9][0-9]*\) attempts over .*/\1/p')
+"$ds" data seal --float32 "$work/resealed.h5" | grep -c "dataset sealed ($attempts attempts)" > /dev/null &&
   "$ds" data info "$work/resealed.h5" -q && ok "dsrun data seal seals a trusted unsealed dataset" || bad "data seal"
 "$ds" data seal "$work/resealed.h5" | grep -c "already sealed" > /dev/null && ok "sealing twice is a no-op" || bad "seal twice"
 check 2 "dataset .*d-corrupt.h5 is corrupt" -- "$ds" data seal "$work/d-corrupt.h5"
