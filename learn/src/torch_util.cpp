@@ -87,11 +87,10 @@ Normaliser Normaliser::from_data(const Task& task, const torch::Tensor& x, doubl
   // at most all of it; the box slides to stay inside the bounds.
   const torch::Tensor w =
       torch::minimum(torch::maximum((hi - lo) * (1 + 2 * pad), brange * 1e-3), brange);
+  // (A fixed variable, lower = upper, gets w = 0 and so keeps the task's box.)
   const torch::Tensor a = torch::minimum(torch::maximum((lo + hi - w) * 0.5, blo), bhi - w);
-  const torch::Tensor b = a + w;
-  const torch::Tensor keep = brange > 0;  // a fixed variable stays as the task has it
-  n.x_lo = torch::where(keep, a, blo).to(torch::kFloat32);
-  n.x_hi = torch::where(keep, b, bhi).to(torch::kFloat32);
+  n.x_lo = a.to(torch::kFloat32);
+  n.x_hi = (a + w).to(torch::kFloat32);
   return n;
 }
 
