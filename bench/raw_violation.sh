@@ -4,7 +4,8 @@
 # feasible ratio, sampling time, and the spread of the samples' objective J (q5-q95) against
 # the training set's, for each model its training x_range (the box x was scaled over).
 #   TASK (quadrotor)  SAMPLERS ("ddim ddpm"; ddim:STEPS for other DDIM step counts)
-#   SAMPLES (600)  SEED (1)  BUILD_DIR (build)  PYTHON (/usr/bin/python3, with h5py)  OUT (a temporary directory: the runs' records)
+#   SAMPLES (600)  SEED (1)  BUILD_DIR (build)  PYTHON (/usr/bin/python3, with h5py)
+#   OUT (a temporary directory: the runs' records)
 #   MODELS: "LABEL=GENERATOR=MODEL ...", MODEL a path or REV:PATH (that file at git revision
 #   REV), default: the shipped dm at HEAD and at REV_BEFORE (if set), e.g.
 #   REV_BEFORE=fb65aba bench/raw_violation.sh   # the quadrotor dm before x_range=data
