@@ -78,14 +78,23 @@ add_custom_target(ds_git_revision BYPRODUCTS ${CMAKE_BINARY_DIR}/generated/ds_gi
           -DOUT=${CMAKE_BINARY_DIR}/generated/ds_git_revision.h -P ${CMAKE_CURRENT_SOURCE_DIR}/cmake/GitRevision.cmake)
 
 # The public headers' hash for the plugin ABI guard (cmake/AbiHash.cmake, diffusolve/plugin.hpp),
-# written at configure time. Every public header is a configure dependency, so an edit re-runs
-# CMake (and the hash) before anything compiles: no plugin can be built with a stale hash.
+# written at configure time, over every library's public headers (plugins may include any of
+# them: records, datasets, the learned generators'). Every public header is a configure
+# dependency, so an edit re-runs CMake (and the hash) before anything compiles: no plugin can be
+# built with a stale hash.
 set(DS_ABI_HASH_HEADER ${CMAKE_BINARY_DIR}/generated/include/diffusolve/abi_hash.hpp)
-file(GLOB_RECURSE DS_PUBLIC_HEADERS CONFIGURE_DEPENDS
-     ${CMAKE_CURRENT_SOURCE_DIR}/core/include/diffusolve/*.hpp)
+set(DS_PUBLIC_INCLUDE_DIRS "")
+set(DS_PUBLIC_HEADERS "")
+foreach(lib core dataset experiment learn cr3bp)
+  set(dir ${CMAKE_CURRENT_SOURCE_DIR}/${lib}/include)
+  list(APPEND DS_PUBLIC_INCLUDE_DIRS ${dir})
+  file(GLOB_RECURSE headers CONFIGURE_DEPENDS ${dir}/*.hpp)
+  list(APPEND DS_PUBLIC_HEADERS ${headers})
+endforeach()
+list(JOIN DS_PUBLIC_INCLUDE_DIRS "|" ds_abi_hash_dirs)
 set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS ${DS_PUBLIC_HEADERS}
              ${CMAKE_CURRENT_SOURCE_DIR}/cmake/AbiHash.cmake)
-execute_process(COMMAND ${CMAKE_COMMAND} -DHEADERS=${CMAKE_CURRENT_SOURCE_DIR}/core/include
+execute_process(COMMAND ${CMAKE_COMMAND} "-DHEADERS=${ds_abi_hash_dirs}"
                 -DOUT=${DS_ABI_HASH_HEADER} -P ${CMAKE_CURRENT_SOURCE_DIR}/cmake/AbiHash.cmake
                 RESULT_VARIABLE ds_abi_hash_rc)
 if(NOT ds_abi_hash_rc EQUAL 0)

@@ -3,6 +3,8 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <cmath>
 #include <cstdlib>
 #include <string>
 #include <utility>
@@ -50,6 +52,36 @@ inline Vec expect_sparse_jacobian_equals_dense(const Task& t, const Vec& x, cons
                     << ") = " << v[k] << ", dense " << jac(nz[k].first, nz[k].second);
   EXPECT_EQ(bad, 0);
   return v;
+}
+
+/// The exact Jacobian jac of c = [g; h] at (x, y) against central finite differences, entry by
+/// entry, with step 1e-6 max(1, |x_i|). c holds the constraint values at x: its rows are the ones
+/// checked. Entry (r, i) fails when |jac - fd| > tol = 1e-5 (1 + |jac|) + 1e-13 (1 + |c_r|) / step
+/// (truncation, then round-off of the quotient); on_fail(r, i, fd) is called for each failure.
+/// Returns the worst |jac - fd| / tol (<= 1: all pass).
+/// Example: EXPECT_LE(ds::test::jacobian_fd_ratio(t, x, y, jac, g, [](int, int, double) {}), 1.0);
+template <class OnFail>
+double jacobian_fd_ratio(const Task& t, const Vec& x, const Vec& y, const RowMat& jac, const Vec& c,
+                         OnFail&& on_fail) {
+  const int mi = t.num_inequalities();
+  double worst = 0.0;
+  for (int i = 0; i < x.size(); ++i) {
+    const double step = 1e-6 * std::max(1.0, std::abs(x[i]));
+    Vec xp = x, xm = x, gp, hp, gm, hm;
+    xp[i] += step;
+    xm[i] -= step;
+    t.constraints(xp, y, gp, hp);
+    t.constraints(xm, y, gm, hm);
+    for (int r = 0; r < c.size(); ++r) {
+      const double cp = r < mi ? gp[r] : hp[r - mi], cm = r < mi ? gm[r] : hm[r - mi];
+      const double fd = (cp - cm) / (2 * step);
+      const double tol = 1e-5 * (1 + std::abs(jac(r, i))) + 1e-13 * (1 + std::abs(c[r])) / step;
+      const double err = std::abs(jac(r, i) - fd);
+      worst = std::max(worst, err / tol);
+      if (err > tol) on_fail(r, i, fd);
+    }
+  }
+  return worst;
 }
 
 }  // namespace ds::test

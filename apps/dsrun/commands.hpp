@@ -16,6 +16,7 @@ int cmd_data_seal(const DataArgs& a);
 int cmd_data_merge(const DataArgs& a, const std::string& command_line);
 int cmd_data_filter(const DataArgs& a, const std::string& command_line);
 int cmd_data_compare(const DataArgs& a);
+int cmd_data_export(const DataArgs& a);
 
 /// `dsrun train`: fits a trainable generator to a dataset.
 int cmd_train(const TrainArgs& a, const std::string& command_line);

@@ -20,7 +20,7 @@ ds::PluginChoice plugin_choice(const CommonArgs& a) {
 Loaded load_plugins(const CommonArgs& a) {
   Loaded l;
   static_cast<ds::Plugins&>(l) = ds::load_plugins(plugin_choice(a));
-  l.time_limit = a.has_time_limit ? a.time_limit : l.task->spec().protocol_time_limit;
+  l.time_limit = ds::protocol_time_limit(l.task->spec(), a.has_time_limit ? a.time_limit : -1.0);
   return l;
 }
 

@@ -8,6 +8,7 @@
 #include "commands.hpp"
 #include "diffusolve/dataset.hpp"
 #include "diffusolve/experiment/datasets.hpp"
+#include "diffusolve/experiment/records.hpp"
 #include "diffusolve/files.hpp"
 #include "diffusolve/loader.hpp"
 #include "diffusolve/metrics.hpp"
@@ -239,6 +240,21 @@ int cmd_data_compare(const DataArgs& a) {
       j["conditions_compared"].get<int>(), j["other_best_j_worse"].get<int>(),
       j["other_no_optimum_where_base_has_one"].get<int>(), j["other_best_j_better"].get<int>(),
       j["other_fewer_distinct"].get<int>(), j["other_more_distinct"].get<int>());
+  return 0;
+}
+
+/// dsrun data export DATASET --out FILE: every attempt as a record (the record schema).
+int cmd_data_export(const DataArgs& a) {
+  if (a.inputs.size() != 1) throw ds::InvalidInput("dsrun data export needs one dataset file");
+  if (a.out.empty()) throw ds::InvalidInput("dsrun data export needs --out FILE (records)");
+  const ds::Dataset d = ds::read_dataset(a.inputs[0]);
+  ds::RecordWriter out(a.out, ds::record_format_from_string(a.records_format, "--records-format"));
+  for (const ds::Attempt& at : d.attempts)
+    out.write(ds::record_from_attempt(at, d.conditions.at(static_cast<std::size_t>(at.condition))));
+  out.close();
+  if (!a.quiet)
+    std::printf("%s: %zu attempts (%zu verified) -> %s\n", a.inputs[0].c_str(), d.attempts.size(),
+                d.verified_count(), a.out.c_str());
   return 0;
 }
 

@@ -357,13 +357,13 @@ CLI::App* add_train(CLI::App& app, dsrun::TrainArgs& a, CLI::Option*& lambda) {
 }
 
 struct DataCommands {
-  CLI::App *info, *merge, *filter, *compare, *seal;
+  CLI::App *info, *merge, *filter, *compare, *seal, *export_;
   CLI::Option* max_objective;
 };
 DataCommands add_data(CLI::App& app, dsrun::DataArgs& a) {
   DataCommands d;
   auto* data = app.add_subcommand(
-      "data", "Inspect and transform datasets: info, merge, filter, compare, seal");
+      "data", "Inspect and transform datasets: info, merge, filter, compare, seal, export");
   d.info = data->add_subcommand("info", "Summarise a dataset");
   d.info->add_option("file", a.inputs, "Dataset (HDF5)")->required();
   d.info->add_option("--bins", a.bins, "Histogram bins")->capture_default_str();
@@ -397,6 +397,9 @@ DataCommands add_data(CLI::App& app, dsrun::DataArgs& a) {
       "seal", "Seal trusted dataset or model files written without an integrity seal (in place)");
   d.seal->add_option("files", a.inputs, "Dataset or model files (HDF5)")->required();
   d.seal->add_flag("--float32", a.float32, "Store a dataset's x as float32");
+  d.export_ = data->add_subcommand(
+      "export", "A dataset's attempts as records (--out FILE, --records-format jsonl|csv)");
+  d.export_->add_option("file", a.inputs, "Dataset (HDF5)")->required();
   data->require_subcommand(1);
   return d;
 }
@@ -492,6 +495,7 @@ int main(int argc, char** argv) {
     if (*data.seal) return dsrun::cmd_data_seal(d);
     if (*data.filter) return dsrun::cmd_data_filter(d, command_line);
     if (*data.compare) return dsrun::cmd_data_compare(d);
+    if (*data.export_) return dsrun::cmd_data_export(d);
     return cmd_run(common, command_line);
   } catch (const ds::PluginError& e) {
     std::cerr << "dsrun: " << e.what() << "\n";

@@ -6,6 +6,7 @@
 #include <cerrno>
 #include <cstdio>
 #include <cstring>
+#include <filesystem>
 #include <fstream>
 
 #include "diffusolve/types.hpp"
@@ -36,6 +37,11 @@ void write_text_atomic(const std::string& path, const std::string& text) {
     throw InvalidInput("cannot write " + path);
   }
   replace_file(tmp, path);
+}
+
+bool file_exists(const std::string& path) {
+  std::error_code ec;
+  return std::filesystem::exists(path, ec);
 }
 
 }  // namespace ds

@@ -34,41 +34,6 @@ std::string_view to_string(ds_plugin_kind kind) {
 
 namespace {
 
-// The keys of two ABI guards (DS_PLUGIN_ABI_GUARD, "key=value;...") that differ, as
-// "key VALUE (this diffusolve: VALUE)", comma-separated; header hashes shortened to 12 digits.
-std::string guard_differences(const std::string& plugin, const std::string& host) {
-  using Pairs = std::vector<std::pair<std::string, std::string>>;
-  auto parse = [](const std::string& g) {
-    Pairs kv;
-    for (std::size_t start = 0; start < g.size();) {
-      const std::size_t end = std::min(g.find(';', start), g.size());
-      const std::string item = g.substr(start, end - start);
-      const std::size_t eq = item.find('=');
-      if (!item.empty())
-        kv.emplace_back(item.substr(0, eq), eq == std::string::npos ? "" : item.substr(eq + 1));
-      start = end + 1;
-    }
-    return kv;
-  };
-  auto value = [](const Pairs& kv, const std::string& key) -> std::string {
-    for (const auto& [k, v] : kv)
-      if (k == key) return k == "headers" ? v.substr(0, 12) : v;
-    return "(none)";
-  };
-  const Pairs a = parse(plugin), b = parse(host);
-  std::set<std::string> keys;
-  for (const auto& kv : {a, b})
-    for (const auto& [k, v] : kv) keys.insert(k);
-  std::string out;
-  for (const auto& k : keys) {
-    const std::string va = value(a, k), vb = value(b, k);
-    if (va == vb) continue;
-    if (!out.empty()) out += ", ";
-    out += k + " " + va + " (this diffusolve: " + vb + ")";
-  }
-  return out.empty() ? "the guards differ" : out;
-}
-
 // Only a string with a '/' is a path (like dlopen): a bare "libx.so" is a file name looked up
 // on the search path, never in the current directory.
 bool is_path(const std::string& s) {
@@ -122,6 +87,41 @@ std::string kind_name(std::uint32_t kind) {
 }
 
 }  // namespace
+
+// The keys of two ABI guards (DS_PLUGIN_ABI_GUARD, "key=value;...") that differ, as
+// "key VALUE (this diffusolve: VALUE)", comma-separated; header hashes shortened to 12 digits.
+std::string abi_guard_differences(const std::string& plugin, const std::string& host) {
+  using Pairs = std::vector<std::pair<std::string, std::string>>;
+  auto parse = [](const std::string& g) {
+    Pairs kv;
+    for (std::size_t start = 0; start < g.size();) {
+      const std::size_t end = std::min(g.find(';', start), g.size());
+      const std::string item = g.substr(start, end - start);
+      const std::size_t eq = item.find('=');
+      if (!item.empty())
+        kv.emplace_back(item.substr(0, eq), eq == std::string::npos ? "" : item.substr(eq + 1));
+      start = end + 1;
+    }
+    return kv;
+  };
+  auto value = [](const Pairs& kv, const std::string& key) -> std::string {
+    for (const auto& [k, v] : kv)
+      if (k == key) return k == "headers" ? v.substr(0, 12) : v;
+    return "(none)";
+  };
+  const Pairs a = parse(plugin), b = parse(host);
+  std::set<std::string> keys;
+  for (const auto& kv : {a, b})
+    for (const auto& [k, v] : kv) keys.insert(k);
+  std::string out;
+  for (const auto& k : keys) {
+    const std::string va = value(a, k), vb = value(b, k);
+    if (va == vb) continue;
+    if (!out.empty()) out += ", ";
+    out += k + " " + va + " (this diffusolve: " + vb + ")";
+  }
+  return out.empty() ? "the guards differ" : out;
+}
 
 void check_plugin_file_safety(const std::string& path) {
   const char* allow = std::getenv("DIFFUSOLVE_ALLOW_UNSAFE_PLUGINS");
@@ -192,7 +192,7 @@ OpenPlugin open_plugin(const std::string& name_or_path, std::uint32_t kind) {
     throw PluginError(PluginErrorCode::kAbiMismatch,
                       "plugin " + p.path +
                           " was built against other diffusolve headers or another toolchain: " +
-                          guard_differences(plugin_guard, host_guard) +
+                          abi_guard_differences(plugin_guard, host_guard) +
                           "; rebuild the plugin against this diffusolve");
   if (p.info.name == nullptr || p.info.create == nullptr || p.info.destroy == nullptr)
     throw PluginError(PluginErrorCode::kNoEntry,

@@ -1,9 +1,11 @@
 #include "diffusolve/task.hpp"
 
 #include <cmath>
+#include <functional>
 #include <sstream>
 #include <string>
 #include <utility>
+#include <vector>
 
 namespace ds {
 
@@ -63,6 +65,30 @@ struct Reentry {
 };
 thread_local bool in_jacobian_default = false;
 thread_local bool in_hessian_default = false;
+
+// The sparse defaults' gather: checks that `dense`, as `producer` returned it, is rows x cols,
+// then asks for the pattern and copies the entries at its positions, in order, into values.
+template <class Dense>
+void gather_dense(const Task& task, const char* producer, const Dense& dense, int rows, int cols,
+                  std::vector<std::pair<int, int>> (Task::*pattern)() const, Vec& values) {
+  if (dense.rows() != rows || dense.cols() != cols)
+    throw InvalidInput("task '" + task.name() + "': " + producer + " returned a " +
+                       std::to_string(dense.rows()) + " x " + std::to_string(dense.cols()) +
+                       " matrix, expected " + std::to_string(rows) + " x " + std::to_string(cols));
+  const std::vector<std::pair<int, int>> nz = (task.*pattern)();
+  values.resize(static_cast<Eigen::Index>(nz.size()));
+  for (std::size_t k = 0; k < nz.size(); ++k) values[k] = dense(nz[k].first, nz[k].second);
+}
+
+// The dense defaults' check before their scatter: `producer` returned one value per entry of
+// the pattern (`pattern` names it in the message).
+void check_value_count(const Task& task, const char* producer, const char* pattern,
+                       const Vec& values, std::size_t entries) {
+  if (values.size() != static_cast<Eigen::Index>(entries))
+    throw InvalidInput("task '" + task.name() + "': " + producer + " returned " +
+                       std::to_string(values.size()) + " values, expected " +
+                       std::to_string(entries) + " (one per " + pattern + "() entry)");
+}
 }  // namespace
 
 std::vector<std::pair<int, int>> Task::jacobian_sparsity() const {
@@ -82,10 +108,7 @@ void Task::constraint_jacobian(const Vec& x, const Vec& y, Vec& g, Vec& h, RowMa
   Vec values;
   constraint_jacobian_values(x, y, g, h, values);
   const std::vector<std::pair<int, int>> nz = jacobian_sparsity();
-  if (values.size() != static_cast<Eigen::Index>(nz.size()))
-    throw InvalidInput("task '" + name() + "': constraint_jacobian_values returned " +
-                       std::to_string(values.size()) + " values, expected " +
-                       std::to_string(nz.size()) + " (one per jacobian_sparsity() entry)");
+  check_value_count(*this, "constraint_jacobian_values", "jacobian_sparsity", values, nz.size());
   jac.setZero(num_constraints(), num_variables());
   for (std::size_t k = 0; k < nz.size(); ++k) jac(nz[k].first, nz[k].second) = values[k];
 }
@@ -98,14 +121,8 @@ void Task::constraint_jacobian_values(const Vec& x, const Vec& y, Vec& g, Vec& h
   Reentry guard(in_jacobian_default);
   thread_local RowMat jac;  // kept: a fresh m x n matrix per call costs its page faults
   constraint_jacobian(x, y, g, h, jac);
-  if (jac.rows() != num_constraints() || jac.cols() != num_variables())
-    throw InvalidInput("task '" + name() + "': constraint_jacobian returned a " +
-                       std::to_string(jac.rows()) + " x " + std::to_string(jac.cols()) +
-                       " matrix, expected " + std::to_string(num_constraints()) + " x " +
-                       std::to_string(num_variables()));
-  const std::vector<std::pair<int, int>> nz = jacobian_sparsity();
-  values.resize(static_cast<Eigen::Index>(nz.size()));
-  for (std::size_t k = 0; k < nz.size(); ++k) values[k] = jac(nz[k].first, nz[k].second);
+  gather_dense(*this, "constraint_jacobian", jac, num_constraints(), num_variables(),
+               &Task::jacobian_sparsity, values);
 }
 
 void Task::lagrangian_hessian(const Vec& x, const Vec& y, double sigma, const Vec& lambda_g,
@@ -116,10 +133,7 @@ void Task::lagrangian_hessian(const Vec& x, const Vec& y, double sigma, const Ve
   Vec values;
   lagrangian_hessian_values(x, y, sigma, lambda_g, lambda_h, values);
   const std::vector<std::pair<int, int>> nz = hessian_sparsity();
-  if (values.size() != static_cast<Eigen::Index>(nz.size()))
-    throw InvalidInput("task '" + name() + "': lagrangian_hessian_values returned " +
-                       std::to_string(values.size()) + " values, expected " +
-                       std::to_string(nz.size()) + " (one per hessian_sparsity() entry)");
+  check_value_count(*this, "lagrangian_hessian_values", "hessian_sparsity", values, nz.size());
   hess.setZero(num_variables(), num_variables());
   for (std::size_t k = 0; k < nz.size(); ++k) {
     hess(nz[k].first, nz[k].second) = values[k];
@@ -142,14 +156,8 @@ void Task::lagrangian_hessian_values(const Vec& x, const Vec& y, double sigma, c
   Reentry guard(in_hessian_default);
   thread_local Mat hess;  // kept, as the Jacobian above
   lagrangian_hessian(x, y, sigma, lambda_g, lambda_h, hess);
-  if (hess.rows() != num_variables() || hess.cols() != num_variables())
-    throw InvalidInput("task '" + name() + "': lagrangian_hessian returned a " +
-                       std::to_string(hess.rows()) + " x " + std::to_string(hess.cols()) +
-                       " matrix, expected " + std::to_string(num_variables()) + " x " +
-                       std::to_string(num_variables()));
-  const std::vector<std::pair<int, int>> nz = hessian_sparsity();
-  values.resize(static_cast<Eigen::Index>(nz.size()));
-  for (std::size_t k = 0; k < nz.size(); ++k) values[k] = hess(nz[k].first, nz[k].second);
+  gather_dense(*this, "lagrangian_hessian", hess, num_variables(), num_variables(),
+               &Task::hessian_sparsity, values);
 }
 
 std::vector<std::string> TaskCapabilities::names() const {
@@ -193,14 +201,20 @@ std::map<std::string, double> Task::diagnostics(const Vec& x, const Vec& y) cons
 
 Vec Task::sample_condition(Rng& rng) const {
   const TaskSpec& s = spec();
-  const auto* rules = capability<ConditionRules>(*this);
-  Vec y(s.num_conditions);
-  for (int attempt = 0; attempt < 1000000; ++attempt) {
+  return sample_by_rejection(*this, rng, [&s](Rng& r, Vec& y) {
     for (int i = 0; i < s.num_conditions; ++i)
-      y[i] = rng.uniform(s.condition_lower[i], s.condition_upper[i]);
+      y[i] = r.uniform(s.condition_lower[i], s.condition_upper[i]);
+  });
+}
+
+Vec sample_by_rejection(const Task& task, Rng& rng, const std::function<void(Rng&, Vec&)>& draw) {
+  const auto* rules = capability<ConditionRules>(task);
+  Vec y(task.num_conditions());
+  for (int attempt = 0; attempt < 1000000; ++attempt) {
+    draw(rng, y);
     if (rules == nullptr || rules->condition_violation(y).empty()) return y;
   }
-  throw InvalidInput("task '" + s.name +
+  throw InvalidInput("task '" + task.name() +
                      "': rejection sampling of a condition failed (10^6 draws in the condition "
                      "box, none satisfied the task's condition rules)");
 }
@@ -212,6 +226,25 @@ void check_point(const Task& task, const Vec& x, const std::string& what) {
   for (int i = 0; i < x.size(); ++i)
     if (!std::isfinite(x[i]))
       throw InvalidInput(what + " entry " + std::to_string(i) + " is not finite");
+}
+
+void check_condition_size(const Task& task, const Vec& y, const std::string& what) {
+  if (y.size() != task.num_conditions())
+    throw InvalidInput("condition given to " + what + " of task '" + task.name() + "' has " +
+                       std::to_string(y.size()) + " values, expected " +
+                       std::to_string(task.num_conditions()));
+}
+
+void check_inputs(const Task& task, const Vec& x, const Vec& y, const std::string& what) {
+  check_point(task, x, "x given to " + what);
+  check_condition_size(task, y, what);
+}
+
+std::string format_number(double v) {
+  std::ostringstream os;
+  os.precision(10);
+  os << v;
+  return os.str();
 }
 
 void check_sequence_layout(const TaskSpec& spec) {

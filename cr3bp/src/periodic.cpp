@@ -275,6 +275,22 @@ Vec3d family_tangent(const Eigen::Matrix<double, 2, 3>& j) {
   return Vec3d(j.row(0).transpose()).cross(Vec3d(j.row(1).transpose())).normalized();
 }
 
+// One Illinois update of the bracket [lo, hi] (points with the function's value in .g) by the
+// new point mid: mid replaces the end whose g has its sign. When the same end is replaced twice
+// in a row, the other end's g is halved. side is the end replaced last (-1 lo, 1 hi, 0 none).
+template <typename Pt>
+void illinois_update(Pt& lo, Pt& hi, const Pt& mid, int& side) {
+  if ((mid.g > 0.0) == (lo.g > 0.0)) {
+    lo = mid;
+    if (side == -1) hi.g *= 0.5;
+    side = -1;
+  } else {
+    hi = mid;
+    if (side == 1) lo.g *= 0.5;
+    side = 1;
+  }
+}
+
 // A point of the (northern) family: parameters, unit tangent, half-period data, properties.
 struct FamilyNode {
   Vec3d p;
@@ -333,15 +349,7 @@ FamilyNode halo_bifurcation(int which, double mu, const CorrectionOptions& scan,
     const double w = (ax - lo.ax) / (hi.ax - lo.ax);
     mid = eval(ax, lo.vy + w * (hi.vy - lo.vy), lo.period + w * (hi.period - lo.period), fine);
     if (mid.g == 0.0 || std::abs(hi.ax - lo.ax) < 1e-14) break;
-    if ((mid.g > 0.0) == (lo.g > 0.0)) {
-      lo = mid;
-      if (side == -1) hi.g *= 0.5;
-      side = -1;
-    } else {
-      hi = mid;
-      if (side == 1) lo.g *= 0.5;
-      side = 1;
-    }
+    illinois_update(lo, hi, mid, side);
     if (std::abs(mid.g) < 1e-13) break;
   }
   Vec6 x0 = Vec6::Zero();
@@ -498,15 +506,7 @@ bool refine_between(const FamilyNode& a, const FamilyNode& b, HaloParameter para
     have = true;
     if (std::abs(gq) < opt.tol || smax - smin < 1e-14) break;
     const Pt np{sigma, gq, q, mq.orbit.period};
-    if ((gq > 0.0) == (lo.g > 0.0)) {
-      lo = np;
-      if (side == -1) hi.g *= 0.5;
-      side = -1;
-    } else {
-      hi = np;
-      if (side == 1) lo.g *= 0.5;
-      side = 1;
-    }
+    illinois_update(lo, hi, np, side);
   }
   if (!have) return false;
   if (param == HaloParameter::kJacobi || param == HaloParameter::kX0 ||
@@ -605,6 +605,7 @@ PeriodicOrbit lyapunov_orbit(int which, double ax, double mu, const CorrectionOp
   return orb;
 }
 
+// Long on purpose: Richardson's third-order coefficients, written out as in the paper.
 PeriodicOrbit halo_richardson_guess(int which, double az_nd, HaloFamily family, double mu) {
   // Richardson, "Analytic construction of periodic orbits about the collinear points",
   // Celestial Mechanics 22 (1980) 241-253; coefficients as in Koon, Lo, Marsden & Ross (2011),

@@ -335,6 +335,94 @@ Dataset read_dataset_unchecked(const std::string& path, const std::string& expec
   return d;
 }
 
+namespace {
+
+// The parts of a dataset file, in the order write_dataset writes them: attributes and bounds,
+// conditions, attempts (one HDF5 dataset per field).
+void write_info(const Writer& w, const DatasetInfo& i) {
+  w.str_attr("schema", "diffusolve-dataset");
+  w.num_attr("schema_version", H5T_STD_I32LE, H5T_NATIVE_INT, kDatasetSchemaVersion);
+  w.str_attr("task", i.task);
+  w.num_attr("num_variables", H5T_STD_I32LE, H5T_NATIVE_INT, i.num_variables);
+  w.num_attr("num_conditions", H5T_STD_I32LE, H5T_NATIVE_INT, i.num_conditions);
+  w.str_attr("kind", i.kind);
+  w.num_attr("seed", H5T_STD_U64LE, H5T_NATIVE_UINT64, i.seed);
+  w.num_attr("guesses_per_condition", H5T_STD_I32LE, H5T_NATIVE_INT, i.guesses_per_condition);
+  w.str_attr("solver", i.solver);
+  w.str_attr("generator", i.generator);
+  w.str_attr("solver_options", i.solver_options);
+  w.str_attr("task_options", i.task_options);
+  w.str_attr("generator_options", i.generator_options);
+  w.str_attr("collection_key", i.collection_key);
+  w.str_attr("git_revision", i.git_revision);
+  w.str_attr("created_utc", i.created_utc);
+  w.str_attr("command", i.command);
+  w.str_attr("machine", i.machine);
+  w.str_attr("filter", i.filter);
+  w.str_attr("source_sha256", i.source_sha256);
+  w.num_attr("shard_index", H5T_STD_I32LE, H5T_NATIVE_INT, i.shard_index);
+  w.num_attr("shard_count", H5T_STD_I32LE, H5T_NATIVE_INT, i.shard_count);
+  w.num_attr("time_limit_s", H5T_IEEE_F64LE, H5T_NATIVE_DOUBLE, i.time_limit_s);
+  w.num_attr("feas_tol", H5T_IEEE_F64LE, H5T_NATIVE_DOUBLE, i.feas_tol);
+  w.group("bounds");
+  w.vec("bounds/lower", i.lower);
+  w.vec("bounds/upper", i.upper);
+  w.vec("bounds/condition_lower", i.condition_lower);
+  w.vec("bounds/condition_upper", i.condition_upper);
+}
+
+void write_conditions(const Writer& w, const Dataset& d, std::size_t k) {
+  const std::string& path = w.path;
+  std::vector<double> conds;
+  conds.reserve(d.conditions.size() * k);
+  for (const Vec& y : d.conditions) {
+    if (static_cast<std::size_t>(y.size()) != k)
+      throw InvalidInput("cannot write dataset " + path + ": a condition does not have k entries");
+    conds.insert(conds.end(), y.data(), y.data() + y.size());
+  }
+  w.write("conditions", H5T_IEEE_F64LE, H5T_NATIVE_DOUBLE, conds, d.conditions.size(),
+          std::max<std::size_t>(k, 1));
+}
+
+void write_attempts(const Writer& w, const Dataset& d, std::size_t n) {
+  const std::string& path = w.path;
+  const WriteOptions& options = w.opt;
+  const std::size_t na = d.attempts.size();
+  std::vector<std::uint64_t> job(na), seed(na);
+  std::vector<std::int32_t> cond(na), guess(na), iters(na);
+  std::vector<double> x(na * n), obj(na), viol(na), time(na);
+  std::vector<std::int8_t> status(na), proposer(na);
+  std::vector<std::uint8_t> verified(na);
+  for (std::size_t a = 0; a < na; ++a) {
+    const Attempt& t = d.attempts[a];
+    if (static_cast<std::size_t>(t.x.size()) != n)
+      throw InvalidInput("cannot write dataset " + path + ": attempt " + std::to_string(a) +
+                         " has x of size " + std::to_string(t.x.size()) + ", expected " +
+                         std::to_string(n));
+    job[a] = t.job, seed[a] = t.guess_seed, cond[a] = t.condition, guess[a] = t.guess;
+    iters[a] = t.iterations, obj[a] = t.objective, viol[a] = t.max_violation;
+    time[a] = t.time_s, status[a] = t.status, verified[a] = t.verified ? 1 : 0;
+    proposer[a] = t.proposer;
+    std::copy(t.x.data(), t.x.data() + n, x.begin() + static_cast<std::ptrdiff_t>(a * n));
+  }
+  w.group("attempts");
+  w.write("attempts/x", options.float32 ? H5T_IEEE_F32LE : H5T_IEEE_F64LE, H5T_NATIVE_DOUBLE, x, na,
+          n);
+  w.write("attempts/job", H5T_STD_U64LE, H5T_NATIVE_UINT64, job, na, 0);
+  w.write("attempts/condition", H5T_STD_I32LE, H5T_NATIVE_INT32, cond, na, 0);
+  w.write("attempts/guess", H5T_STD_I32LE, H5T_NATIVE_INT32, guess, na, 0);
+  w.write("attempts/guess_seed", H5T_STD_U64LE, H5T_NATIVE_UINT64, seed, na, 0);
+  w.write("attempts/objective", H5T_IEEE_F64LE, H5T_NATIVE_DOUBLE, obj, na, 0);
+  w.write("attempts/max_violation", H5T_IEEE_F64LE, H5T_NATIVE_DOUBLE, viol, na, 0);
+  w.write("attempts/status", H5T_STD_I8LE, H5T_NATIVE_INT8, status, na, 0);
+  w.write("attempts/iterations", H5T_STD_I32LE, H5T_NATIVE_INT32, iters, na, 0);
+  w.write("attempts/time_s", H5T_IEEE_F64LE, H5T_NATIVE_DOUBLE, time, na, 0);
+  w.write("attempts/verified", H5T_STD_U8LE, H5T_NATIVE_UINT8, verified, na, 0);
+  w.write("attempts/proposer", H5T_STD_I8LE, H5T_NATIVE_INT8, proposer, na, 0);
+}
+
+}  // namespace
+
 void write_dataset(const std::string& path, const Dataset& d, const WriteOptions& options) {
   quiet_hdf5();
   const DatasetInfo& i = d.info;
@@ -354,79 +442,9 @@ void write_dataset(const std::string& path, const Dataset& d, const WriteOptions
       throw InvalidInput("cannot write dataset " + path + ": cannot create " + tmp + " (" +
                          hdf5_error() + ")");
     Writer w{path, f, options};
-    w.str_attr("schema", "diffusolve-dataset");
-    w.num_attr("schema_version", H5T_STD_I32LE, H5T_NATIVE_INT, kDatasetSchemaVersion);
-    w.str_attr("task", i.task);
-    w.num_attr("num_variables", H5T_STD_I32LE, H5T_NATIVE_INT, i.num_variables);
-    w.num_attr("num_conditions", H5T_STD_I32LE, H5T_NATIVE_INT, i.num_conditions);
-    w.str_attr("kind", i.kind);
-    w.num_attr("seed", H5T_STD_U64LE, H5T_NATIVE_UINT64, i.seed);
-    w.num_attr("guesses_per_condition", H5T_STD_I32LE, H5T_NATIVE_INT, i.guesses_per_condition);
-    w.str_attr("solver", i.solver);
-    w.str_attr("generator", i.generator);
-    w.str_attr("solver_options", i.solver_options);
-    w.str_attr("task_options", i.task_options);
-    w.str_attr("generator_options", i.generator_options);
-    w.str_attr("collection_key", i.collection_key);
-    w.str_attr("git_revision", i.git_revision);
-    w.str_attr("created_utc", i.created_utc);
-    w.str_attr("command", i.command);
-    w.str_attr("machine", i.machine);
-    w.str_attr("filter", i.filter);
-    w.str_attr("source_sha256", i.source_sha256);
-    w.num_attr("shard_index", H5T_STD_I32LE, H5T_NATIVE_INT, i.shard_index);
-    w.num_attr("shard_count", H5T_STD_I32LE, H5T_NATIVE_INT, i.shard_count);
-    w.num_attr("time_limit_s", H5T_IEEE_F64LE, H5T_NATIVE_DOUBLE, i.time_limit_s);
-    w.num_attr("feas_tol", H5T_IEEE_F64LE, H5T_NATIVE_DOUBLE, i.feas_tol);
-    w.group("bounds");
-    w.vec("bounds/lower", i.lower);
-    w.vec("bounds/upper", i.upper);
-    w.vec("bounds/condition_lower", i.condition_lower);
-    w.vec("bounds/condition_upper", i.condition_upper);
-
-    std::vector<double> conds;
-    conds.reserve(d.conditions.size() * k);
-    for (const Vec& y : d.conditions) {
-      if (static_cast<std::size_t>(y.size()) != k)
-        throw InvalidInput("cannot write dataset " + path +
-                           ": a condition does not have k entries");
-      conds.insert(conds.end(), y.data(), y.data() + y.size());
-    }
-    w.write("conditions", H5T_IEEE_F64LE, H5T_NATIVE_DOUBLE, conds, d.conditions.size(),
-            std::max<std::size_t>(k, 1));
-
-    const std::size_t na = d.attempts.size();
-    std::vector<std::uint64_t> job(na), seed(na);
-    std::vector<std::int32_t> cond(na), guess(na), iters(na);
-    std::vector<double> x(na * n), obj(na), viol(na), time(na);
-    std::vector<std::int8_t> status(na), proposer(na);
-    std::vector<std::uint8_t> verified(na);
-    for (std::size_t a = 0; a < na; ++a) {
-      const Attempt& t = d.attempts[a];
-      if (static_cast<std::size_t>(t.x.size()) != n)
-        throw InvalidInput("cannot write dataset " + path + ": attempt " + std::to_string(a) +
-                           " has x of size " + std::to_string(t.x.size()) + ", expected " +
-                           std::to_string(n));
-      job[a] = t.job, seed[a] = t.guess_seed, cond[a] = t.condition, guess[a] = t.guess;
-      iters[a] = t.iterations, obj[a] = t.objective, viol[a] = t.max_violation;
-      time[a] = t.time_s, status[a] = t.status, verified[a] = t.verified ? 1 : 0;
-      proposer[a] = t.proposer;
-      std::copy(t.x.data(), t.x.data() + n, x.begin() + static_cast<std::ptrdiff_t>(a * n));
-    }
-    w.group("attempts");
-    w.write("attempts/x", options.float32 ? H5T_IEEE_F32LE : H5T_IEEE_F64LE, H5T_NATIVE_DOUBLE, x,
-            na, n);
-    w.write("attempts/job", H5T_STD_U64LE, H5T_NATIVE_UINT64, job, na, 0);
-    w.write("attempts/condition", H5T_STD_I32LE, H5T_NATIVE_INT32, cond, na, 0);
-    w.write("attempts/guess", H5T_STD_I32LE, H5T_NATIVE_INT32, guess, na, 0);
-    w.write("attempts/guess_seed", H5T_STD_U64LE, H5T_NATIVE_UINT64, seed, na, 0);
-    w.write("attempts/objective", H5T_IEEE_F64LE, H5T_NATIVE_DOUBLE, obj, na, 0);
-    w.write("attempts/max_violation", H5T_IEEE_F64LE, H5T_NATIVE_DOUBLE, viol, na, 0);
-    w.write("attempts/status", H5T_STD_I8LE, H5T_NATIVE_INT8, status, na, 0);
-    w.write("attempts/iterations", H5T_STD_I32LE, H5T_NATIVE_INT32, iters, na, 0);
-    w.write("attempts/time_s", H5T_IEEE_F64LE, H5T_NATIVE_DOUBLE, time, na, 0);
-    w.write("attempts/verified", H5T_STD_U8LE, H5T_NATIVE_UINT8, verified, na, 0);
-    w.write("attempts/proposer", H5T_STD_I8LE, H5T_NATIVE_INT8, proposer, na, 0);
+    write_info(w, i);
+    write_conditions(w, d, k);
+    write_attempts(w, d, n);
     // Status names, so that readers need not know the enum.
     std::string names;
     for (int s = 0; s <= static_cast<int>(SolveStatus::kTimedOut); ++s) {

@@ -17,11 +17,6 @@ namespace ds {
 
 namespace {
 
-bool file_exists(const std::string& p) {
-  std::error_code ec;
-  return std::filesystem::exists(p, ec);
-}
-
 /// SHA-256 of a plugin binary, hashed once per path.
 std::string plugin_sha256(const std::string& path) {
   static std::mutex m;
@@ -99,8 +94,7 @@ std::vector<BenchCell> plan_cells(const Sweep& sweep, const std::vector<BenchTas
   const bool has_uniform = std::find(sweep.generators.begin(), sweep.generators.end(), "uniform") !=
                            sweep.generators.end();
   for (const auto& t : tasks) {
-    const double limit = sweep.time_limit_for(t.name) >= 0 ? sweep.time_limit_for(t.name)
-                                                           : t.task->spec().protocol_time_limit;
+    const double limit = protocol_time_limit(t.task->spec(), sweep.time_limit_for(t.name));
     std::vector<std::string> gens = sweep.generators;
     if (sweep.oracle) gens.push_back(kOracle);
     for (const auto& s : t.solvers)

@@ -17,6 +17,8 @@
 #include <unordered_set>
 
 #include "diffusolve/experiment/mixture.hpp"
+#include "diffusolve/experiment/records.hpp"
+#include "diffusolve/files.hpp"
 #include "diffusolve/journal.hpp"
 #include "diffusolve/pipeline.hpp"
 #include "diffusolve/provenance.hpp"
@@ -94,11 +96,6 @@ std::string key_differences(const DatasetInfo& was, const std::vector<Vec>& was_
   std::string out;
   for (const auto& s : d) out += (out.empty() ? "" : "; ") + s;
   return out;
-}
-
-bool file_exists(const std::string& p) {
-  std::error_code ec;
-  return std::filesystem::exists(p, ec);
 }
 
 // FILE.rank<r>-of-<R> files beside FILE (or their journals).
@@ -371,20 +368,15 @@ class Collection {
 
   void record(const JobResult& r, std::uint64_t job, const Job& j, std::uint64_t seed,
               const ProgressFn& progress) {
-    Attempt at;
-    at.job = job;
-    at.condition = j.condition;
-    at.guess = static_cast<std::int32_t>(job % m_);
-    at.proposer = proposer_of(at.guess);
-    at.guess_seed = seed;
-    at.objective = r.final.objective;
-    at.max_violation = r.final.max_violation;
-    at.status = static_cast<std::int8_t>(r.result.status);
-    at.iterations = r.result.iterations;
-    at.time_s = r.result.wall_time_s;
-    at.verified = is_success(r.result.status, r.final);
-    at.x = r.result.x.size() == n_ ? r.result.x
-                                   : Vec::Constant(n_, std::numeric_limits<double>::quiet_NaN());
+    // The solve's record as `dsrun run` makes it, kept as the dataset's attempt.
+    ExperimentRecord rec;
+    rec.index = static_cast<int>(job);
+    rec.condition = j.condition;
+    rec.sample = static_cast<int>(job % m_);
+    rec.job = r;
+    rec.success = is_success(r.result.status, r.final);
+    Attempt at =
+        attempt_from_record(rec, job, seed, proposer_of(rec.sample), n_);  // x: NaN if none
     if (is_failure(r.result.status)) {
       auto& f = r_.failures[std::string(to_string(r.result.status))];
       if (f.first++ == 0) f.second = r.error.empty() ? r.result.solver_message : r.error;

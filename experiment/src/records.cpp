@@ -96,8 +96,16 @@ json trajectories_header(const ds::Task& task, const std::vector<ds::Vec>& condi
     for (const auto& p : probe.paths) paths.push_back({{"label", p.label}, {"columns", p.columns}});
     names = probe.state_names;
   }
-  return {{"type", "header"}, {"task", task.name()}, {"state_names", names},
-          {"paths", paths},   {"scenes", scenes},    {"conditions", conditions.size()}};
+  // lower / upper: the variable box, so that a reader can tell the same solution found twice
+  // (ds::SolutionMetric) from the solves' x.
+  return {{"type", "header"},
+          {"task", task.name()},
+          {"state_names", names},
+          {"paths", paths},
+          {"scenes", scenes},
+          {"conditions", conditions.size()},
+          {"lower", vec_json(task.lower_bounds())},
+          {"upper", vec_json(task.upper_bounds())}};
 }
 
 json trajectory_line(const ds::Task& task, const std::vector<ds::Vec>& conditions,
@@ -110,8 +118,10 @@ json trajectory_line(const ds::Task& task, const std::vector<ds::Vec>& condition
   try {
     const ds::Vec& y = conditions.at(r.condition);
     line["raw"] = trajectory_json(task.rollout(r.x0, y));
-    if (r.job.result.x.allFinite())
+    if (r.job.result.x.allFinite()) {
+      line["x"] = vec_json(r.job.result.x);
       line["solution"] = trajectory_json(task.rollout(r.job.result.x, y));
+    }
   } catch (const std::exception& e) {
     line["error"] = e.what();
   }
@@ -202,7 +212,9 @@ double number_or_nan(const json& j, const char* key, const std::string& where) {
   if (!v.is_number()) throw ds::InvalidInput(where + ": '" + key + "' is not a number");
   return v.get<double>();
 }
-ds::Vec vector_or_empty(const json& j, const char* key, const std::string& where) {
+}  // namespace
+
+ds::Vec vec_from_json(const json& j, const char* key, const std::string& where) {
   if (!j.contains(key) || j[key].is_null()) return {};
   if (!j[key].is_array()) throw ds::InvalidInput(where + ": '" + key + "' is not an array");
   ds::Vec v(static_cast<Eigen::Index>(j[key].size()));
@@ -215,7 +227,46 @@ ds::Vec vector_or_empty(const json& j, const char* key, const std::string& where
   }
   return v;
 }
-}  // namespace
+
+ds::Attempt attempt_from_record(const ds::ExperimentRecord& r, std::uint64_t job,
+                                std::uint64_t guess_seed, int proposer, Eigen::Index n) {
+  ds::Attempt a;
+  a.job = job;
+  a.condition = r.condition;
+  a.guess = r.sample;
+  a.proposer = static_cast<std::int8_t>(proposer);
+  a.guess_seed = guess_seed;
+  a.objective = r.job.final.objective;
+  a.max_violation = r.job.final.max_violation;
+  a.status = static_cast<std::int8_t>(r.job.result.status);
+  a.iterations = r.job.result.iterations;
+  a.time_s = r.job.result.wall_time_s;
+  a.verified = r.success;
+  a.x = r.job.result.x.size() == n ? r.job.result.x
+                                   : ds::Vec::Constant(n, std::numeric_limits<double>::quiet_NaN());
+  return a;
+}
+
+ds::ExperimentRecord record_from_attempt(const ds::Attempt& a, const ds::Vec& y) {
+  ds::ExperimentRecord r;
+  r.index = static_cast<int>(a.job);
+  r.condition = a.condition;
+  r.sample = a.guess;
+  r.success = a.verified;
+  r.y = y;
+  r.job.index = r.index;
+  r.job.result.status = static_cast<ds::SolveStatus>(a.status);
+  r.job.result.x = a.x;
+  r.job.result.iterations = a.iterations;
+  r.job.result.wall_time_s = a.time_s;
+  r.job.final.objective = a.objective;
+  r.job.final.max_violation = a.max_violation;
+  r.job.final.feasible = a.verified;
+  const double nan = std::numeric_limits<double>::quiet_NaN();
+  r.job.final.violation = r.job.raw.violation = r.job.raw.max_violation = nan;
+  r.job.raw.objective = nan;
+  return r;
+}
 
 ds::ExperimentRecord record_from_json(const json& j, const std::string& where) {
   if (!j.is_object()) throw ds::InvalidInput(where + ": expected a JSON object (one record)");
@@ -266,9 +317,9 @@ ds::ExperimentRecord record_from_json(const json& j, const std::string& where) {
           v.is_null() ? std::numeric_limits<double>::quiet_NaN() : v.get<double>();
     }
   }
-  r.y = vector_or_empty(j, "y", where);
-  r.x0 = vector_or_empty(j, "x0", where);
-  r.job.result.x = vector_or_empty(j, "x", where);
+  r.y = vec_from_json(j, "y", where);
+  r.x0 = vec_from_json(j, "x0", where);
+  r.job.result.x = vec_from_json(j, "x", where);
   r.job.result.objective = r.job.final.objective;
   return r;
 }

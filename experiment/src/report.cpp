@@ -199,7 +199,11 @@ json tasks_json(const ReportInput& in, const std::vector<Row>& rows) {
                      {"samples_per_cell", in.sweep.samples_for(t.name)},
                      {"num_variables", t.task->num_variables()},
                      {"wall_time_s", wall},
-                     {"busy_s", busy}});
+                     {"busy_s", busy},
+                     // busy / (workers x wall): the share of the workers' time spent solving
+                     {"worker_use", jnum(busy / (std::max(in.workers, 1) * wall))},
+                     {"vendi_bandwidth",
+                      ds::vendi_kernel(t.task->lower_bounds(), t.task->upper_bounds()).bandwidth}});
   }
   return tasks;
 }

@@ -111,16 +111,15 @@ void render_intro(Ctx& c) {
   for (const auto& m : r["methods"]) md << " " << m.get<std::string>();
   md << "; seeds " << c.seed_text << " (" << c.seed_count << " per method, so "
      << "each method's pooled figures come from seeds x guesses per cell).\n";
-  std::map<std::string, std::pair<double, double>> task_time;  // name -> (wall, busy)
+  std::map<std::string, std::pair<double, double>> task_time;  // name -> (wall, worker use)
   for (const auto& t : r["tasks"])
-    task_time[t["name"].get<std::string>()] = {num(t, "wall_time_s"), num(t, "busy_s")};
+    task_time[t["name"].get<std::string>()] = {num(t, "wall_time_s"), num(t, "worker_use")};
   md << "- **Wall time**: the cells took " << fmt(num(r, "cells_wall_time_s"), "%.0f")
      << " s together (";
   bool first = true;
   for (const auto& [t, wb] : task_time) {
     md << (first ? "" : ", ") << t << " " << fmt(wb.first, "%.0f") << " s";
-    if (wb.first > 0)
-      md << " at " << fmt(100 * wb.second / (workers * wb.first), "%.0f") << "% worker use";
+    if (std::isfinite(wb.second)) md << " at " << fmt(100 * wb.second, "%.0f") << "% worker use";
     first = false;
   }
   const int missing = r.value("cells_missing", 0);
@@ -152,8 +151,8 @@ void render_method_notes(Ctx& c) {
      << "- **Vendi**: kernel exp(-||(x - x') ./ range|| / h) on x normalised by the task's box, "
         "h = sqrt(n / 6) (the RMS distance of two uniform points of the unit n-cube; ";
   for (const auto& t : c.r["tasks"])
-    md << t["name"].get<std::string>() << " "
-       << fmt(std::sqrt(t["num_variables"].get<int>() / 6.0), "%.3g") << ", ";
+    if (t.contains("vendi_bandwidth"))
+      md << t["name"].get<std::string>() << " " << fmt(num(t, "vendi_bandwidth"), "%.3g") << ", ";
   md << "fixed per task), per condition, averaged over conditions; at most the guesses per "
         "condition (uniform guesses score about 7 of 10).\n";
   bool dirty = false;

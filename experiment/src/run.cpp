@@ -60,9 +60,7 @@ Plugins load_plugins(const PluginChoice& choice) {
   l.task = load_task(choice.task, &l.task_info);
   const TaskSpec& spec = l.task->spec();
   // The task's protocol solver stands in for a solver that was not named.
-  const std::string solver = !choice.solver.empty()          ? choice.solver
-                             : !spec.protocol_solver.empty() ? spec.protocol_solver
-                                                             : "ipopt";
+  const std::string solver = !choice.solver.empty() ? choice.solver : protocol_solver(spec);
   l.solver = load_solver(solver, &l.solver_info);
   if (is_mixture_spec(choice.generator)) {  // uniform:0.3,dm:0.7
     auto mix = std::make_shared<MixtureGenerator>(choice.generator);
@@ -122,7 +120,7 @@ RunOutcome run(const Plugins& p, const RunSettings& s, const ProgressFn& progres
   check(s);
   const Task& task = *p.task;
   RunOutcome out;
-  out.time_limit_s = s.time_limit_s ? *s.time_limit_s : task.spec().protocol_time_limit;
+  out.time_limit_s = protocol_time_limit(task.spec(), s.time_limit_s.value_or(-1.0));
   ExperimentRequest req;
   req.conditions = s.conditions.empty() ? task.test_conditions(s.test_conditions) : s.conditions;
   req.samples = s.samples;

@@ -79,8 +79,7 @@ struct Loaded {
 void load_solvers(BenchTask& t, const Sweep& sweep, Loaded& l) {
   const TaskSpec& spec = t.task->spec();
   for (const auto& s : sweep.solvers) {
-    const std::string resolved =
-        s == "protocol" ? (spec.protocol_solver.empty() ? "ipopt" : spec.protocol_solver) : s;
+    const std::string resolved = s == "protocol" ? protocol_solver(spec) : s;
     if (std::find(t.solvers.begin(), t.solvers.end(), resolved) == t.solvers.end())
       t.solvers.push_back(resolved);
     if (l.solvers.count({t.name, resolved})) continue;  // one instance per task: NAME@TASK
@@ -325,7 +324,7 @@ class SweepRun {
     for (const auto& t : l_.tasks) {
       const std::string ref = reference_path(t.name);
       auto& [covered, sha] = refs[t.name];
-      if (!std::filesystem::exists(ref)) continue;
+      if (!file_exists(ref)) continue;
       for (const auto& r : read_records(ref)) covered.insert(r.condition);
       sha = sha256_file(ref);
     }

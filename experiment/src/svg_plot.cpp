@@ -1,6 +1,8 @@
 #include "diffusolve/experiment/svg_plot.hpp"
 
+#include "diffusolve/experiment/records.hpp"
 #include "diffusolve/experiment/svg_chart.hpp"
+#include "diffusolve/metrics.hpp"
 
 #include <algorithm>
 #include <array>
@@ -275,13 +277,21 @@ std::string render_svg(const json& header, const std::vector<json>& solves,
   std::sort(sols.begin(), sols.end(), [](const json* a, const json* b) {
     return (*a).value("objective", 0.0) < (*b).value("objective", 0.0);
   });
+  // One solution per optimum: "the same solution" is ds::SolutionMetric over the header's box
+  // (files written before the box and x were saved are drawn without de-duplication).
+  const bool dedupe = opt.dedupe && header.contains("lower") && header.contains("upper");
+  const SolutionMetric same =
+      dedupe ? solution_metric(vec_from_json(header, "lower", "trajectories header"),
+                               vec_from_json(header, "upper", "trajectories header"))
+             : SolutionMetric{};
   std::vector<const json*> kept;
+  std::vector<Vec> kept_x;
   for (const json* s : sols) {
+    Vec x = vec_from_json(*s, "x", "trajectories line");
     bool dup = false;
-    for (const json* k : kept)
-      dup = dup || (opt.dedupe &&
-                    std::abs((*k).value("objective", 0.0) - (*s).value("objective", 0.0)) < 1e-6);
-    if (!dup) kept.push_back(s);
+    if (dedupe && x.size() == same.inverse_range.size())
+      for (const Vec& k : kept_x) dup = dup || (k.size() == x.size() && same(k, x));
+    if (!dup) kept.push_back(s), kept_x.push_back(std::move(x));
     if (static_cast<int>(kept.size()) >= opt.max_paths) break;
   }
   if (opt.raw && opt.all_raw) {
@@ -310,7 +320,8 @@ std::string render_svg(const json& header, const std::vector<json>& solves,
      << "' viewBox='0 0 " << W << " " << H
      << "' font-family='sans-serif'>\n<rect width='100%' height='100%' fill='#fafafa'/>\n";
   os << "<text x='10' y='18' font-size='14'>" << svg_escape(header.value("task", std::string()))
-     << ": condition " << opt.condition << ", " << kept.size() << " distinct verified solution(s)"
+     << ": condition " << opt.condition << ", " << kept.size() << (dedupe ? " distinct" : "")
+     << " verified solution(s)"
      << (opt.raw ? (opt.all_raw
                         ? " (solid) and " + std::to_string(raws.size()) + " raw samples (dashed)"
                         : std::string(" (solid) and their raw samples (dashed)"))

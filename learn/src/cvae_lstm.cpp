@@ -199,6 +199,30 @@ Mat CvaeLstmGenerator::generate(const Task& task, const Vec& y, int count, std::
   return s.norm.to_box(x.index_select(1, l.to_model), task);
 }
 
+namespace {
+
+// Losses of one batch: reconstruction of the non-control part, KL (Monte Carlo against the
+// mixture prior), and the teacher-forced control sequence. g: the noise of z (nullptr: z = mean).
+std::array<torch::Tensor, 3> cvae_losses(Net& net, const Layout& l, const torch::Tensor& x,
+                                         const torch::Tensor& y, at::Generator* g) {
+  auto [nc, seq] = split(x, l);
+  auto ml = net->enc->forward(torch::cat({nc, y}, 1)).chunk(2, 1);
+  torch::Tensor noise =
+      g ? torch::randn(ml[0].sizes(), *g, ml[0].options()) : torch::zeros_like(ml[0]);
+  torch::Tensor z = ml[0] + (0.5 * ml[1]).exp() * noise;
+  torch::Tensor rec = torch::mse_loss(torch::tanh(net->dec->forward(torch::cat({z, y}, 1))), nc);
+  torch::Tensor kl = (NetImpl::log_normal(z, ml[0], ml[1]) - net->log_prior(z)).mean();
+  torch::Tensor c = torch::cat({nc, y}, 1);
+  torch::Tensor prev =
+      torch::cat({torch::zeros({x.size(0), 1, l.width}), seq.slice(1, 0, l.steps - 1)}, 1);
+  torch::Tensor in = torch::cat({prev, c.unsqueeze(1).expand({x.size(0), l.steps, c.size(1)})}, 2);
+  auto out = net->lstm->forward(in, net->initial_state(c));
+  torch::Tensor seq_loss = torch::mse_loss(torch::tanh(net->head(std::get<0>(out))), seq);
+  return std::array<torch::Tensor, 3>{rec, kl, seq_loss};
+}
+
+}  // namespace
+
 void CvaeLstmGenerator::train(const Task& task, const TrainRequest& req,
                               const TrainProgressFn& progress) {
   if (req.out.empty()) throw InvalidInput("dsrun train needs --out MODEL");
@@ -228,30 +252,11 @@ void CvaeLstmGenerator::train(const Task& task, const TrainRequest& req,
                                 {"dataset_sha256", data.sha256}};
   const std::string hyper_text = hyper.dump();
 
-  // Losses of one batch: reconstruction of the non-control part, KL (Monte Carlo against the
-  // mixture prior), and the teacher-forced control sequence.
-  const auto losses = [&](const torch::Tensor& x, const torch::Tensor& y, at::Generator* g) {
-    auto [nc, seq] = split(x, l);
-    auto ml = net->enc->forward(torch::cat({nc, y}, 1)).chunk(2, 1);
-    torch::Tensor noise =
-        g ? torch::randn(ml[0].sizes(), *g, ml[0].options()) : torch::zeros_like(ml[0]);
-    torch::Tensor z = ml[0] + (0.5 * ml[1]).exp() * noise;
-    torch::Tensor rec = torch::mse_loss(torch::tanh(net->dec->forward(torch::cat({z, y}, 1))), nc);
-    torch::Tensor kl = (NetImpl::log_normal(z, ml[0], ml[1]) - net->log_prior(z)).mean();
-    torch::Tensor c = torch::cat({nc, y}, 1);
-    torch::Tensor prev =
-        torch::cat({torch::zeros({x.size(0), 1, l.width}), seq.slice(1, 0, l.steps - 1)}, 1);
-    torch::Tensor in =
-        torch::cat({prev, c.unsqueeze(1).expand({x.size(0), l.steps, c.size(1)})}, 2);
-    auto out = net->lstm->forward(in, net->initial_state(c));
-    torch::Tensor seq_loss = torch::mse_loss(torch::tanh(net->head(std::get<0>(out))), seq);
-    return std::array<torch::Tensor, 3>{rec, kl, seq_loss};
-  };
   TrainHooks hooks;
   hooks.parts = {"reconstruction_loss", "kl_loss", "sequence_loss"};
   hooks.step = [&](const torch::Tensor& x, const torch::Tensor& y, at::Generator& g) {
     net->train();
-    auto [rec, kl, seq] = losses(x, y, &g);
+    auto [rec, kl, seq] = cvae_losses(net, l, x, y, &g);
     torch::Tensor loss = rec + beta * kl + seq;
     opt.zero_grad();
     loss.backward();
@@ -262,7 +267,7 @@ void CvaeLstmGenerator::train(const Task& task, const TrainRequest& req,
   hooks.validate = [&]() -> double {
     if (data.val_x.size(0) == 0) return 0.0;
     torch::NoGradGuard ng;
-    auto [rec, kl, seq] = losses(data.val_x, data.val_y, nullptr);
+    auto [rec, kl, seq] = cvae_losses(net, l, data.val_x, data.val_y, nullptr);
     return (rec + seq).item<double>();
   };
   hooks.make_file = [&](bool checkpoint, int epoch) {

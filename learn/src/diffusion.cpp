@@ -116,6 +116,49 @@ struct Schedule {
   }
 };
 
+// The samplers of compute_rows. eps_at(x, t): the guided noise estimate at step t; draw(): fresh
+// noise of x's shape. DDPM: ancestral sampling through every step, as the paper samples.
+template <class Eps, class Draw>
+torch::Tensor sample_ddpm(torch::Tensor x, const Schedule& sched, int K, const Eps& eps_at,
+                          const Draw& draw) {
+  const auto ab = sched.alpha_bar, al = sched.alpha, be = sched.beta;
+  for (int t = K; t >= 1; --t) {
+    const double abt = ab[t - 1].item<double>(), at = al[t - 1].item<double>();
+    const double abp = t > 1 ? ab[t - 2].item<double>() : 1.0, bt = be[t - 1].item<double>();
+    torch::Tensor e = eps_at(x, t);
+    torch::Tensor x0 = ((x - std::sqrt(1 - abt) * e) / std::sqrt(abt)).clamp(-1, 1);
+    // Posterior q(x_{t-1} | x_t, x0): mean and variance beta_tilde.
+    torch::Tensor mean =
+        (std::sqrt(abp) * bt / (1 - abt)) * x0 + (std::sqrt(at) * (1 - abp) / (1 - abt)) * x;
+    if (t > 1) {
+      const double var = bt * (1 - abp) / (1 - abt);
+      x = mean + std::sqrt(var) * draw();
+    } else {
+      x = mean;
+    }
+  }
+  return x;
+}
+
+// DDIM (eta = 0) on S of the K steps, evenly spaced.
+template <class Eps>
+torch::Tensor sample_ddim(torch::Tensor x, const Schedule& sched, int K, int S, const Eps& eps_at) {
+  const auto ab = sched.alpha_bar;
+  std::vector<int> ts;
+  for (int i = 0; i < S; ++i)
+    ts.push_back(K - static_cast<int>(std::llround(static_cast<double>(i) * K / S)));
+  for (std::size_t i = 0; i < ts.size(); ++i) {
+    const int t = ts[i];
+    const int tp = i + 1 < ts.size() ? ts[i + 1] : 0;
+    const double abt = ab[t - 1].item<double>(), abp = tp > 0 ? ab[tp - 1].item<double>() : 1.0;
+    torch::Tensor e = eps_at(x, t);
+    torch::Tensor x0 = ((x - std::sqrt(1 - abt) * e) / std::sqrt(abt)).clamp(-1, 1);
+    e = (x - std::sqrt(abt) * x0) / std::sqrt(1 - abt);
+    x = std::sqrt(abp) * x0 + std::sqrt(1 - abp) * e;
+  }
+  return x;
+}
+
 std::string json_text(const nlohmann::json& j) {
   return j.dump();
 }
@@ -288,7 +331,6 @@ std::vector<Mat> DiffusionGenerator::compute_rows(const Task& task,
   torch::Tensor drop =
       torch::cat({torch::zeros({b}, torch::kBool), torch::ones({b}, torch::kBool)}).to(device);
   torch::Tensor x = draw();
-  const auto ab = s.sched->alpha_bar, al = s.sched->alpha, be = s.sched->beta;
   const auto eps_at = [&](const torch::Tensor& xt, int t) {
     if (c == 1.0) {  // the conditional noise alone: half the work
       torch::Tensor tt =
@@ -301,37 +343,11 @@ std::vector<Mat> DiffusionGenerator::compute_rows(const Task& task,
     auto parts = e.chunk(2, 0);
     return c * parts[0] + (1.0 - c) * parts[1];
   };
-  if (options_.get_string("sampler") == "ddpm") {
-    for (int t = K; t >= 1; --t) {
-      const double abt = ab[t - 1].item<double>(), at = al[t - 1].item<double>();
-      const double abp = t > 1 ? ab[t - 2].item<double>() : 1.0, bt = be[t - 1].item<double>();
-      torch::Tensor e = eps_at(x, t);
-      torch::Tensor x0 = ((x - std::sqrt(1 - abt) * e) / std::sqrt(abt)).clamp(-1, 1);
-      // Posterior q(x_{t-1} | x_t, x0): mean and variance beta_tilde.
-      torch::Tensor mean =
-          (std::sqrt(abp) * bt / (1 - abt)) * x0 + (std::sqrt(at) * (1 - abp) / (1 - abt)) * x;
-      if (t > 1) {
-        const double var = bt * (1 - abp) / (1 - abt);
-        x = mean + std::sqrt(var) * draw();
-      } else {
-        x = mean;
-      }
-    }
-  } else {
-    const int S = std::min<int>(static_cast<int>(options_.get_int("steps")), K);
-    std::vector<int> ts;
-    for (int i = 0; i < S; ++i)
-      ts.push_back(K - static_cast<int>(std::llround(static_cast<double>(i) * K / S)));
-    for (std::size_t i = 0; i < ts.size(); ++i) {
-      const int t = ts[i];
-      const int tp = i + 1 < ts.size() ? ts[i + 1] : 0;
-      const double abt = ab[t - 1].item<double>(), abp = tp > 0 ? ab[tp - 1].item<double>() : 1.0;
-      torch::Tensor e = eps_at(x, t);
-      torch::Tensor x0 = ((x - std::sqrt(1 - abt) * e) / std::sqrt(abt)).clamp(-1, 1);
-      e = (x - std::sqrt(abt) * x0) / std::sqrt(1 - abt);
-      x = std::sqrt(abp) * x0 + std::sqrt(1 - abp) * e;
-    }
-  }
+  if (options_.get_string("sampler") == "ddpm")
+    x = sample_ddpm(x, *s.sched, K, eps_at, draw);
+  else
+    x = sample_ddim(x, *s.sched, K, std::min<int>(static_cast<int>(options_.get_int("steps")), K),
+                    eps_at);
   const Mat all = s.norm.to_box(x.clamp(-1, 1).to(torch::kCPU), task);
   Eigen::Index at = 0;
   for (const GuessRequest& r : requests) {

@@ -42,6 +42,16 @@ std::shared_ptr<TorchTask> load_torch_task(const std::string& task_plugin_path) 
                       path + " was built for ABI version " + std::to_string(abi()) +
                           ", this diffusolve has " + std::to_string(DS_PLUGIN_ABI_VERSION) +
                           "; rebuild it");
+  using GuardFn = const char* (*)();
+  auto guard = reinterpret_cast<GuardFn>(::dlsym(h, "diffusolve_torch_abi_guard"));
+  const std::string theirs = guard != nullptr && guard() != nullptr ? guard() : "";
+  const std::string ours = DS_TORCH_ABI_GUARD;
+  if (theirs != ours)
+    throw PluginError(PluginErrorCode::kAbiMismatch,
+                      "LibTorch companion " + path +
+                          " was built against other diffusolve headers, another toolchain or "
+                          "another LibTorch: " +
+                          abi_guard_differences(theirs, ours) + "; rebuild it");
   char err[512] = {0};
   TorchTask* t = create(err, sizeof err);
   if (t == nullptr)

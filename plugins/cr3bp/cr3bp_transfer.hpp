@@ -256,7 +256,8 @@ std::array<S, N> seeded_like(const std::array<S, N>& like, const std::array<doub
 /// step taken (accepted or fallback), in order, before the state moves on. fixed > 0: exactly
 /// `fixed` equal steps instead, no control. S: the scalar type of the state (double, or a Jet
 /// for second derivatives); the step-size control looks at values only (ds::value_of), so any
-/// S takes the steps the double propagation takes.
+/// S takes the steps the double propagation takes. One piece on purpose, as the method is
+/// written: the stages, the error norm and the step control share the step's state.
 template <std::size_t N, typename S, typename F, typename OnStep>
 std::array<S, N> dp45_unit(F&& f, const std::array<S, N>& x0, const AdaptiveSettings& st,
                            std::vector<double>* t, OnStep&& on_step, bool* ok = nullptr,
@@ -395,7 +396,8 @@ struct Piece {
 /// The shooting problem, generic in the scalar type. `adaptive` selects the RK45 record/replay
 /// path (value branching only on the extracted double values for step-size control) or the
 /// fixed-step RK4 rollout with `steps` steps per piece (no value branching at all).
-/// On return, fw and bw are the forward and backward midpoint states.
+/// On return, fw and bw are the forward and backward midpoint states. One piece on purpose:
+/// the forward and backward legs are written side by side, as they mirror each other.
 template <typename T, typename P>
 void shoot(const Anchors& an, const Dynamics& dyn, const T* x, const P* y, bool adaptive,
            const AdaptiveSettings& st, int steps, State7<T>& fw, State7<T>& bw,
@@ -537,6 +539,8 @@ struct Setup {
   double halo_ax_km = 0.0, halo_ay_km = 0.0, halo_az_km = 0.0;
 };
 
+// One piece on purpose: the transfer's geometry built in order (spiral, halo orbit, its
+// manifold, the start orbit), each part from the one before.
 inline Setup build_setup(const Definition& def = {}) {
   using cr3bp::Vec6;
   using cr3bp::Vec7;

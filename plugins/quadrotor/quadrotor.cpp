@@ -24,7 +24,6 @@
 #include <limits>
 #include <map>
 #include <numbers>
-#include <sstream>
 #include <string>
 #include <utility>
 #include <vector>
@@ -154,15 +153,9 @@ std::array<double, 3> goal_of(const double* y) {
   return {12.0 + y[0], y[0], y[0]};
 }
 
-std::string fmt(double v) {
-  std::ostringstream os;
-  os.precision(10);
-  os << v;
-  return os.str();
-}
-
 std::string point_str(const double* p) {
-  return "(" + fmt(p[0]) + ", " + fmt(p[1]) + ", " + fmt(p[2]) + ")";
+  return "(" + ds::format_number(p[0]) + ", " + ds::format_number(p[1]) + ", " +
+         ds::format_number(p[2]) + ")";
 }
 
 /// Empty when y (finite, right size, inside the box) meets the sampler's guarantees, else what
@@ -171,7 +164,7 @@ std::string condition_violation(const double* y) {
   for (int o = 0; o < 3; ++o) {
     const double cx = y[1 + 3 * o];
     if (cx < -kFreeXMax || cx > kFreeXMax)
-      return "obstacle " + std::to_string(o + 1) + " has centre x = " + fmt(cx) +
+      return "obstacle " + std::to_string(o + 1) + " has centre x = " + ds::format_number(cx) +
              ", expected in [-6, 6] for the three free obstacles";
   }
   const std::array<double, 3> goal = goal_of(y);
@@ -192,10 +185,11 @@ std::string condition_violation(const double* y) {
     off = std::sqrt(off);
     if (off > kLineTolerance)
       return "obstacle 4 (centre " + point_str(c) +
-             ") is not on the start-goal line: distance from the line " + fmt(off) +
+             ") is not on the start-goal line: distance from the line " + ds::format_number(off) +
              ", expected <= 1e-6 (centre = start + s (goal - start))";
     if (s < kLineMin - 1e-9 || s > kLineMax + 1e-9)
-      return "obstacle 4 (centre " + point_str(c) + ") is on the start-goal line at s = " + fmt(s) +
+      return "obstacle 4 (centre " + point_str(c) +
+             ") is on the start-goal line at s = " + ds::format_number(s) +
              ", expected s in [0.3, 0.7]";
   }
   for (int o = 0; o < kObstacles; ++o) {
@@ -207,8 +201,9 @@ std::string condition_violation(const double* y) {
       const double need = r + kAgentRadius + kClearMargin;
       if (d < need)
         return "obstacle " + std::to_string(o + 1) + " (centre " + point_str(c) + ", radius " +
-               fmt(r) + ") is too close to the " + (which == 0 ? "start " : "goal ") +
-               point_str(p) + ": distance " + fmt(d) + ", expected >= r + 1 = " + fmt(need);
+               ds::format_number(r) + ") is too close to the " + (which == 0 ? "start " : "goal ") +
+               point_str(p) + ": distance " + ds::format_number(d) +
+               ", expected >= r + 1 = " + ds::format_number(need);
     }
   }
   return {};
@@ -320,23 +315,21 @@ class Quadrotor final : public ds::AutoDiffTask<Quadrotor>,
     sensitivity_jacobian(x, y, g, h, jac);
   }
 
+  /// Not uniform in the box: obstacle 4 is drawn on the start-goal line (at s), the three free
+  /// centres in a narrower x range. Rejected while condition_violation refuses the draw.
   ds::Vec sample_condition(ds::Rng& rng) const override {
-    ds::Vec y(kNumConditions);
-    for (int attempt = 0; attempt < 1000000; ++attempt) {
-      y[0] = rng.uniform(-kShiftMax, kShiftMax);
+    return ds::sample_by_rejection(*this, rng, [](ds::Rng& r, ds::Vec& y) {
+      y[0] = r.uniform(-kShiftMax, kShiftMax);
       for (int o = 0; o < 3; ++o) {
-        y[1 + 3 * o] = rng.uniform(-kFreeXMax, kFreeXMax);
-        y[2 + 3 * o] = rng.uniform(-kFreeYZMax, kFreeYZMax);
-        y[3 + 3 * o] = rng.uniform(-kFreeYZMax, kFreeYZMax);
+        y[1 + 3 * o] = r.uniform(-kFreeXMax, kFreeXMax);
+        y[2 + 3 * o] = r.uniform(-kFreeYZMax, kFreeYZMax);
+        y[3 + 3 * o] = r.uniform(-kFreeYZMax, kFreeYZMax);
       }
-      const double s = rng.uniform(kLineMin, kLineMax);
+      const double s = r.uniform(kLineMin, kLineMax);
       const std::array<double, 3> goal = goal_of(y.data());
       for (int a = 0; a < 3; ++a) y[10 + a] = kStart[a] + s * (goal[a] - kStart[a]);
-      for (int o = 0; o < kObstacles; ++o)
-        y[kRadiusIndex + o] = rng.uniform(kRadiusMin, kRadiusMax);
-      if (::condition_violation(y.data()).empty()) return y;
-    }
-    throw ds::InvalidInput("task 'quadrotor': rejection sampling of a condition failed");
+      for (int o = 0; o < kObstacles; ++o) y[kRadiusIndex + o] = r.uniform(kRadiusMin, kRadiusMax);
+    });
   }
 
   std::string condition_violation(const ds::Vec& y) const override {
@@ -344,7 +337,7 @@ class Quadrotor final : public ds::AutoDiffTask<Quadrotor>,
   }
 
   ds::Trajectory rollout(const ds::Vec& x, const ds::Vec& y) const override {
-    check_inputs(x, y, "rollout");
+    ds::check_inputs(*this, x, y, "rollout");
     const int points = kSteps * kDiagnosticSubsteps;
     ds::Trajectory t;
     t.state_names = {"x", "vx", "thx", "wx", "y", "vy", "thy", "wy", "z", "vz"};
@@ -361,12 +354,10 @@ class Quadrotor final : public ds::AutoDiffTask<Quadrotor>,
   }
 
   ds::Scene scene(const ds::Vec& y) const override {
-    if (y.size() != kNumConditions)
-      throw ds::InvalidInput("condition given to scene of task 'quadrotor' has " +
-                             std::to_string(y.size()) + " values, expected 17");
+    ds::check_condition_size(*this, y, "scene");
     ds::Scene sc;
     sc.dims = 3;
-    sc.title = "quadrotor, d = " + fmt(y[0]);
+    sc.title = "quadrotor, d = " + ds::format_number(y[0]);
     sc.axis_unit = "m";
     for (int o = 0; o < kObstacles; ++o)
       sc.items.push_back(ds::SceneItem::sphere("obstacle " + std::to_string(o + 1), "obstacle",
@@ -381,7 +372,7 @@ class Quadrotor final : public ds::AutoDiffTask<Quadrotor>,
   }
 
   std::map<std::string, double> diagnostics(const ds::Vec& x, const ds::Vec& y) const override {
-    check_inputs(x, y, "diagnostics");
+    ds::check_inputs(*this, x, y, "diagnostics");
     double min_margin = std::numeric_limits<double>::infinity();
     simulate(
         x.data(), kDiagnosticSubsteps,
@@ -488,13 +479,6 @@ class Quadrotor final : public ds::AutoDiffTask<Quadrotor>,
       r[kAy + j] = ey * su[1](0, j);
       r[kAz + j] = ez * szu(0, j);
     }
-  }
-
-  void check_inputs(const ds::Vec& x, const ds::Vec& y, const std::string& what) const {
-    ds::check_point(*this, x, "x given to " + what);
-    if (y.size() != kNumConditions)
-      throw ds::InvalidInput("condition given to " + what + " of task 'quadrotor' has " +
-                             std::to_string(y.size()) + " values, expected 17");
   }
 
   bool autodiff_jacobian_ = false;

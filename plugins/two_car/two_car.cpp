@@ -22,7 +22,6 @@
 #include <cmath>
 #include <limits>
 #include <map>
-#include <sstream>
 #include <string>
 #include <type_traits>
 #include <utility>
@@ -142,20 +141,14 @@ std::array<Car<T>, 2> simulate(const T* x, int substeps, Visit&& visit) {
   return {car1, car2};
 }
 
-std::string fmt(double v) {
-  std::ostringstream os;
-  os.precision(10);
-  os << v;
-  return os.str();
-}
-
 /// Empty when y (finite, right size) meets the sampler's guarantees, else what is violated.
 std::string condition_violation(const double* y) {
   const double d12 = std::hypot(y[0] - y[2], y[1] - y[3]);
   if (d12 < y[4] + y[5])
-    return "obstacles overlap: the distance between centres (ox1, oy1) = (" + fmt(y[0]) + ", " +
-           fmt(y[1]) + ") and (ox2, oy2) = (" + fmt(y[2]) + ", " + fmt(y[3]) + ") is " + fmt(d12) +
-           ", expected >= r1 + r2 = " + fmt(y[4] + y[5]);
+    return "obstacles overlap: the distance between centres (ox1, oy1) = (" +
+           ds::format_number(y[0]) + ", " + ds::format_number(y[1]) + ") and (ox2, oy2) = (" +
+           ds::format_number(y[2]) + ", " + ds::format_number(y[3]) + ") is " +
+           ds::format_number(d12) + ", expected >= r1 + r2 = " + ds::format_number(y[4] + y[5]);
   for (int o = 0; o < 2; ++o) {
     const double ox = y[2 * o], oy = y[2 * o + 1], r = y[4 + o];
     for (int c = 0; c < 2; ++c) {
@@ -164,11 +157,12 @@ std::string condition_violation(const double* y) {
         const double d = std::hypot(ox - p.x, oy - p.y);
         const double need = r + kCarRadius + kCarRadius;
         if (d < need)
-          return "obstacle " + std::to_string(o + 1) + " (centre (" + fmt(ox) + ", " + fmt(oy) +
-                 "), radius " + fmt(r) + ") is too close to the " +
-                 (which == 0 ? "start" : "goal") + " of car " + std::to_string(c + 1) + " (" +
-                 fmt(p.x) + ", " + fmt(p.y) + "): distance " + fmt(d) +
-                 ", expected >= r + 0.4 = " + fmt(need);
+          return "obstacle " + std::to_string(o + 1) + " (centre (" + ds::format_number(ox) + ", " +
+                 ds::format_number(oy) + "), radius " + ds::format_number(r) +
+                 ") is too close to the " + (which == 0 ? "start" : "goal") + " of car " +
+                 std::to_string(c + 1) + " (" + ds::format_number(p.x) + ", " +
+                 ds::format_number(p.y) + "): distance " + ds::format_number(d) +
+                 ", expected >= r + 0.4 = " + ds::format_number(need);
       }
     }
   }
@@ -258,7 +252,7 @@ class TwoCar final : public ds::AutoDiffTask<TwoCar>,
   }
 
   ds::Trajectory rollout(const ds::Vec& x, const ds::Vec& y) const override {
-    check_inputs(x, y, "rollout");
+    ds::check_inputs(*this, x, y, "rollout");
     const int points = kSteps * kDiagnosticSubsteps;
     ds::Trajectory t;
     t.state_names = {"car1.px", "car1.py", "car1.v", "car1.theta",
@@ -293,7 +287,7 @@ class TwoCar final : public ds::AutoDiffTask<TwoCar>,
   }
 
   std::map<std::string, double> diagnostics(const ds::Vec& x, const ds::Vec& y) const override {
-    check_inputs(x, y, "diagnostics");
+    ds::check_inputs(*this, x, y, "diagnostics");
     double min_obstacle = std::numeric_limits<double>::infinity(), min_car = min_obstacle;
     simulate(x.data(), kDiagnosticSubsteps, [&](int, const Car<double>& c1, const Car<double>& c2) {
       for (const Car<double>* c : {&c1, &c2})
@@ -332,13 +326,6 @@ class TwoCar final : public ds::AutoDiffTask<TwoCar>,
     const double goal2 = sq(kGoalRadius);
     for (int c = 0; c < 2; ++c)
       g[c] = sq(end[c].px - kGoal[c].x) + sq(end[c].py - kGoal[c].y) - goal2;
-  }
-
-  void check_inputs(const ds::Vec& x, const ds::Vec& y, const std::string& what) const {
-    ds::check_point(*this, x, "x given to " + what);
-    if (y.size() != kNumConditions)
-      throw ds::InvalidInput("condition given to " + what + " of task 'two_car' has " +
-                             std::to_string(y.size()) + " values, expected 6");
   }
 
   int substeps_ = 1;

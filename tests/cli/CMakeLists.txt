@@ -19,6 +19,8 @@ add_test(NAME Cli.InstalledPackageOutOfTreePlugin
 # one of ctest's slots like any other test instead of idling the other for ~4 minutes.
 set_tests_properties(Cli.InstalledPackageOutOfTreePlugin PROPERTIES TIMEOUT ${DS_T600})
 add_test(NAME Style.ClangFormat COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/format_test.sh ${PROJECT_SOURCE_DIR})
+add_test(NAME Loader.AbiHashCoversEveryPublicHeader
+  COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/abi_hash_test.sh ${CMAKE_BINARY_DIR} ${PROJECT_SOURCE_DIR})
 # Dataset tests read HDF5 with Debian's python3-h5py (the interpreter apt installs it for).
 find_program(DS_DEBIAN_PYTHON python3 PATHS /usr/bin NO_DEFAULT_PATH)
 if(NOT DS_DEBIAN_PYTHON)

@@ -183,24 +183,22 @@ PY
 # done cells never goes back, and the final sweep has every cell once with every index once.
 # Odd kills land at a random moment of the first seconds (start-up, the first cell); even kills
 # a random moment after the run has completed a cell, so the loop progresses at any speed.
-kills=0 before=0 counts=""
 slow=${DS_TEST_SLOWDOWN:-1}
 done_cells() { find "$work/k/cells" -name summary.json 2> /dev/null | wc -l; }
 cell_done_since() { [ "$(done_cells)" -gt "$1" ]; }
-for i in $(seq 1 10); do
-  [ "$before" -ge 6 ] && break  # all 6 cells done: nothing left to interrupt
-  "$ds" "${small[@]}" --seeds 2 --samples 4 --jobs 1 --out "$work/k" 2> /dev/null &
-  pid=$!
-  if [ $((i % 2)) = 1 ]; then
+all_cells_done() { [ "$before" -ge 6 ]; }  # all 6 cells done: nothing left to interrupt
+pause_before_kill() {  # ROUND PID
+  local t
+  if [ $(($1 % 2)) = 1 ]; then
     t=$(((RANDOM % 30 + 1) * slow))  # tenths of a second
   else
-    wait_for "$pid" $((120 * slow)) cell_done_since "$before"
+    wait_for "$2" $((120 * slow)) cell_done_since "$before"
     t=$(((RANDOM % 5) * slow))
   fi
   sleep "$((t / 10)).$((t % 10))"
-  kill -9 "$pid" 2> /dev/null && kills=$((kills + 1))
-  wait "$pid" 2> /dev/null
-  after=$("$py" - "$work/k" <<'PY'
+}
+count_done_cells() {  # fails when a file is unreadable
+  "$py" - "$work/k" <<'PY'
 import glob, json, sys
 done = 0
 for f in glob.glob(sys.argv[1] + "/cells/*/*/*/seed-*/summary.json"):
@@ -215,11 +213,9 @@ for f in glob.glob(sys.argv[1] + "/cells/*/*/*/seed-*/records.jsonl.part"):
         json.loads(l)  # a torn last line is allowed (the cell is redone)
 print(done)
 PY
-) || { bad "unreadable output after kill $i"; after=-1; }
-  [ "$after" -ge "$before" ] || bad "kill $i: done cells went back from $before to $after"
-  counts="$counts $before->$after"
-  before=$after
-done
+}
+kill_resume_loop 10 all_cells_done pause_before_kill count_done_cells output "done cells" -- \
+  "$ds" "${small[@]}" --seeds 2 --samples 4 --jobs 1 --out "$work/k"
 echo "bench: killed $kills times; done cells before->after each kill:$counts"
 [ "$kills" -ge 5 ] && [ "$before" -ge 3 ] || bad "too few kills landed ($kills) or too little progress ($before cells)"
 "$ds" "${small[@]}" --seeds 2 --samples 4 --jobs 1 --out "$work/k" 2> "$work/k.log" || { bad "resume after kill -9"; cat "$work/k.log"; }

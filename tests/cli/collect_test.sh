@@ -103,6 +103,26 @@ assert t["attempts/x"].dtype == np.float32 and t["attempts/x"].shape[1] == 81
 assert (t["attempts/verified"][:] == 1).all() and (t["attempts/objective"][:] <= 12).all()
 assert len(t["attempts/x"]) == i["verified_under_threshold"], (len(t["attempts/x"]), i)
 PY
+# data export: the attempts in the record schema, the same that dsrun run writes.
+expect 2 "export/records.jsonl" -- "$dsrun" data export "$work/ref.h5" --out "$work/export/records.jsonl"
+expect 2 "needs --out" -- "$dsrun" data export "$work/ref.h5"
+"$dsrun" data export "$work/ref.h5" --out "$work/records.jsonl" -q || bad "data export"
+"$py" - "$work/ref.h5" "$work/records.jsonl" <<'PY' && ok "data export: one record per attempt, schema 1" || bad "data export records"
+import json, sys
+import h5py, numpy as np
+a = h5py.File(sys.argv[1], "r")["attempts"]
+c = h5py.File(sys.argv[1], "r")["conditions"][:]
+recs = [json.loads(l) for l in open(sys.argv[2])]
+assert len(recs) == len(a["job"]) == 24, len(recs)
+for k, r in enumerate(recs):
+    assert r["schema"] == 1 and r["index"] == a["job"][k] and r["sample"] == a["guess"][k], r["index"]
+    assert r["success"] == bool(a["verified"][k]) and r["iterations"] == a["iterations"][k]
+    assert np.allclose(r["y"], c[r["condition"]]), (r["y"], c[r["condition"]])
+    x = np.array([np.nan if v is None else v for v in r["x"]])
+    assert np.array_equal(x, a["x"][k], equal_nan=True), k
+    if r["success"]:
+        assert r["objective"] == a["objective"][k]
+PY
 "$dsrun" "${other[@]}" --out "$work/other.h5" -q || bad "second collection"
 expect 2 "different collection.*--concat" -- "$dsrun" data merge "$work/ref.h5" "$work/other.h5" --out "$work/x.h5"
 "$dsrun" data merge --concat "$work/ref.h5" "$work/other.h5" --out "$work/cat.h5" -q \

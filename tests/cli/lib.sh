@@ -23,3 +23,27 @@ wait_for() {
   shift 2
   while kill -0 "$pid" 2> /dev/null && [ "$SECONDS" -lt "$end" ] && ! "$@"; do sleep 0.1; done
 }
+# kill_resume_loop ROUNDS STOP PAUSE PROBE OUTPUT PROGRESS -- CMD...: the kill -9 and resume loop.
+# Up to ROUNDS times, until the command STOP succeeds: start CMD in the background (stderr
+# dropped), run PAUSE ROUND PID (it sleeps or waits: the moment of the kill), kill -9 CMD, reap
+# it, then run PROBE, which prints the progress so far (a count) and fails when the output is
+# unreadable. Calls bad when PROBE fails ("unreadable OUTPUT after kill N") or the count goes
+# back ("kill N: PROGRESS went back from A to B"). Leaves kills (the kills that landed), before
+# (the last count) and counts (" A->B" for each kill) for the test's own checks.
+kill_resume_loop() {
+  local rounds=$1 stop=$2 pause=$3 probe=$4 output=$5 progress=$6 i pid after
+  shift 7
+  kills=0 before=0 counts=""
+  for i in $(seq 1 "$rounds"); do
+    "$stop" && break
+    "$@" 2> /dev/null &
+    pid=$!
+    "$pause" "$i" "$pid"
+    kill -9 "$pid" 2> /dev/null && kills=$((kills + 1))
+    wait "$pid" 2> /dev/null
+    after=$("$probe") || { bad "unreadable $output after kill $i"; after=-1; }
+    [ "$after" -ge "$before" ] || bad "kill $i: $progress went back from $before to $after"
+    counts="$counts $before->$after"
+    before=$after
+  done
+}

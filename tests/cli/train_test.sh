@@ -34,15 +34,10 @@ PY
 # equals an uninterrupted run's.
 train_r=(train --task "$task" --generator dm --data "$work/t.h5" --out "$work/r.h5" --epochs 30
          --seed 2 --threads 1 --no-progress)
-kills=0 before=0 counts=""
-for i in $(seq 1 10); do
-  [ -f "$work/r.h5" ] && break
-  "$dsrun" "${train_r[@]}" 2> /dev/null &
-  pid=$!
-  sleep "$((RANDOM % 2)).$((RANDOM % 10))"
-  kill -9 "$pid" 2> /dev/null && kills=$((kills + 1))
-  wait "$pid" 2> /dev/null
-  after=$("$py" - "$work/r.h5" <<'PY'
+model_written() { [ -f "$work/r.h5" ]; }
+pause_before_kill() { sleep "$((RANDOM % 2)).$((RANDOM % 10))"; }  # ROUND PID: not used
+count_epochs_done() {  # fails when the checkpoint or the loss curve is unreadable
+  "$py" - "$work/r.h5" <<'PY'
 import os, sys, h5py
 out = sys.argv[1]
 ck = out + ".ckpt"
@@ -57,11 +52,9 @@ if os.path.exists(out + ".loss.csv"):
     assert epochs == list(range(1, len(epochs) + 1)) and len(epochs) >= done, (epochs, done)
 print(done)
 PY
-) || { bad "unreadable checkpoint or loss curve after kill $i"; after=-1; }
-  [ "$after" -ge "$before" ] || bad "kill $i: epochs done went back from $before to $after"
-  counts="$counts $before->$after"
-  before=$after
-done
+}
+kill_resume_loop 10 model_written pause_before_kill count_epochs_done "checkpoint or loss curve" \
+  "epochs done" -- "$dsrun" "${train_r[@]}"
 echo "train: killed $kills times; epochs done before->after each kill:$counts"
 [ "$kills" -ge 3 ] || bad "only $kills kills landed during training"
 "$dsrun" "${train_r[@]}" 2> "$work/r.log" || bad "resume"

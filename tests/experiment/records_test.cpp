@@ -243,4 +243,42 @@ TEST(RecordSchema, SummaryJsonCarriesTheProtocolKeys) {
   EXPECT_EQ(s.at("failures")[0].at("count").get<int>(), 2);
 }
 
+TEST(RecordSchema, ACollectionsAttemptIsItsRecordAndBack) {
+  // What `dsrun collect` keeps of a record, and `dsrun data export` gives back.
+  const ds::ExperimentRecord r = sample_record(4);
+  const ds::Attempt a = ds::attempt_from_record(r, 77, 12345, 1, 3);
+  EXPECT_EQ(a.job, 77u);
+  EXPECT_EQ(a.condition, r.condition);
+  EXPECT_EQ(a.guess, r.sample);
+  EXPECT_EQ(a.guess_seed, 12345u);
+  EXPECT_EQ(a.proposer, 1);
+  EXPECT_EQ(a.verified, r.success);
+  EXPECT_EQ(a.status, static_cast<std::int8_t>(r.job.result.status));
+  EXPECT_EQ(a.iterations, r.job.result.iterations);
+  EXPECT_DOUBLE_EQ(a.time_s, r.job.result.wall_time_s);
+  EXPECT_DOUBLE_EQ(a.objective, r.job.final.objective);
+  EXPECT_DOUBLE_EQ(a.max_violation, r.job.final.max_violation);
+  EXPECT_EQ(a.x.size(), 3);
+  EXPECT_EQ(a.x[0], 1.0);
+  EXPECT_TRUE(std::isnan(a.x[1]));
+  // A point of another size (a crashed solve) is kept as NaN of the task's size.
+  EXPECT_TRUE(ds::attempt_from_record(r, 77, 1, 0, 5).x.array().isNaN().all());
+
+  const ds::ExperimentRecord back = ds::record_from_attempt(a, r.y);
+  EXPECT_EQ(back.index, 77);
+  EXPECT_EQ(back.condition, r.condition);
+  EXPECT_EQ(back.sample, r.sample);
+  EXPECT_EQ(back.success, r.success);
+  EXPECT_EQ(back.y, r.y);
+  EXPECT_EQ(back.job.result.status, r.job.result.status);
+  EXPECT_EQ(back.job.result.iterations, r.job.result.iterations);
+  EXPECT_DOUBLE_EQ(back.job.final.objective, r.job.final.objective);
+  EXPECT_EQ(back.job.result.x.size(), 3);
+  EXPECT_EQ(back.job.result.x[2], 3.0);
+  EXPECT_TRUE(std::isnan(back.job.raw.violation));  // not in a dataset
+  // It goes through the one writer and reader like any record.
+  const ds::ExperimentRecord read = ds::record_from_json(ds::record_json(back), "test");
+  EXPECT_EQ(ds::record_json(read).dump(), ds::record_json(back).dump());  // NaN != NaN as JSON
+}
+
 }  // namespace

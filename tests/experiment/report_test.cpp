@@ -128,6 +128,17 @@ TEST(Report, RendersTheSameFilesFromReportJsonAlone) {
   }
   EXPECT_GE(figures, 2);  // the time histogram and the cut-off curve at least
   EXPECT_NE(slurp(out + "/report.md").find("## Table 2"), std::string::npos);
+  // Figures the text quotes come from the document, not from the renderer: change them there.
+  nlohmann::json doc = ds::read_report(out + "/report.json");
+  ASSERT_TRUE(doc["tasks"][0].contains("vendi_bandwidth"));
+  ASSERT_TRUE(doc["tasks"][0]["worker_use"].is_number());
+  doc["tasks"][0]["vendi_bandwidth"] = 12.5;
+  doc["tasks"][0]["worker_use"] = 0.375;
+  fs::remove_all(copy);
+  ds::render_report(doc, copy, out);
+  const std::string md = slurp(copy + "/report.md");
+  EXPECT_NE(md.find("toy 12.5, fixed per task"), std::string::npos) << md.substr(0, 3000);
+  EXPECT_NE(md.find("at 38% worker use"), std::string::npos) << md.substr(0, 3000);
 }
 
 TEST(Report, RefusesWhatIsNotAReport) {

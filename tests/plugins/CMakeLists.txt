@@ -39,8 +39,10 @@ target_include_directories(test_other_headers BEFORE PRIVATE
                            ${CMAKE_CURRENT_BINARY_DIR}/other_headers)
 ds_test_plugin(test_other_eigen other_eigen toy_task.cpp toy_variant.cpp)
 target_compile_definitions(test_other_eigen PRIVATE EIGEN_MAX_ALIGN_BYTES=64)
+# A LibTorch companion whose guard names another LibTorch (libother_torch.torch.so).
+ds_test_plugin(test_other_torch other_torch.torch other_torch.cpp)
 target_compile_definitions(test_solver_garbage PRIVATE TOY_SOLVER_GARBAGE)
 file(WRITE ${TP_DIR}/libnot_a_library.so "this is a text file, not an ELF shared object\n")
 add_custom_target(ds_test_plugins DEPENDS test_toy_task test_toy_solver test_toy_generator test_bad_abi test_no_entry
                   test_throwing_ctor ${DS_FAULTY_TASKS} test_solver_garbage test_other_headers
-                  test_other_eigen)
+                  test_other_eigen test_other_torch)

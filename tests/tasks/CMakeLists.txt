@@ -18,7 +18,7 @@ add_dependencies(cr3bp_task_test cr3bp_task)
 if(TARGET ds_learn)
   ds_add_test(torch_task_test SOURCES torch_task_test.cpp LIBS ds_learn)
   add_dependencies(torch_task_test two_car two_car_torch quadrotor quadrotor_torch cr3bp_task
-                   cr3bp_task_torch cartpole_collocation cartpole_collocation_torch)
+                   cr3bp_task_torch cartpole_collocation cartpole_collocation_torch ds_test_plugins)
 endif()
 
 if(TARGET generator_dm)

@@ -204,28 +204,12 @@ TEST_P(TaskConformance, JacobianMatchesFiniteDifferences) {
       ds::Vec c0(m);
       c0 << g0, h0;
       int failures = 0;
-      double worst = 0.0;
-      for (int i = 0; i < n; ++i) {
-        const double step = 1e-6 * std::max(1.0, std::abs(x[i]));
-        ds::Vec xp = x, xm = x, gp, hp, gm, hm;
-        xp[i] += step;
-        xm[i] -= step;
-        t.constraints(xp, y, gp, hp);
-        t.constraints(xm, y, gm, hm);
-        for (int r = 0; r < m; ++r) {
-          const double cp = r < mi ? gp[r] : hp[r - mi], cm = r < mi ? gm[r] : hm[r - mi];
-          const double fd = (cp - cm) / (2 * step);
-          // truncation (relative) + round-off of the difference quotient (eps * |c| / step)
-          const double tol =
-              1e-5 * (1 + std::abs(jac(r, i))) + 1e-13 * (1 + std::abs(c0[r])) / step;
-          const double err = std::abs(jac(r, i) - fd);
-          worst = std::max(worst, err / tol);
-          if (err > tol && ++failures <= 5) {
-            ADD_FAILURE() << "condition " << yi << ", point " << pi << ": d c[" << r << "] / d x["
-                          << i << "] = " << jac(r, i) << ", central FD " << fd;
-          }
-        }
-      }
+      const double worst =
+          ds::test::jacobian_fd_ratio(t, x, y, jac, c0, [&](int r, int i, double fd) {
+            if (++failures <= 5)
+              ADD_FAILURE() << "condition " << yi << ", point " << pi << ": d c[" << r << "] / d x["
+                            << i << "] = " << jac(r, i) << ", central FD " << fd;
+          });
       EXPECT_EQ(failures, 0) << "worst error / tolerance " << worst;
     }
   }

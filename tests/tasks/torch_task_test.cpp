@@ -166,6 +166,17 @@ INSTANTIATE_TEST_SUITE_P(
       return file.substr(3, file.size() - 6);
     });
 
+TEST(TorchTask, ACompanionFromAnotherBuildIsRefusedByItsGuard) {
+  try {
+    ds::load_torch_task(ds::test::test_plugin_path("libother_torch.so"));
+    FAIL() << "no error";
+  } catch (const ds::PluginError& e) {
+    EXPECT_EQ(e.code(), ds::PluginErrorCode::kAbiMismatch) << e.what();
+    EXPECT_NE(std::string(e.what()).find("torch 0.1.0 (this diffusolve: 1."), std::string::npos)
+        << e.what();
+  }
+}
+
 TEST(TorchTask, MissingCompanionNamesTheFixAndFile) {
   try {
     ds::load_torch_task("/nonexistent/libfoo.so");

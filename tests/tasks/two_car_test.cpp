@@ -93,26 +93,12 @@ ds::Vec reference_constraints(const ds::Vec& x, const ds::Vec& y, int substeps) 
   return g;
 }
 
-/// Max over entries of |jac - central FD| / tolerance (<= 1 passes).
+/// Max over the rows of g of |jac - central FD| / tolerance (<= 1 passes).
 double jacobian_fd_ratio(const ds::Task& t, const ds::Vec& x, const ds::Vec& y) {
   ds::Vec g, h;
   ds::RowMat jac;
   t.constraint_jacobian(x, y, g, h, jac);
-  double worst = 0.0;
-  for (int i = 0; i < x.size(); ++i) {
-    const double step = 1e-6 * std::max(1.0, std::abs(x[i]));
-    ds::Vec xp = x, xm = x, gp, gm, hp, hm;
-    xp[i] += step;
-    xm[i] -= step;
-    t.constraints(xp, y, gp, hp);
-    t.constraints(xm, y, gm, hm);
-    for (int r = 0; r < g.size(); ++r) {
-      const double fd = (gp[r] - gm[r]) / (2 * step);
-      const double tol = 1e-5 * (1 + std::abs(jac(r, i))) + 1e-13 * (1 + std::abs(g[r])) / step;
-      worst = std::max(worst, std::abs(fd - jac(r, i)) / tol);
-    }
-  }
-  return worst;
+  return ds::test::jacobian_fd_ratio(t, x, y, jac, g, [](int, int, double) {});
 }
 
 class TwoCarTest : public ::testing::Test {

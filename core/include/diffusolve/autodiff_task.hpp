@@ -496,17 +496,30 @@ class AutoDiffTask : public Task {
     }
   }
 
-  HessianAnalysis analyse_hessian() const {
-    using sparse::Dep;
-    using sparse::Recorder;
-    const int n = spec_.num_variables, mi = spec_.num_inequalities, me = spec_.num_equalities;
-    const int m = mi + me;
-    std::vector<std::vector<int>> rows(m);
-    Recorder rec_objective, rec_constraints;
+  // The Hessian's structure in three steps: the patterns taped at probe points, the colourings
+  // and index maps over them, then the entries that are zero at every point dropped.
+  struct HessianProbe {
+    std::vector<std::vector<int>> rows;  // each constraint row's variables
+    SparsityPattern objective, constraints;
     struct Point {
       Vec x, y, lg, lh;
     };
     std::vector<Point> points;
+  };
+
+  HessianAnalysis analyse_hessian() const {
+    const HessianProbe probe = probe_hessian();
+    return prune_hessian(hessian_maps(probe), probe);
+  }
+
+  HessianProbe probe_hessian() const {
+    using sparse::Dep;
+    using sparse::Recorder;
+    const int n = spec_.num_variables, mi = spec_.num_inequalities, me = spec_.num_equalities;
+    HessianProbe pr;
+    std::vector<std::vector<int>>& rows = pr.rows;
+    rows.resize(static_cast<std::size_t>(mi + me));
+    Recorder rec_objective, rec_constraints;
     Rng rng(0x4e55e5ULL);  // the points of the dense probe (probe_hessian_sparsity)
     Vec x(n), lg(mi), lh(me);
     probe_points(2, [&](const Vec& y) {
@@ -523,10 +536,18 @@ class AutoDiffTask : public Task {
         Recorder::Scope scope(&rec_constraints);
         structural_constraints(x, y, rows);
       }
-      points.push_back(Point{x, y, lg, lh});
+      pr.points.push_back({x, y, lg, lh});
     });
-    const SparsityPattern obj = rec_objective.lower_pairs(n);
-    const SparsityPattern con = rec_constraints.lower_pairs(n);
+    pr.objective = rec_objective.lower_pairs(n);
+    pr.constraints = rec_constraints.lower_pairs(n);
+    return pr;
+  }
+
+  HessianAnalysis hessian_maps(const HessianProbe& pr) const {
+    const int n = spec_.num_variables, m = spec_.num_inequalities + spec_.num_equalities;
+    const SparsityPattern& obj = pr.objective;
+    const SparsityPattern& con = pr.constraints;
+    const std::vector<std::vector<int>>& rows = pr.rows;
     HessianAnalysis a;
     std::set_union(obj.begin(), obj.end(), con.begin(), con.end(), std::back_inserter(a.pattern));
     const auto target = [&](int r, int c) {
@@ -563,10 +584,15 @@ class AutoDiffTask : public Task {
       a.tape_c.push_back(c);
       a.tape_target.push_back(target(r, c));
     }
+    return a;
+  }
+
+  HessianAnalysis prune_hessian(HessianAnalysis a, const HessianProbe& pr) const {
+    const int m = spec_.num_inequalities + spec_.num_equalities;
     // Keep the entries that are non-zero (or not finite) at one of the points.
     std::vector<char> keep(a.pattern.size(), 0);
     Vec v;
-    for (const Point& pt : points) {
+    for (const auto& pt : pr.points) {
       sparse_hessian(a, pt.x, pt.y, 1.0, pt.lg, pt.lh, v);
       for (Eigen::Index k = 0; k < v.size(); ++k)
         if (v[k] != 0.0 || !std::isfinite(v[k])) keep[k] = 1;

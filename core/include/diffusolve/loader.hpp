@@ -59,6 +59,11 @@ class PluginError : public std::runtime_error {
 
 std::string_view to_string(ds_plugin_kind kind);
 
+/// The keys of two ABI guards (DS_PLUGIN_ABI_GUARD: "key=value;...") that differ, as
+/// "key VALUE (this diffusolve: VALUE)", comma-separated, for the loaders' refusals; a key one
+/// guard lacks reads "(none)". Example: abi_guard_differences(plugin_guard, DS_PLUGIN_ABI_GUARD).
+std::string abi_guard_differences(const std::string& plugin, const std::string& host);
+
 /// Metadata of a plugin file (no object created).
 struct PluginDescription {
   std::string path;  ///< absolute path of the file that was loaded

@@ -37,6 +37,7 @@
 //   task.constraints(x, y, g, h);          // g.size() == task.num_inequalities()
 #pragma once
 
+#include <functional>
 #include <map>
 #include <string>
 #include <utility>
@@ -64,7 +65,8 @@ struct TaskSpec {
   std::uint64_t protocol_seed = 20250101;    ///< seed of the default test conditions
   double objective_threshold = 1e300;        ///< training-data filter (keep J <= threshold)
   /// The protocol's solver and per-solve time limit [s], used by `dsrun` (run, collect) when
-  /// --solver / --time-limit are not given. Empty / 0: dsrun's defaults (ipopt, no limit).
+  /// --solver / --time-limit are not given. Empty / 0: ipopt, no limit (ds::protocol_solver,
+  /// ds::protocol_time_limit below resolve them, the one place that does).
   std::string protocol_solver;
   double protocol_time_limit = 0.0;
   /// Layout of x for sequence models (cvae-lstm): x[0 .. sequence_offset) are the non-control
@@ -80,6 +82,19 @@ struct TaskSpec {
   int sequence_step_stride = 0;     ///< 0: sequence_width (interleaved)
   int sequence_control_stride = 0;  ///< 0: 1 (interleaved)
 };
+
+/// The solver of the protocol when none is named (--solver, a sweep's "protocol"): the task's
+/// protocol_solver, else kDefaultSolver. Example: ds::protocol_solver(task.spec()) == "slsqp"
+/// for cr3bp.
+inline constexpr const char* kDefaultSolver = "ipopt";
+inline std::string protocol_solver(const TaskSpec& spec) {
+  return spec.protocol_solver.empty() ? std::string(kDefaultSolver) : spec.protocol_solver;
+}
+/// The per-solve time limit [s]: `given` when it is set (>= 0), else the task's
+/// protocol_time_limit (0: no limit). Example: ds::protocol_time_limit(spec, -1) == 60 for cr3bp.
+inline double protocol_time_limit(const TaskSpec& spec, double given) {
+  return given >= 0 ? given : spec.protocol_time_limit;
+}
 
 /// Index in x of control j of step s under spec's sequence layout (see TaskSpec::sequence_*).
 /// Example: for quadrotor, sequence_index(spec, 5, 2) == 161 + 5 (az_5).
@@ -225,5 +240,33 @@ const C* capability(const Task& task) {
 
 /// Throws InvalidInput unless x has size n and is finite. `what` names the input in the message.
 void check_point(const Task& task, const Vec& x, const std::string& what);
+
+/// Throws InvalidInput unless y has k = num_conditions() values (its entries are not checked).
+/// `what` names the caller: "condition given to <what> of task 'NAME' has 5 values, expected 6".
+/// Example: ds::check_condition_size(*this, y, "scene");  // in a task's SceneView::scene
+void check_condition_size(const Task& task, const Vec& y, const std::string& what);
+
+/// The input checks of a capability that takes a solution (Rollout, Diagnostics): x as
+/// check_point names "x given to <what>", then y as check_condition_size. Bounds and
+/// ConditionRules are not checked: any finite x and y of the right sizes pass.
+/// Example: ds::check_inputs(*this, x, y, "rollout");  // in a task's Rollout::rollout
+void check_inputs(const Task& task, const Vec& x, const Vec& y, const std::string& what);
+
+/// Rejection sampling of a condition: draw(rng, y) fills y (k values, in the task's units) and
+/// is called again, up to 10^6 times, while the task's ConditionRules refuse y. Returns the
+/// first y they accept (the first draw when the task has no ConditionRules); throws
+/// InvalidInput naming the task when none passes. Task::sample_condition's default is this with
+/// a uniform draw in the condition box; a task with a distribution of its own passes its draw.
+/// Example (in a task's sample_condition override):
+///   return ds::sample_by_rejection(*this, rng, [](ds::Rng& r, ds::Vec& y) {
+///     y[0] = r.uniform(-2.0, 2.0);
+///     y[1] = 1.0 + 0.5 * y[0];
+///   });
+Vec sample_by_rejection(const Task& task, Rng& rng, const std::function<void(Rng&, Vec&)>& draw);
+
+/// v as text for messages, with up to 10 significant digits as std::ostream writes them
+/// (0.1, 1.234567891, 1e-07); in v's units. Task plugins quote values in their condition rules.
+/// Example: "radius " + ds::format_number(r) + ", expected <= 2"
+std::string format_number(double v);
 
 }  // namespace ds

@@ -44,6 +44,7 @@
 #include <vector>
 
 #include "diffusolve/autodiff_task.hpp"
+#include "diffusolve/plugin.hpp"
 
 namespace ds {
 
@@ -125,20 +126,32 @@ class TorchTaskAdapter final : public TorchTask {
 }  // namespace detail
 }  // namespace ds
 
-// The companion's entry points: diffusolve_torch_abi() returns DS_PLUGIN_ABI_VERSION;
-// diffusolve_torch_task(error, size) creates the adapter (nullptr and a message on failure).
-#define DS_DETAIL_TORCH_COMPANION(CLASS)                                                   \
-  extern "C" __attribute__((visibility("default"))) std::uint32_t diffusolve_torch_abi() { \
-    return DS_PLUGIN_ABI_VERSION;                                                          \
-  }                                                                                        \
-  extern "C" __attribute__((visibility("default"))) ds::TorchTask* diffusolve_torch_task(  \
-      char* error, std::size_t size) noexcept {                                            \
-    try {                                                                                  \
-      return new ds::detail::TorchTaskAdapter<CLASS>();                                    \
-    } catch (const std::exception& e) {                                                    \
-      if (error != nullptr && size > 0) std::snprintf(error, size, "%s", e.what());        \
-    } catch (...) {                                                                        \
-      if (error != nullptr && size > 0) std::snprintf(error, size, "unknown exception");   \
-    }                                                                                      \
-    return nullptr;                                                                        \
+/// The ABI guard of a LibTorch companion, derived at build time: the plugins' guard
+/// (DS_PLUGIN_ABI_GUARD: headers, compiler, standard library, Eigen, C++ standard) and the
+/// LibTorch version, since the companion passes tensors across the boundary.
+#define DS_TORCH_ABI_GUARD                                                            \
+  DS_PLUGIN_ABI_GUARD ";torch=" DS_DETAIL_STR(TORCH_VERSION_MAJOR) "." DS_DETAIL_STR( \
+      TORCH_VERSION_MINOR) "." DS_DETAIL_STR(TORCH_VERSION_PATCH)
+
+// The companion's entry points: diffusolve_torch_abi() returns DS_PLUGIN_ABI_VERSION,
+// diffusolve_torch_abi_guard() DS_TORCH_ABI_GUARD (the loader compares both before creating
+// anything); diffusolve_torch_task(error, size) creates the adapter (nullptr and a message on
+// failure).
+#define DS_DETAIL_TORCH_COMPANION(CLASS)                                                       \
+  extern "C" __attribute__((visibility("default"))) std::uint32_t diffusolve_torch_abi() {     \
+    return DS_PLUGIN_ABI_VERSION;                                                              \
+  }                                                                                            \
+  extern "C" __attribute__((visibility("default"))) const char* diffusolve_torch_abi_guard() { \
+    return DS_TORCH_ABI_GUARD;                                                                 \
+  }                                                                                            \
+  extern "C" __attribute__((visibility("default"))) ds::TorchTask* diffusolve_torch_task(      \
+      char* error, std::size_t size) noexcept {                                                \
+    try {                                                                                      \
+      return new ds::detail::TorchTaskAdapter<CLASS>();                                        \
+    } catch (const std::exception& e) {                                                        \
+      if (error != nullptr && size > 0) std::snprintf(error, size, "%s", e.what());            \
+    } catch (...) {                                                                            \
+      if (error != nullptr && size > 0) std::snprintf(error, size, "unknown exception");       \
+    }                                                                                          \
+    return nullptr;                                                                            \
   }

@@ -368,6 +368,8 @@ struct PiStepControl {
 //   auto f = [mu](double, const Vec6& x) { return cr3bp::ballistic_rhs(x, mu); };
 //   cr3bp::Rk45Options opt;  opt.rtol = opt.atol = 1e-12;  opt.dense = true;
 //   auto res = cr3bp::propagate_rk45(f, x0, 0.0, 3.0, opt);  // res.x, res.steps, res.states
+// One piece on purpose, as the method is written (Hairer's DOPRI5): the stages, the error
+// norm, the step control and the dense output share the step's state.
 template <int N, typename F>
 Rk45Result<N> propagate_rk45(F&& f, const Eigen::Matrix<double, N, 1>& x0, double t0, double tf,
                              const Rk45Options& opt = {}) {

@@ -354,6 +354,7 @@ class TaskNlp final : public Ipopt::TNLP {
   // || grad J + Jac^T lambda - z_L + z_U || by projected coordinate descent. Inactive bound
   // multipliers start on the central path of mu_init.
   // Columns are sparse (a Jacobian row's entries, or one +-1 for a bound): O(nnz + n) memory.
+  // One piece on purpose: the columns, the residual and the descent share their index maps.
   void estimate_multipliers(Number* z_l, Number* z_u, Number* lambda) const {
     const ds::Vec& lo = task_.lower_bounds();
     const ds::Vec& hi = task_.upper_bounds();
@@ -460,6 +461,7 @@ class TaskNlp final : public Ipopt::TNLP {
   std::string error_;
 };
 
+// The option table: one entry per option (data; its length is the number of options).
 std::vector<ds::OptionSpec> ipopt_specs() {
   using T = ds::OptionType;
   const double big = 1e300;
@@ -609,9 +611,54 @@ class IpoptSolver final : public ds::Solver {
           std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
       return res;
     };
+    const Settings st = settings(ctx);
+    if (st.exact && !task.has_lagrangian_hessian()) {
+      r.status = ds::SolveStatus::kError;
+      r.solver_message = "hessian_approximation=exact requested, but task '" + task.name() +
+                         "' provides no exact Hessian of the Lagrangian (lagrangian_hessian)";
+      return finish(r);
+    }
+    // Declared before `app`, whose journal writes into it.
+    IpoptErrors errors;
+    Ipopt::SmartPtr<Ipopt::IpoptApplication> app = new Ipopt::IpoptApplication(false);
+    errors.attach(*app, options_.get_int("print_level"));
+    if (!configure(*app, st, ctx, errors, r)) return finish(r);
 
-    // Effective option values: declared values, then the profile for those not set explicitly.
-    std::map<std::string, std::string> values = options_.values();
+    Ipopt::SmartPtr<TaskNlp> nlp =
+        new TaskNlp(task, y, x0, st.exact, std::stod(st.values.at("mu_init")),
+                    st.estimate ? st.active_tol : -1.0);
+    Ipopt::ApplicationReturnStatus status = Ipopt::Solve_Succeeded;
+    try {
+      status = app->OptimizeTNLP(Ipopt::SmartPtr<Ipopt::TNLP>(Ipopt::GetRawPtr(nlp)));
+    } catch (const std::exception& e) {
+      status = Ipopt::NonIpopt_Exception_Thrown;
+      r.solver_message = e.what();
+    } catch (...) {
+      status = Ipopt::Unrecoverable_Exception;
+    }
+    r.solver_code = static_cast<int>(status);
+    if (nlp->finalized()) r.x = nlp->x_final();
+    r.evaluations = nlp->evaluations();
+    r.jacobian_evaluations = nlp->jacobian_evaluations();
+    r.iterations = nlp->last_iter();
+    if (Ipopt::IsValid(app->Statistics())) r.iterations = app->Statistics()->IterationCount();
+    describe_outcome(status, *nlp, st, errors, r);
+    evaluate_final_point(task, y, nlp->final_objective(), r);
+    return finish(r);
+  }
+
+ private:
+  /// The option values of one solve: the declared values, then the profile for those not set
+  /// explicitly; warm_multipliers and warm_active_tol are ours, the rest go to Ipopt.
+  struct Settings {
+    std::map<std::string, std::string> values;
+    bool exact = false, estimate = false;
+    double active_tol = 0.0;
+  };
+  Settings settings(const ds::SolveContext& ctx) const {
+    Settings st;
+    std::map<std::string, std::string>& values = st.values;
+    values = options_.values();
     values.erase("profile");
     const std::string profile = options_.get_string("profile");
     const bool warm =
@@ -625,50 +672,54 @@ class IpoptSolver final : public ds::Solver {
       for (const auto& [k, v] : warm_profile)
         if (!options_.is_set(k)) values[k] = v;
     }
-    const bool exact = values.at("hessian_approximation") == "exact";
-    if (exact && !task.has_lagrangian_hessian()) {
-      r.status = ds::SolveStatus::kError;
-      r.solver_message = "hessian_approximation=exact requested, but task '" + task.name() +
-                         "' provides no exact Hessian of the Lagrangian (lagrangian_hessian)";
-      return finish(r);
-    }
-
-    // No console journal unless output is wanted: nothing is printed, not even option errors.
-    // Ipopt's error messages (e.g. "Selected linear solver MA27 not available") are captured in
-    // `ipopt_errors` and appended to solver_message. Declared before `app`, which refers to it.
-    std::ostringstream ipopt_errors;
-    Ipopt::SmartPtr<Ipopt::IpoptApplication> app = new Ipopt::IpoptApplication(false);
-    Ipopt::SmartPtr<Ipopt::StreamJournal> error_journal =
-        new Ipopt::StreamJournal("diffusolve_errors", Ipopt::J_ERROR);
-    error_journal->SetOutputStream(&ipopt_errors);
-    app->Jnlst()->AddJournal(Ipopt::GetRawPtr(error_journal));
-    const long long print_level = options_.get_int("print_level");
-    if (print_level > 0)
-      app->Jnlst()->AddFileJournal("console", "stdout",
-                                   static_cast<Ipopt::EJournalLevel>(print_level));
-    const auto ipopt_said = [&]() -> std::string {
-      std::string text;
-      for (char c : ipopt_errors.str()) {
-        const bool space = c == '\n' || c == '\t' || c == ' ';
-        if (space && (text.empty() || text.back() == ' ')) continue;
-        text += space ? ' ' : c;
-      }
-      while (!text.empty() && text.back() == ' ') text.pop_back();
-      if (text.size() > 600) text = text.substr(0, 600) + "...";
-      return text.empty() ? text : " (Ipopt: " + text + ")";
-    };
-    const bool estimate = values.at("warm_multipliers") == "estimate";
-    const double active_tol = std::stod(values.at("warm_active_tol"));
+    st.exact = values.at("hessian_approximation") == "exact";
+    st.estimate = values.at("warm_multipliers") == "estimate";
+    st.active_tol = std::stod(values.at("warm_active_tol"));
     values.erase("warm_multipliers");
     values.erase("warm_active_tol");
-    if (estimate) {
+    if (st.estimate) {
       // Ipopt's warm-start initialisation with the estimated multipliers, barely pushed.
       values["warm_start_init_point"] = "yes";
       for (const char* k :
            {"warm_start_bound_push", "warm_start_bound_frac", "warm_start_slack_bound_push",
             "warm_start_slack_bound_frac", "warm_start_mult_bound_push"})
-        if (!values.count(k)) values[k] = "1e-9";  // numeric, see set() below
+        if (!values.count(k)) values[k] = "1e-9";  // numeric, see configure()
     }
+    return st;
+  }
+
+  /// No console journal unless output is wanted: nothing is printed, not even option errors.
+  /// Ipopt's error messages (e.g. "Selected linear solver MA27 not available") are captured
+  /// and appended to solver_message (said()).
+  struct IpoptErrors {
+    std::ostringstream text;
+    Ipopt::SmartPtr<Ipopt::StreamJournal> journal;
+    void attach(Ipopt::IpoptApplication& app, long long print_level) {
+      journal = new Ipopt::StreamJournal("diffusolve_errors", Ipopt::J_ERROR);
+      journal->SetOutputStream(&text);
+      app.Jnlst()->AddJournal(Ipopt::GetRawPtr(journal));
+      if (print_level > 0)
+        app.Jnlst()->AddFileJournal("console", "stdout",
+                                    static_cast<Ipopt::EJournalLevel>(print_level));
+    }
+    /// " (Ipopt: what it said)", whitespace collapsed, at most 600 characters; empty if nothing.
+    std::string said() const {
+      std::string out;
+      for (char c : text.str()) {
+        const bool space = c == '\n' || c == '\t' || c == ' ';
+        if (space && (out.empty() || out.back() == ' ')) continue;
+        out += space ? ' ' : c;
+      }
+      while (!out.empty() && out.back() == ' ') out.pop_back();
+      if (out.size() > 600) out = out.substr(0, 600) + "...";
+      return out.empty() ? out : " (Ipopt: " + out + ")";
+    }
+  };
+
+  /// Passes the settings and the time limit to Ipopt and initialises it. False (r filled with
+  /// the error) when Ipopt rejects an option or fails to initialise.
+  bool configure(Ipopt::IpoptApplication& app, const Settings& st, const ds::SolveContext& ctx,
+                 const IpoptErrors& errors, ds::SolveResult& r) const {
     std::vector<std::string> rejected;
     const auto set = [&](const std::string& key, const std::string& value) {
       const ds::OptionType type = key.rfind("warm_start_", 0) == 0 && key != "warm_start_init_point"
@@ -676,78 +727,68 @@ class IpoptSolver final : public ds::Solver {
                                       : spec_type(key);
       bool ok = false;
       if (type == ds::OptionType::kInt)
-        ok = app->Options()->SetIntegerValue(key, static_cast<Index>(std::stoll(value)));
+        ok = app.Options()->SetIntegerValue(key, static_cast<Index>(std::stoll(value)));
       else if (type == ds::OptionType::kDouble)
-        ok = app->Options()->SetNumericValue(key, std::stod(value));
+        ok = app.Options()->SetNumericValue(key, std::stod(value));
       else
-        ok = app->Options()->SetStringValue(key, value);
+        ok = app.Options()->SetStringValue(key, value);
       if (!ok) rejected.push_back(key + "=" + value);
     };
-    for (const auto& [k, v] : values) set(k, v);
+    for (const auto& [k, v] : st.values) set(k, v);
     if (ctx.time_limit_s > 0) {
-      if (!app->Options()->SetNumericValue("max_cpu_time", ctx.time_limit_s))
+      if (!app.Options()->SetNumericValue("max_cpu_time", ctx.time_limit_s))
         rejected.push_back("max_cpu_time=" + std::to_string(ctx.time_limit_s));
     }
-    app->Options()->SetStringValue("sb", "yes");  // banner off (undocumented in 3.11)
+    app.Options()->SetStringValue("sb", "yes");  // banner off (undocumented in 3.11)
     if (!rejected.empty()) {
       r.status = ds::SolveStatus::kError;
       r.solver_code = static_cast<int>(Ipopt::Invalid_Option);
       std::string list;
       for (const auto& s : rejected) list += (list.empty() ? "" : ", ") + s;
-      r.solver_message = "Ipopt rejected option(s): " + list + ipopt_said();
-      return finish(r);
+      r.solver_message = "Ipopt rejected option(s): " + list + errors.said();
+      return false;
     }
-
     std::istringstream no_options_file;  // never read ./ipopt.opt
-    Ipopt::ApplicationReturnStatus status = app->Initialize(no_options_file);
+    const Ipopt::ApplicationReturnStatus status = app.Initialize(no_options_file);
     if (status != Ipopt::Solve_Succeeded) {
       r.status = ds::SolveStatus::kError;
       r.solver_code = static_cast<int>(status);
       r.solver_message =
-          std::string("Ipopt initialisation failed: ") + status_name(status) + ipopt_said();
-      return finish(r);
+          std::string("Ipopt initialisation failed: ") + status_name(status) + errors.said();
+      return false;
     }
+    return true;
+  }
 
-    Ipopt::SmartPtr<TaskNlp> nlp = new TaskNlp(task, y, x0, exact, std::stod(values.at("mu_init")),
-                                               estimate ? active_tol : -1.0);
-    try {
-      status = app->OptimizeTNLP(Ipopt::SmartPtr<Ipopt::TNLP>(Ipopt::GetRawPtr(nlp)));
-    } catch (const std::exception& e) {
-      status = Ipopt::NonIpopt_Exception_Thrown;
-      r.solver_message = e.what();
-    } catch (...) {
-      status = Ipopt::Unrecoverable_Exception;
-    }
-
-    r.solver_code = static_cast<int>(status);
-    if (nlp->finalized()) r.x = nlp->x_final();
-    r.evaluations = nlp->evaluations();
-    r.jacobian_evaluations = nlp->jacobian_evaluations();
-    r.iterations = nlp->last_iter();
-    if (Ipopt::IsValid(app->Statistics())) r.iterations = app->Statistics()->IterationCount();
-
-    if (nlp->failed()) {
+  /// r.status and r.solver_message from Ipopt's return status and the NLP's own errors.
+  static void describe_outcome(Ipopt::ApplicationReturnStatus status, const TaskNlp& nlp,
+                               const Settings& st, const IpoptErrors& errors, ds::SolveResult& r) {
+    if (nlp.failed()) {
       r.status = ds::SolveStatus::kError;
-      r.solver_message = nlp->error() + " (Ipopt: " + status_name(status) + ")";
-    } else {
-      r.status = map_status(status);
-      if (r.solver_message.empty())
-        r.solver_message = status_name(status);
-      else
-        r.solver_message = std::string(status_name(status)) + ": " + r.solver_message;
-      if (r.status == ds::SolveStatus::kError) r.solver_message += ipopt_said();
-      // Ipopt explains an unusable option value only at a verbose print level.
-      if (status == Ipopt::Invalid_Option) {
-        const std::string& ls = values.at("linear_solver");
-        r.solver_message += ls != "mumps" ? " (linear_solver=" + ls +
-                                                " is not available in this Ipopt build; the Debian "
-                                                "build provides only mumps)"
-                                          : " (an option value is not usable in this Ipopt build)";
-      }
+      r.solver_message = nlp.error() + " (Ipopt: " + status_name(status) + ")";
+      return;
     }
+    r.status = map_status(status);
+    if (r.solver_message.empty())
+      r.solver_message = status_name(status);
+    else
+      r.solver_message = std::string(status_name(status)) + ": " + r.solver_message;
+    if (r.status == ds::SolveStatus::kError) r.solver_message += errors.said();
+    // Ipopt explains an unusable option value only at a verbose print level.
+    if (status == Ipopt::Invalid_Option) {
+      const std::string& ls = st.values.at("linear_solver");
+      r.solver_message += ls != "mumps" ? " (linear_solver=" + ls +
+                                              " is not available in this Ipopt build; the Debian "
+                                              "build provides only mumps)"
+                                        : " (an option value is not usable in this Ipopt build)";
+    }
+  }
 
-    // Objective and violation at the final point, evaluated here (not in Ipopt's scaling).
-    r.objective = nlp->final_objective();
+  /// Objective and violation at the final point, evaluated here (not in Ipopt's scaling);
+  /// `ipopt_objective` stands when the task cannot be evaluated there.
+  static void evaluate_final_point(const ds::Task& task, const ds::Vec& y, double ipopt_objective,
+                                   ds::SolveResult& r) {
+    r.objective = ipopt_objective;
     try {
       ds::Vec g, h;
       task.constraints(r.x, y, g, h);
@@ -764,10 +805,8 @@ class IpoptSolver final : public ds::Solver {
         r.solver_message += std::string("; task evaluation at the final point failed: ") + e.what();
       }
     }
-    return finish(r);
   }
 
- private:
   ds::OptionType spec_type(const std::string& key) const {
     for (const auto& s : options_.specs())
       if (s.name == key) return s.type;

@@ -226,6 +226,7 @@ void equality_cb(unsigned m, double* result, unsigned n, const double* x, double
   constraint_rows(p, p.h, p.mi, m, result, n, grad);
 }
 
+// The option table: one entry per option (data; its length is the number of options).
 std::vector<ds::OptionSpec> slsqp_specs() {
   using T = ds::OptionType;
   const double big = 1e300;
@@ -325,188 +326,51 @@ class SlsqpSolver final : public ds::Solver {
     task.check_condition(y);
     const long long max_variables = options_.get_int("max_variables");
     if (max_variables > 0 && task.num_variables() > max_variables) {
-      // Refused, not warned: SLSQP's workspace is O(n^2) doubles and each QP costs O(n^3)
-      // (NLopt's workspace formula: ~1 GB at n = 5,000, m = 4,000); a worker that runs into its
-      // memory or time cut-off explains nothing.
-      ds::SolveResult refused;
-      refused.status = ds::SolveStatus::kError;
-      refused.x = x0.cwiseMax(task.lower_bounds()).cwiseMin(task.upper_bounds());
-      refused.solver_message =
-          "slsqp refuses task '" + task.name() +
-          "' with n = " + std::to_string(task.num_variables()) +
-          " variables: above max_variables = " + std::to_string(max_variables) +
-          " (SLSQP is dense: O(n^2) memory, O(n^3) time per iteration); use ipopt, which takes "
-          "the sparse Jacobian and Hessian, or raise --solver-opt max_variables=N";
+      ds::SolveResult refused = refusal(task, x0, max_variables);
       refused.wall_time_s = elapsed();
       return refused;
     }
-
-    const std::string profile = options_.get_string("profile");
-    const bool warm =
-        profile == "warm" || (profile == "auto" && ctx.hint == ds::StartHint::kNearOptimal);
-    const auto value = [&](const char* name, double warm_value) {
-      return warm && !options_.is_set(name) ? warm_value : options_.get_double(name);
-    };
-    const double ftol_rel = value("ftol_rel", 1e-8);
-    const double xtol_rel = value("xtol_rel", 1e-8);
-    const long long maxeval = options_.get_int("maxeval");
-    const double constraint_tol = options_.get_double("constraint_tol");
-    const double feasibility_tol = options_.get_double("feasibility_tol");
-    const long long restarts = options_.get_int("restarts");
-
-    const int n = task.num_variables(), mi = task.num_inequalities(), me = task.num_equalities();
-    Problem p(task, y);
-    const ds::Vec& lo = task.lower_bounds();
-    const ds::Vec& hi = task.upper_bounds();
-    std::vector<double> x(n);
-    for (int i = 0; i < n; ++i) x[i] = std::clamp(x0[i], lo[i], hi[i]);
-    // NLopt's view of the variables: x itself, or each variable with finite bounds mapped to
-    // [0, 1] (scaling=box).
-    p.off = ds::Vec::Zero(n);
-    p.scl = ds::Vec::Ones(n);
-    if (options_.get_string("scaling") == "box")
-      for (int i = 0; i < n; ++i)
-        if (std::isfinite(lo[i]) && std::isfinite(hi[i]) && hi[i] > lo[i]) {
-          p.off[i] = lo[i];
-          p.scl[i] = hi[i] - lo[i];
-        }
-    const ds::Vec zlo = (lo - p.off).cwiseQuotient(p.scl), zhi = (hi - p.off).cwiseQuotient(p.scl);
-
-    ds::SolveResult r;
-    nlopt::result code = nlopt::FAILURE;
-    std::string message;
-    bool feasible = false;
-    double violation = std::numeric_limits<double>::infinity();
+    const Settings st = settings(ctx);
+    Session ses(task, y, x0, st, ctx, cpu0, options_.get_string("scaling") == "box");
     int restarts_done = 0, feasibility_phases = 0;
-    const bool feasibility_restart = options_.get_string("restart_phase") == "feasibility";
-
-    // One NLopt run from x (updated in place). zero_objective: the feasibility phase, which
-    // minimises nothing (J = 0) under the same constraints, so SLSQP only restores feasibility.
-    // Returns false when the budget or the time is spent before it could start.
-    const auto run = [&](bool zero_objective) {
-      const long long budget = maxeval - p.evaluations;
-      if (budget <= 0) {
-        code = nlopt::MAXEVAL_REACHED;
-        return false;
-      }
-      double remaining_time = 0.0;
-      if (ctx.time_limit_s > 0) {
-        remaining_time = ctx.time_limit_s - (thread_cpu_seconds() - cpu0);
-        if (remaining_time <= 0) {
-          code = nlopt::MAXTIME_REACHED;
-          return false;
-        }
-      }
-      message.clear();
-      std::vector<double> x_run(n);
-      for (int i = 0; i < n; ++i)
-        x_run[i] = std::clamp((x[i] - p.off[i]) / p.scl[i], zlo[i], zhi[i]);
-      try {
-        nlopt::opt opt(nlopt::LD_SLSQP, static_cast<unsigned>(n));
-        opt.set_lower_bounds(std::vector<double>(zlo.data(), zlo.data() + n));
-        opt.set_upper_bounds(std::vector<double>(zhi.data(), zhi.data() + n));
-        opt.set_min_objective(zero_objective ? &zero_objective_cb : &objective_cb, &p);
-        if (mi > 0)
-          opt.add_inequality_mconstraint(&inequality_cb, &p,
-                                         std::vector<double>(mi, constraint_tol));
-        if (me > 0)
-          opt.add_equality_mconstraint(&equality_cb, &p, std::vector<double>(me, constraint_tol));
-        // J = 0 never changes: the feasibility phase stops on x (or on SLSQP's own test).
-        opt.set_ftol_rel(zero_objective ? 0.0 : ftol_rel);
-        opt.set_xtol_rel(xtol_rel);
-        opt.set_maxeval(static_cast<int>(std::min<long long>(budget, 2147483647LL)));
-        p.cpu_deadline = remaining_time > 0 ? thread_cpu_seconds() + remaining_time : 0.0;
-        p.out_of_time = false;
-        double f = 0.0;
-        code = opt.optimize(x_run, f);
-      } catch (const nlopt::roundoff_limited&) {
-        code = nlopt::ROUNDOFF_LIMITED;
-      } catch (const nlopt::forced_stop&) {
-        code = p.out_of_time ? nlopt::MAXTIME_REACHED : nlopt::FORCED_STOP;
-      } catch (const std::bad_alloc&) {
-        code = nlopt::OUT_OF_MEMORY;
-      } catch (const std::invalid_argument& e) {
-        code = nlopt::INVALID_ARGS;
-        message = e.what();
-      } catch (const std::exception& e) {
-        code = nlopt::FAILURE;
-        message = e.what();
-      }
-      // NLopt leaves the best point it found in x_run, also when it throws.
-      if (static_cast<int>(x_run.size()) == n) {
-        const ds::Vec xv = p.map(x_run.data());
-        for (int i = 0; i < n; ++i) x[i] = std::clamp(xv[i], lo[i], hi[i]);
-      }
-      return true;
-    };
-
+    double violation = std::numeric_limits<double>::infinity();
     for (long long attempt = 0;; ++attempt) {
       // A restart after a false convergence: first the feasibility phase (restart_phase).
-      if (attempt > 0 && feasibility_restart) {
+      if (attempt > 0 && st.feasibility_restart) {
         // The first restart's phase starts at the false convergence itself; later ones at that
         // point pulled halfway to the centre of the box: SLSQP stalls at such points (often box
         // corners), and restarting there mostly reproduces the stall (bench/slsqp_restarts.sh;
         // pulling on every restart measured no better than this).
-        if (attempt > 1)
-          for (int i = 0; i < n; ++i) x[i] = 0.5 * (x[i] + 0.5 * (lo[i] + hi[i]));
-        if (!run(true) || !p.error.empty()) break;
+        if (attempt > 1) ses.pull_to_centre();
+        if (!ses.run(true) || !ses.p.error.empty()) break;
         ++feasibility_phases;
       }
-      if (!run(false) || !p.error.empty()) break;
-      violation = max_violation(task, y, x, &message);
-      feasible = violation <= feasibility_tol;
-      if (!is_success(code) || feasible || attempt >= restarts) break;
+      if (!ses.run(false) || !ses.p.error.empty()) break;
+      violation = max_violation(task, y, ses.x, &ses.message);
+      if (!is_success(ses.code) || violation <= st.feasibility_tol || attempt >= st.restarts) break;
       ++restarts_done;
     }
 
-    r.x = Eigen::Map<const ds::Vec>(x.data(), n);
-    r.solver_code = static_cast<int>(code);
-    r.evaluations = p.evaluations;
-    r.jacobian_evaluations = p.jacobian_evaluations;
-    r.iterations = p.evaluations;
+    const int n = task.num_variables();
+    ds::SolveResult r;
+    r.x = Eigen::Map<const ds::Vec>(ses.x.data(), n);
+    r.solver_code = static_cast<int>(ses.code);
+    r.evaluations = ses.p.evaluations;
+    r.jacobian_evaluations = ses.p.jacobian_evaluations;
+    r.iterations = ses.p.evaluations;
     std::ostringstream os;
-    os << result_name(code);
-    if (!p.error.empty()) {
+    os << result_name(ses.code);
+    if (!ses.p.error.empty()) {
       r.status = ds::SolveStatus::kError;
-      os << ": " << p.error;
+      os << ": " << ses.p.error;
     } else {
-      violation = max_violation(task, y, x, &message);
-      feasible = violation <= feasibility_tol;
-      switch (code) {
-        case nlopt::SUCCESS:
-        case nlopt::STOPVAL_REACHED:
-        case nlopt::FTOL_REACHED:
-        case nlopt::XTOL_REACHED:
-          if (feasible) {
-            r.status = ds::SolveStatus::kConverged;
-          } else {
-            r.status = ds::SolveStatus::kInfeasible;
-            os << " at an infeasible point (max violation " << violation << " > feasibility_tol "
-               << feasibility_tol << " after " << restarts_done
-               << " restart(s)); treated as infeasible";
-          }
-          break;
-        case nlopt::MAXEVAL_REACHED:
-          r.status = ds::SolveStatus::kIterationLimit;
-          break;
-        case nlopt::MAXTIME_REACHED:
-          r.status = ds::SolveStatus::kTimeLimit;
-          break;
-        case nlopt::ROUNDOFF_LIMITED:
-          r.status = ds::SolveStatus::kNumericalError;
-          break;
-        case nlopt::FAILURE:
-          // NLopt 2.7.1's SLSQP reports its own iteration cap (set to maxeval) as a generic
-          // failure with this text: it is the iteration limit.
-          r.status = message.find("more than iter SQP iterations") != std::string::npos
-                         ? ds::SolveStatus::kIterationLimit
-                         : ds::SolveStatus::kError;
-          break;
-        default:
-          r.status = ds::SolveStatus::kError;
-          break;
-      }
-      if (!message.empty()) os << ": " << message;
+      violation = max_violation(task, y, ses.x, &ses.message);
+      r.status = status_of(ses.code, violation, st.feasibility_tol, ses.message);
+      if (r.status == ds::SolveStatus::kInfeasible)
+        os << " at an infeasible point (max violation " << violation << " > feasibility_tol "
+           << st.feasibility_tol << " after " << restarts_done
+           << " restart(s)); treated as infeasible";
+      if (!ses.message.empty()) os << ": " << ses.message;
       if (restarts_done > 0 && r.status == ds::SolveStatus::kConverged)
         os << " (after " << restarts_done << " restart(s), " << feasibility_phases
            << " with a feasibility phase)";
@@ -527,6 +391,184 @@ class SlsqpSolver final : public ds::Solver {
   }
 
  private:
+  /// The options of one solve, the profile applied (warm: ftol_rel = xtol_rel = 1e-8 unless set).
+  struct Settings {
+    double ftol_rel = 0, xtol_rel = 0, constraint_tol = 0, feasibility_tol = 0;
+    long long maxeval = 0, restarts = 0;
+    bool feasibility_restart = false;
+  };
+  Settings settings(const ds::SolveContext& ctx) const {
+    const std::string profile = options_.get_string("profile");
+    const bool warm =
+        profile == "warm" || (profile == "auto" && ctx.hint == ds::StartHint::kNearOptimal);
+    const auto value = [&](const char* name, double warm_value) {
+      return warm && !options_.is_set(name) ? warm_value : options_.get_double(name);
+    };
+    Settings st;
+    st.ftol_rel = value("ftol_rel", 1e-8);
+    st.xtol_rel = value("xtol_rel", 1e-8);
+    st.maxeval = options_.get_int("maxeval");
+    st.constraint_tol = options_.get_double("constraint_tol");
+    st.feasibility_tol = options_.get_double("feasibility_tol");
+    st.restarts = options_.get_int("restarts");
+    st.feasibility_restart = options_.get_string("restart_phase") == "feasibility";
+    return st;
+  }
+
+  /// Refused, not warned: SLSQP's workspace is O(n^2) doubles and each QP costs O(n^3) (NLopt's
+  /// workspace formula: ~1 GB at n = 5,000, m = 4,000); a worker that runs into its memory or
+  /// time cut-off explains nothing.
+  static ds::SolveResult refusal(const ds::Task& task, const ds::Vec& x0, long long max_variables) {
+    ds::SolveResult refused;
+    refused.status = ds::SolveStatus::kError;
+    refused.x = x0.cwiseMax(task.lower_bounds()).cwiseMin(task.upper_bounds());
+    refused.solver_message =
+        "slsqp refuses task '" + task.name() +
+        "' with n = " + std::to_string(task.num_variables()) +
+        " variables: above max_variables = " + std::to_string(max_variables) +
+        " (SLSQP is dense: O(n^2) memory, O(n^3) time per iteration); use ipopt, which takes "
+        "the sparse Jacobian and Hessian, or raise --solver-opt max_variables=N";
+    return refused;
+  }
+
+  /// One solve's NLopt state: the problem in NLopt's variables, the current point x (in the
+  /// task's units, updated by every run), the last run's result code and message.
+  struct Session {
+    Session(const ds::Task& task, const ds::Vec& y, const ds::Vec& x0, const Settings& s,
+            const ds::SolveContext& c, double cpu_start, bool box_scaling)
+        : st(s),
+          ctx(c),
+          cpu0(cpu_start),
+          p(task, y),
+          lo(task.lower_bounds()),
+          hi(task.upper_bounds()),
+          n(task.num_variables()),
+          x(static_cast<std::size_t>(n)) {
+      for (int i = 0; i < n; ++i) x[i] = std::clamp(x0[i], lo[i], hi[i]);
+      // NLopt's view of the variables: x itself, or each variable with finite bounds mapped to
+      // [0, 1] (scaling=box).
+      p.off = ds::Vec::Zero(n);
+      p.scl = ds::Vec::Ones(n);
+      if (box_scaling)
+        for (int i = 0; i < n; ++i)
+          if (std::isfinite(lo[i]) && std::isfinite(hi[i]) && hi[i] > lo[i]) {
+            p.off[i] = lo[i];
+            p.scl[i] = hi[i] - lo[i];
+          }
+      zlo = (lo - p.off).cwiseQuotient(p.scl);
+      zhi = (hi - p.off).cwiseQuotient(p.scl);
+    }
+
+    /// x pulled halfway to the centre of the box.
+    void pull_to_centre() {
+      for (int i = 0; i < n; ++i) x[i] = 0.5 * (x[i] + 0.5 * (lo[i] + hi[i]));
+    }
+
+    /// One NLopt run from x (updated in place). zero_objective: the feasibility phase, which
+    /// minimises nothing (J = 0) under the same constraints, so SLSQP only restores
+    /// feasibility. Returns false when the budget or the time is spent before it could start.
+    bool run(bool zero_objective) {
+      const long long budget = st.maxeval - p.evaluations;
+      if (budget <= 0) {
+        code = nlopt::MAXEVAL_REACHED;
+        return false;
+      }
+      double remaining_time = 0.0;
+      if (ctx.time_limit_s > 0) {
+        remaining_time = ctx.time_limit_s - (thread_cpu_seconds() - cpu0);
+        if (remaining_time <= 0) {
+          code = nlopt::MAXTIME_REACHED;
+          return false;
+        }
+      }
+      message.clear();
+      std::vector<double> x_run(n);
+      for (int i = 0; i < n; ++i)
+        x_run[i] = std::clamp((x[i] - p.off[i]) / p.scl[i], zlo[i], zhi[i]);
+      try {
+        code = optimize(zero_objective, budget, remaining_time, x_run);
+      } catch (const nlopt::roundoff_limited&) {
+        code = nlopt::ROUNDOFF_LIMITED;
+      } catch (const nlopt::forced_stop&) {
+        code = p.out_of_time ? nlopt::MAXTIME_REACHED : nlopt::FORCED_STOP;
+      } catch (const std::bad_alloc&) {
+        code = nlopt::OUT_OF_MEMORY;
+      } catch (const std::invalid_argument& e) {
+        code = nlopt::INVALID_ARGS;
+        message = e.what();
+      } catch (const std::exception& e) {
+        code = nlopt::FAILURE;
+        message = e.what();
+      }
+      // NLopt leaves the best point it found in x_run, also when it throws.
+      if (static_cast<int>(x_run.size()) == n) {
+        const ds::Vec xv = p.map(x_run.data());
+        for (int i = 0; i < n; ++i) x[i] = std::clamp(xv[i], lo[i], hi[i]);
+      }
+      return true;
+    }
+
+    nlopt::result optimize(bool zero_objective, long long budget, double remaining_time,
+                           std::vector<double>& x_run) {
+      const int mi = p.mi, me = p.me;
+      nlopt::opt opt(nlopt::LD_SLSQP, static_cast<unsigned>(n));
+      opt.set_lower_bounds(std::vector<double>(zlo.data(), zlo.data() + n));
+      opt.set_upper_bounds(std::vector<double>(zhi.data(), zhi.data() + n));
+      opt.set_min_objective(zero_objective ? &zero_objective_cb : &objective_cb, &p);
+      if (mi > 0)
+        opt.add_inequality_mconstraint(&inequality_cb, &p,
+                                       std::vector<double>(mi, st.constraint_tol));
+      if (me > 0)
+        opt.add_equality_mconstraint(&equality_cb, &p, std::vector<double>(me, st.constraint_tol));
+      // J = 0 never changes: the feasibility phase stops on x (or on SLSQP's own test).
+      opt.set_ftol_rel(zero_objective ? 0.0 : st.ftol_rel);
+      opt.set_xtol_rel(st.xtol_rel);
+      opt.set_maxeval(static_cast<int>(std::min<long long>(budget, 2147483647LL)));
+      p.cpu_deadline = remaining_time > 0 ? thread_cpu_seconds() + remaining_time : 0.0;
+      p.out_of_time = false;
+      double f = 0.0;
+      return opt.optimize(x_run, f);
+    }
+
+    const Settings& st;
+    const ds::SolveContext& ctx;
+    double cpu0;
+    Problem p;
+    ds::Vec lo, hi, zlo, zhi;
+    int n;
+    std::vector<double> x;
+    nlopt::result code = nlopt::FAILURE;
+    std::string message;
+  };
+
+  /// The status of a solve that raised no task error: NLopt's code, and for a success code the
+  /// feasibility post-check (NLopt 2.7.1's SLSQP claims convergence at infeasible points).
+  static ds::SolveStatus status_of(nlopt::result code, double violation, double feasibility_tol,
+                                   const std::string& message) {
+    switch (code) {
+      case nlopt::SUCCESS:
+      case nlopt::STOPVAL_REACHED:
+      case nlopt::FTOL_REACHED:
+      case nlopt::XTOL_REACHED:
+        return violation <= feasibility_tol ? ds::SolveStatus::kConverged
+                                            : ds::SolveStatus::kInfeasible;
+      case nlopt::MAXEVAL_REACHED:
+        return ds::SolveStatus::kIterationLimit;
+      case nlopt::MAXTIME_REACHED:
+        return ds::SolveStatus::kTimeLimit;
+      case nlopt::ROUNDOFF_LIMITED:
+        return ds::SolveStatus::kNumericalError;
+      case nlopt::FAILURE:
+        // NLopt 2.7.1's SLSQP reports its own iteration cap (set to maxeval) as a generic
+        // failure with this text: it is the iteration limit.
+        return message.find("more than iter SQP iterations") != std::string::npos
+                   ? ds::SolveStatus::kIterationLimit
+                   : ds::SolveStatus::kError;
+      default:
+        return ds::SolveStatus::kError;
+    }
+  }
+
   /// max(max g+, max |h|) at x; infinity when not finite or when the task throws (message set).
   static double max_violation(const ds::Task& task, const ds::Vec& y, const std::vector<double>& x,
                               std::string* message) {

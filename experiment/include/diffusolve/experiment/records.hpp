@@ -1,6 +1,6 @@
 // diffusolve/experiment/records.hpp — the record schema: one reader and one writer for what an
-// experiment leaves on disk, used by `dsrun run`, `dsrun bench`, the library's programs and the
-// `perturbed` generator.
+// experiment leaves on disk, used by `dsrun run`, `dsrun bench`, `dsrun collect` (its attempts,
+// attempt_from_record), the library's programs and the `perturbed` generator.
 //
 // A records file (records.jsonl) holds one JSON object per line, one per solve:
 //   {"schema": 1, "index": 0, "condition": 0, "sample": 0, "y": [...], "status": "converged",
@@ -30,6 +30,7 @@
 #include <string>
 #include <vector>
 
+#include "diffusolve/dataset.hpp"
 #include "diffusolve/experiment.hpp"
 #include "diffusolve/loader.hpp"
 #include "diffusolve/metrics.hpp"
@@ -81,8 +82,11 @@ class RecordWriter {
 };
 
 // ---- JSON of the core types (the keys of summary.json and the cells' keys)
-nlohmann::json stats_json(const Stats& s);        ///< count, mean, std, q25, median, q75, min, max
-nlohmann::json vec_json(const Vec& v);            ///< an array of numbers (NaN as null)
+nlohmann::json stats_json(const Stats& s);  ///< count, mean, std, q25, median, q75, min, max
+nlohmann::json vec_json(const Vec& v);      ///< an array of numbers (NaN as null)
+/// Inverse of vec_json for j[key]: empty when the key is missing or null. Throws InvalidInput
+/// naming `where` and the key when it is not an array of numbers (null entries read as NaN).
+Vec vec_from_json(const nlohmann::json& j, const char* key, const std::string& where);
 nlohmann::json options_json(const OptionSet& o);  ///< NAME -> VALUE of every option
 nlohmann::json machine_json();  ///< hostname, cpu, cores, memory_gib, os of this machine
 
@@ -96,6 +100,21 @@ void print_failures(const ExperimentSummary& s, std::FILE* out = stdout);
 nlohmann::json plugins_provenance(const Task& task, const Solver& solver,
                                   const Generator& generator, const PluginDescription& td,
                                   const PluginDescription& sd, const PluginDescription& gd);
+
+// ---- A collection's attempts (diffusolve/dataset.hpp) in the record schema. `dsrun collect`
+// makes each solve's record as `dsrun run` does and keeps its Attempt; `dsrun data export`
+// writes a dataset's attempts back as records.
+
+/// What a collection keeps of a record: its condition, guess (sample), status, objective, max
+/// violation, iterations, solve time, success (as `verified`) and x (NaN of size n when the
+/// record has no point of size n). job, guess_seed and proposer are the collection's own
+/// bookkeeping (diffusolve/dataset.hpp), not record keys.
+Attempt attempt_from_record(const ExperimentRecord& r, std::uint64_t job, std::uint64_t guess_seed,
+                            int proposer, Eigen::Index n);
+/// The record of an attempt of condition `y`: index = its job, condition, sample = its guess,
+/// and what attempt_from_record keeps. What a dataset does not store (x0, raw violation,
+/// evaluations, sample time, messages, diagnostics) stays empty, NaN or 0.
+ExperimentRecord record_from_attempt(const Attempt& a, const Vec& y);
 
 /// trajectories.jsonl: the header line (task, state names, paths, one scene per condition) and
 /// one line per solve with the rollouts of its raw sample and of the solver's point.

@@ -12,8 +12,10 @@ struct PlotOptions {
   bool raw = true;       ///< also draw the raw samples (dashed)
   bool all_raw = false;  ///< draw the raw sample of every solve of the condition, not only of the
                          ///< drawn solutions (failed ones too)
-  bool dedupe = true;    ///< draw one solution per objective value (false: every solution given)
-  std::string title;     ///< extra title text (provenance)
+  /// Draw one of the solutions that are the same (ds::SolutionMetric over the header's "lower" /
+  /// "upper", on the lines' "x"); false, or a file without them: every solution given.
+  bool dedupe = true;
+  std::string title;  ///< extra title text (provenance)
 };
 
 /// Renders the header (scene, state names, paths) and solve lines of a trajectories file into
