@@ -20,7 +20,8 @@ ds::PluginChoice plugin_choice(const CommonArgs& a) {
 Loaded load_plugins(const CommonArgs& a) {
   Loaded l;
   static_cast<ds::Plugins&>(l) = ds::load_plugins(plugin_choice(a));
-  l.time_limit = ds::protocol_time_limit(l.task->spec(), a.has_time_limit ? a.time_limit : -1.0);
+  // --time-limit as given (collect records it, even <= 0: no limit); else the protocol's.
+  l.time_limit = a.has_time_limit ? a.time_limit : ds::protocol_time_limit(l.task->spec(), -1.0);
   return l;
 }
 

@@ -250,7 +250,8 @@ int cmd_data_export(const DataArgs& a) {
   const ds::Dataset d = ds::read_dataset(a.inputs[0]);
   ds::RecordWriter out(a.out, ds::record_format_from_string(a.records_format, "--records-format"));
   for (const ds::Attempt& at : d.attempts)
-    out.write(ds::record_from_attempt(at, d.conditions.at(static_cast<std::size_t>(at.condition))));
+    out.write(ds::record_from_attempt(at, d.conditions.at(static_cast<std::size_t>(at.condition)),
+                                      d.info.feas_tol));
   out.close();
   if (!a.quiet)
     std::printf("%s: %zu attempts (%zu verified) -> %s\n", a.inputs[0].c_str(), d.attempts.size(),

@@ -275,7 +275,7 @@ CommonOptions add_common_options(CLI::App& app, CommonArgs& a) {
   app.add_option(
       "--out", a.out,
       "run: directory for records and summary.json; bench: the report directory (default "
-      "bench-report); collect, data: the output dataset file");
+      "bench-report); collect, data: the output dataset file (data export: the records file)");
   app.add_option("--records-format", a.records_format, "Records format: jsonl or csv")
       ->capture_default_str();
   app.add_option("--json", a.json_file, "Write the summary as one JSON object to this file");

@@ -215,8 +215,8 @@ Vec sample_by_rejection(const Task& task, Rng& rng, const std::function<void(Rng
     if (rules == nullptr || rules->condition_violation(y).empty()) return y;
   }
   throw InvalidInput("task '" + task.name() +
-                     "': rejection sampling of a condition failed (10^6 draws in the condition "
-                     "box, none satisfied the task's condition rules)");
+                     "': rejection sampling of a condition failed (10^6 draws, none satisfied "
+                     "the task's condition rules)");
 }
 
 void check_point(const Task& task, const Vec& x, const std::string& what) {

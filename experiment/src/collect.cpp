@@ -368,7 +368,7 @@ class Collection {
 
   void record(const JobResult& r, std::uint64_t job, const Job& j, std::uint64_t seed,
               const ProgressFn& progress) {
-    // The solve's record as `dsrun run` makes it, kept as the dataset's attempt.
+    // The solve's outcome as a record (as `dsrun run` records it), kept as the dataset's attempt.
     ExperimentRecord rec;
     rec.index = static_cast<int>(job);
     rec.condition = j.condition;

@@ -247,7 +247,7 @@ ds::Attempt attempt_from_record(const ds::ExperimentRecord& r, std::uint64_t job
   return a;
 }
 
-ds::ExperimentRecord record_from_attempt(const ds::Attempt& a, const ds::Vec& y) {
+ds::ExperimentRecord record_from_attempt(const ds::Attempt& a, const ds::Vec& y, double feas_tol) {
   ds::ExperimentRecord r;
   r.index = static_cast<int>(a.job);
   r.condition = a.condition;
@@ -261,7 +261,7 @@ ds::ExperimentRecord record_from_attempt(const ds::Attempt& a, const ds::Vec& y)
   r.job.result.wall_time_s = a.time_s;
   r.job.final.objective = a.objective;
   r.job.final.max_violation = a.max_violation;
-  r.job.final.feasible = a.verified;
+  r.job.final.feasible = a.max_violation <= feas_tol;  // false for NaN
   const double nan = std::numeric_limits<double>::quiet_NaN();
   r.job.final.violation = r.job.raw.violation = r.job.raw.max_violation = nan;
   r.job.raw.objective = nan;

@@ -264,7 +264,7 @@ TEST(RecordSchema, ACollectionsAttemptIsItsRecordAndBack) {
   // A point of another size (a crashed solve) is kept as NaN of the task's size.
   EXPECT_TRUE(ds::attempt_from_record(r, 77, 1, 0, 5).x.array().isNaN().all());
 
-  const ds::ExperimentRecord back = ds::record_from_attempt(a, r.y);
+  const ds::ExperimentRecord back = ds::record_from_attempt(a, r.y, 1e-6);
   EXPECT_EQ(back.index, 77);
   EXPECT_EQ(back.condition, r.condition);
   EXPECT_EQ(back.sample, r.sample);
@@ -275,6 +275,8 @@ TEST(RecordSchema, ACollectionsAttemptIsItsRecordAndBack) {
   EXPECT_DOUBLE_EQ(back.job.final.objective, r.job.final.objective);
   EXPECT_EQ(back.job.result.x.size(), 3);
   EXPECT_EQ(back.job.result.x[2], 3.0);
+  EXPECT_TRUE(back.job.final.feasible);  // max violation 1e-9 <= 1e-6
+  EXPECT_FALSE(ds::record_from_attempt(a, r.y, 1e-10).job.final.feasible);
   EXPECT_TRUE(std::isnan(back.job.raw.violation));  // not in a dataset
   // It goes through the one writer and reader like any record.
   const ds::ExperimentRecord read = ds::record_from_json(ds::record_json(back), "test");

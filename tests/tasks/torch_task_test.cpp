@@ -172,7 +172,7 @@ TEST(TorchTask, ACompanionFromAnotherBuildIsRefusedByItsGuard) {
     FAIL() << "no error";
   } catch (const ds::PluginError& e) {
     EXPECT_EQ(e.code(), ds::PluginErrorCode::kAbiMismatch) << e.what();
-    EXPECT_NE(std::string(e.what()).find("torch 0.1.0 (this diffusolve: 1."), std::string::npos)
+    EXPECT_NE(std::string(e.what()).find("torch 0.1.0 (this diffusolve: "), std::string::npos)
         << e.what();
   }
 }

@@ -112,12 +112,14 @@ nlohmann::json plugins_provenance(const Task& task, const Solver& solver,
 Attempt attempt_from_record(const ExperimentRecord& r, std::uint64_t job, std::uint64_t guess_seed,
                             int proposer, Eigen::Index n);
 /// The record of an attempt of condition `y`: index = its job, condition, sample = its guess,
-/// and what attempt_from_record keeps. What a dataset does not store (x0, raw violation,
-/// evaluations, sample time, messages, diagnostics) stays empty, NaN or 0.
-ExperimentRecord record_from_attempt(const Attempt& a, const Vec& y);
+/// and what attempt_from_record keeps; feasible = max_violation <= feas_tol (the collection's
+/// DatasetInfo::feas_tol). What a dataset does not store (x0, raw violation, evaluations,
+/// sample time, messages, diagnostics) stays empty, NaN or 0.
+ExperimentRecord record_from_attempt(const Attempt& a, const Vec& y, double feas_tol);
 
-/// trajectories.jsonl: the header line (task, state names, paths, one scene per condition) and
-/// one line per solve with the rollouts of its raw sample and of the solver's point.
+/// trajectories.jsonl: the header line (task, state names, paths, one scene per condition, the
+/// variable box as lower / upper) and one line per solve with its x and the rollouts of its raw
+/// sample and of the solver's point.
 nlohmann::json trajectories_header(const Task& task, const std::vector<Vec>& conditions,
                                    const std::vector<ExperimentRecord>& records);
 nlohmann::json trajectory_line(const Task& task, const std::vector<Vec>& conditions,
