@@ -5,6 +5,7 @@
 # the feasible-optimal ratio and q25 time to solution. Prints parameters and training time too.
 #   TASK (default cr3bp)  GENERATOR (dm)  ARCHS (default "128x2 256x3 512x4 1024x6")
 #   EPOCHS (400)  BATCH (32)  SAMPLES (600)  SOLVE (0)  SOLVER (ipopt)  THREADS (0: all cores)
+#   DATA (default data/TASK/train.h5: the training set)
 #   TRAIN_EXTRA / EXTRA (more flags for train / run)  OUT (a temporary directory)  BUILD_DIR
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -12,16 +13,19 @@ build=${BUILD_DIR:-build}
 task=${TASK:-cr3bp} gen=${GENERATOR:-dm} archs=${ARCHS:-"128x2 256x3 512x4 1024x6"}
 epochs=${EPOCHS:-400} batch=${BATCH:-32} samples=${SAMPLES:-600} solve=${SOLVE:-0}
 out=${OUT:-$(mktemp -d /tmp/ds_arch_XXXXXX)}
+data=${DATA:-data/$task/train.h5}
 mkdir -p "$out"
 source bench/lib.sh
 machine_line
-echo "task $task, generator $gen, $epochs epochs, batch $batch, data data/$task/train.h5"
+echo "task $task, generator $gen, $epochs epochs, batch $batch, data $data (SHA-256 $(sha256sum "$data" | cut -c1-12))"
+"$build/dsrun" data info "$data" > "$out/data_info.txt"
+sed -n 1,3p "$out/data_info.txt"
 printf "%-8s %10s %10s %10s %12s %11s %9s %8s %10s\n" arch params "train [s]" "val loss" \
   "raw V mean" "raw V med" "raw feas" ratio "q25 t [s]"
 for a in $archs; do
   h=${a%x*} b=${a#*x} m=$out/$gen-$a.h5
   start=$(date +%s.%N)
-  "$build/dsrun" train --task "$task" --generator "$gen" --data "data/$task/train.h5" --out "$m" \
+  "$build/dsrun" train --task "$task" --generator "$gen" --data "$data" --out "$m" \
     --epochs "$epochs" --batch "$batch" --seed 1 --threads "${THREADS:-0}" \
     --generator-opt hidden="$h" --generator-opt blocks="$b" ${TRAIN_EXTRA:-} > "$out/$a.train.log" 2>&1 \
     || { echo "$a: training failed (see $out/$a.train.log)"; continue; }
