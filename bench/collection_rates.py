@@ -1,0 +1,95 @@
+#!/usr/bin/python3
+"""Rates of the at-scale collections, per task, round and proposer, from the committed shards.
+
+Reads data/<task>/collection/{shard,bR-shard}-i-of-N.{json,h5} (what scripts/collect-at-scale.sh
+commits for each finished shard) and prints, per collection family (round 0: uniform starts;
+round R: the mixture uniform:0.3,dm:0.7 with the dm trained on the rounds before) and, within a
+bootstrapped round, per proposer (the same conditions and shards, interleaved in time, so the
+same machine load):
+  attempts, verified, solver core-hours (the sum of the solves' times; shards ran at nice 19 on
+  a machine also used for development, so rates are lower bounds), verified per core-hour,
+  optima kept (verified, J <= the task's threshold, de-duplicated per condition) and kept per
+  core-hour, and optima kept per condition (over the conditions with one at least).
+Usage: /usr/bin/python3 bench/collection_rates.py [TASK ...]   (default: every task with shards)
+"""
+import glob
+import json
+import os
+import re
+import sys
+
+import h5py
+import numpy as np
+
+
+def shards(task):
+    """{family: [(json, h5), ...]} of the committed shards of TASK."""
+    out = {}
+    for j in sorted(glob.glob(f"data/{task}/collection/*shard-*-of-*.json")):
+        m = re.match(r"(?:(b\d+)-)?shard-\d+-of-\d+\.json$", os.path.basename(j))
+        if not m:
+            continue
+        h = j[:-5] + ".h5"
+        if os.path.exists(h):
+            out.setdefault(m.group(1) or "b0", []).append((j, h))
+    return out
+
+
+def row(label, attempts, verified, seconds, kept, conditions):
+    ch = seconds / 3600.0
+    rate = lambda n: f"{n / ch:.0f}" if ch > 0 else "-"
+    per = f"{kept / conditions:.2f}" if conditions else "-"
+    return (f"| {label} | {attempts} | {verified} | {ch:.2f} | {rate(verified)} | {kept} | "
+            f"{rate(kept)} | {per} |")
+
+
+def report(task):
+    fams = shards(task)
+    if not fams:
+        return
+    print(f"\n## {task}\n")
+    print("| round (proposer) | attempts | verified | solver core-h | verified per core-h | "
+          "optima kept | kept per core-h | kept per condition |")
+    print("|---|---|---|---|---|---|---|---|")
+    for fam in sorted(fams, key=lambda f: int(f[1:])):
+        infos = [json.load(open(j)) for j, _ in fams[fam]]
+        kept, cond_all, by = 0, set(), {}
+        names = None
+        for (j, h), info in zip(fams[fam], infos):
+            with h5py.File(h, "r") as f:
+                a = f["attempts"]
+                c = a["condition"][:]
+                kept += len(c)
+                cond_all.update(c.tolist())
+                if "proposer" in a and info.get("by_proposer"):
+                    names = [p["generator"] for p in info["by_proposer"]]
+                    p = a["proposer"][:]
+                    for k in range(len(names)):
+                        e = by.setdefault(k, [0, set()])
+                        e[0] += int((p == k).sum())
+                        e[1].update(c[p == k].tolist())
+        gen = infos[0].get("generator", "?")
+        label = f"{int(fam[1:])}: {gen}, {len(infos)} shards"
+        print(row(label, sum(i["attempts"] for i in infos), sum(i["verified"] for i in infos),
+                  sum(i["solver_time_s"] for i in infos), kept, len(cond_all)))
+        if names:
+            for k, name in enumerate(names):
+                ps = [next(p for p in i["by_proposer"] if p["generator"] == name) for i in infos]
+                print(row(f"{int(fam[1:])} ({name})", sum(p["attempts"] for p in ps),
+                          sum(p["verified"] for p in ps), sum(p["solver_time_s"] for p in ps),
+                          by[k][0], len(by[k][1])))
+
+
+def main():
+    tasks = sys.argv[1:] or sorted({p.split("/")[1] for p in glob.glob("data/*/collection")})
+    os.chdir(os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
+    print("# Collection rates (bench/collection_rates.py, from the committed shards)")
+    for t in tasks:
+        report(t)
+    print("\nSolver core-hours are the sum of the solves' times at nice 19 beside development "
+          "work: the rates are lower bounds. A proposer's 'kept' counts the optima it found "
+          "first in its shard (de-duplication keeps one of each).")
+
+
+if __name__ == "__main__":
+    main()
