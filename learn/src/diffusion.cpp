@@ -233,6 +233,18 @@ DiffusionGenerator::DiffusionGenerator(bool constrained)
                      "paper's), alpha_bar (the signal fraction alpha_bar_k: x0_hat is reliable "
                      "only when it is near 1) or low_noise (1 for k <= K/10, else 0)",
                      {"inverse_k", "alpha_bar", "low_noise"}});
+    specs.push_back({"violation_rows",
+                     OptionType::kDouble,
+                     "1",
+                     "training: the expected fraction of a batch's rows (those that kept their "
+                     "condition) whose V is computed: row i with probability p_i = min(1, c w_i) "
+                     "for its violation_schedule weight w_i, its term weighted by w_i / p_i, an "
+                     "unbiased estimate of L_vio (ds::violation_row_probabilities); the low-noise "
+                     "rows, which carry most of the weight, are always computed. 1: every row. "
+                     "cr3bp: V is about 80% of an update's time",
+                     {},
+                     1e-6,
+                     1.0});
     specs.push_back({"violation_source",
                      OptionType::kString,
                      "task",
@@ -388,6 +400,7 @@ class DiffusionTrainer {
     lr_ = req.lr > 0 ? req.lr : 1e-3;
     lambda_ = constrained ? (req.lambda >= 0 ? req.lambda : 1.0) : 0.0;
     grad_cap_ = constrained ? o.get_double("violation_grad_cap") : 0.0;
+    vio_rows_ = constrained ? o.get_double("violation_rows") : 1.0;
     vio_schedule_ = constrained ? o.get_string("violation_schedule") : std::string();
     init_ = o.get_string("init");
     set_threads(req.threads);
@@ -498,6 +511,8 @@ class DiffusionTrainer {
       hyper["violation_grad_cap"] = grad_cap_;
       hyper["violation_schedule"] = vio_schedule_;
       hyper["violation_source"] = vio_source_;
+      // (only when subsampled: the hyperparameters of every model trained before stay the same)
+      if (vio_rows_ < 1) hyper["violation_rows"] = vio_rows_;
     }
     if (!init_.empty()) hyper["init_sha256"] = sha256_file(init_);
     return json_text(hyper);
@@ -548,11 +563,30 @@ class DiffusionTrainer {
     return 1.0 / tk;
   }
 
+  /// violation_rows < 1: a Poisson sample of the rows `keep` with the probabilities of
+  /// ds::violation_row_probabilities; `keep` and their weights `w` become the rows drawn and
+  /// w_i / p_i, so that sum w_i V_i keeps its expectation.
+  void subsample_rows(torch::Tensor& keep, torch::Tensor& w, at::Generator& g) const {
+    const torch::Tensor wc = w.contiguous();
+    const std::vector<double> wv(wc.data_ptr<double>(), wc.data_ptr<double>() + wc.numel());
+    const std::vector<double> p =
+        violation_row_probabilities(wv, std::max(1.0, vio_rows_ * static_cast<double>(wv.size())));
+    const torch::Tensor pt = torch::tensor(p, torch::kFloat64);
+    const torch::Tensor drawn =
+        (torch::rand({wc.numel()}, g).to(torch::kFloat64) < pt).nonzero().squeeze(1);
+    keep = keep.index_select(0, drawn.to(keep.device()));
+    w = wc.index_select(0, drawn) / pt.index_select(0, drawn);
+  }
+
   /// L_vio of the predicted clean samples of the rows that kept their condition (undefined
   /// when there are none); `vio` gets its value.
   torch::Tensor violation_loss(const Noised& q, const torch::Tensor& pred, const torch::Tensor& y,
-                               const torch::Tensor& drop, double& vio) {
-    torch::Tensor keep = torch::logical_not(drop).nonzero().squeeze(1);
+                               const torch::Tensor& drop, at::Generator& g, double& vio) {
+    const torch::Tensor kept = torch::logical_not(drop).nonzero().squeeze(1);
+    if (kept.numel() == 0) return {};
+    torch::Tensor keep = kept;
+    torch::Tensor w = violation_weights(q, keep);
+    if (vio_rows_ < 1) subsample_rows(keep, w, g);
     if (keep.numel() == 0) return {};
     torch::Tensor x0_hat =
         ((q.xt - (1 - q.abt).sqrt() * pred) / q.abt.sqrt()).index_select(0, keep).clamp(-1, 1);
@@ -560,7 +594,6 @@ class DiffusionTrainer {
     torch::Tensor xb = data_.norm.x_from_unit(x0_hat.to(torch::kCPU)).to(torch::kFloat64);
     torch::Tensor yb =
         data_.norm.y_from_unit(y.index_select(0, keep).to(torch::kCPU)).to(torch::kFloat64);
-    torch::Tensor w = violation_weights(q, keep);
     torch::Tensor v = violation_of(xb, yb);
     // A row whose V is not finite (a rollout through a primary) would poison every gradient
     // (0 * inf in its backward): such rows are left out of the graph altogether.
@@ -578,7 +611,8 @@ class DiffusionTrainer {
       w = w.index_select(0, ok);
     }
     if (v.numel() == 0) return {};
-    torch::Tensor l_vio = (w * v).sum() / static_cast<double>(keep.numel());
+    // Divided by every row that kept its condition, subsampled or not: the same mean.
+    torch::Tensor l_vio = (w * v).sum() / static_cast<double>(kept.numel());
     vio = l_vio.item<double>();
     return l_vio;
   }
@@ -627,7 +661,7 @@ class DiffusionTrainer {
     double vio = 0;
     if (constrained_ && lambda_ > 0) {
       // The condition is never dropped in L_vio: only rows that kept it.
-      l_vio = violation_loss(q, pred, y, drop, vio);
+      l_vio = violation_loss(q, pred, y, drop, g, vio);
       if (l_vio.defined()) loss = loss + lambda_ * l_vio.to(torch::kFloat32).to(device_);
     }
     opt_->zero_grad();
@@ -672,7 +706,7 @@ class DiffusionTrainer {
   const TrainRequest& req_;
   TrainingData data_;
   Arch arch_;
-  double p_uncond_ = 0, ema_decay_ = 0, lr_ = 0, lambda_ = 0, grad_cap_ = 0;
+  double p_uncond_ = 0, ema_decay_ = 0, lr_ = 0, lambda_ = 0, grad_cap_ = 0, vio_rows_ = 1;
   int epochs_ = 0, batch_ = 0;
   std::string vio_schedule_, init_, hyper_;
   torch::Device device_;

@@ -94,6 +94,47 @@ struct ViolationFunction : torch::autograd::Function<ViolationFunction> {
 
 }  // namespace
 
+std::vector<double> violation_row_probabilities(const std::vector<double>& weights,
+                                                double expected_rows) {
+  if (!(expected_rows > 0) || !std::isfinite(expected_rows))
+    throw std::invalid_argument("violation_row_probabilities: expected_rows must be > 0, got " +
+                                std::to_string(expected_rows));
+  double positive = 0;
+  for (double w : weights) {
+    if (!(w >= 0) || !std::isfinite(w))
+      throw std::invalid_argument(
+          "violation_row_probabilities: a weight must be finite and "
+          ">= 0, got " +
+          std::to_string(w));
+    if (w > 0) ++positive;
+  }
+  std::vector<double> p(weights.size(), 0.0);
+  if (positive == 0) return p;
+  const double target = std::min(expected_rows, positive);
+  // Water filling: the rows capped at 1 are fixed, c spreads the rest over the others; each pass
+  // caps at least one more row or stops, so at most one pass per row. (A row that c brings to
+  // within rounding of 1 is capped: its p is then exactly 1.)
+  std::vector<bool> capped(weights.size(), false);
+  double c = 0;
+  for (std::size_t pass = 0; pass <= weights.size(); ++pass) {
+    double free_weight = 0, fixed = 0;
+    for (std::size_t i = 0; i < weights.size(); ++i) {
+      if (capped[i])
+        fixed += 1;
+      else
+        free_weight += weights[i];
+    }
+    c = free_weight > 0 ? (target - fixed) / free_weight : 0;
+    bool more = false;
+    for (std::size_t i = 0; i < weights.size(); ++i)
+      if (!capped[i] && weights[i] > 0 && c * weights[i] >= 1 - 1e-12) capped[i] = more = true;
+    if (!more) break;
+  }
+  for (std::size_t i = 0; i < weights.size(); ++i)
+    p[i] = capped[i] ? 1.0 : std::min(1.0, c * weights[i]);
+  return p;
+}
+
 TaskViolation::TaskViolation(const Task& task) : task_(task), nz_(task.jacobian_sparsity()) {}
 
 torch::Tensor TaskViolation::operator()(const torch::Tensor& x, const torch::Tensor& y) const {

@@ -102,6 +102,25 @@ for ra, rb, rc in zip(a, b, c):
         assert abs(x - y) <= 1e-4 * (1 + abs(x)) and y == z, (ra, rb, rc)
 assert (src(f"{w}/cdm-companion.h5"), src(f"{w}/cdm-task.h5"), src(f"{w}/cdm-alone.h5")) == ("companion", "task", "task")
 PY
+# cdm's subsampled V (violation_rows < 1): it trains, the model records the fraction, and
+# violation_rows=1 is the default training to the bit (no extra random draws).
+for r in 1 0.25; do
+  "$dsrun" train --task "$task" --generator cdm --data "$work/t.h5" --out "$work/cdm-r$r.h5" \
+    --epochs 2 --threads 1 --no-progress --generator-opt "violation_rows=$r" \
+    2> "$work/cdm-r$r.log" || { bad "cdm violation_rows=$r"; cat "$work/cdm-r$r.log"; }
+done
+"$py" - "$work" <<'PY' && ok "cdm violation_rows: recorded, and 1 is the default training" || bad "cdm violation_rows"
+import sys, json, h5py
+w = sys.argv[1]
+hyper = lambda m: json.loads(h5py.File(f"{w}/{m}.h5", "r").attrs["hyperparameters"])
+rows = lambda m: [l.split(",")[:5] for l in open(f"{w}/{m}.h5.loss.csv").read().strip().split("\n")[1:]]
+assert "violation_rows" not in hyper("cdm") and "violation_rows" not in hyper("cdm-r1"), hyper("cdm-r1")
+assert hyper("cdm-r0.25")["violation_rows"] == 0.25, hyper("cdm-r0.25")
+assert rows("cdm-r1") == rows("cdm-task"), (rows("cdm-r1"), rows("cdm-task"))
+v = [float(r[3]) for r in rows("cdm-r0.25")]
+assert all(x == x and x > 0 for x in v) and rows("cdm-r0.25") != rows("cdm-task"), v
+PY
+expect 2 "violation_rows" -- "$dsrun" train --task "$task" --generator cdm --data "$work/t.h5" --out "$work/x.h5" --epochs 1 --generator-opt violation_rows=0
 expect 2 "violation_source" -- "$dsrun" train --task "$task" --generator cdm --data "$work/t.h5" --out "$work/x.h5" --epochs 1 --generator-opt violation_source=nosuch
 
 # cdm: the capped violation gradient's weight is a column of the loss curve; a cdm fine-tuned from

@@ -5,7 +5,10 @@
 
 #include <cmath>
 #include <limits>
+#include <numeric>
 #include <ostream>
+#include <random>
+#include <stdexcept>
 
 #include "diffusolve/learn/task_violation.hpp"
 #include "diffusolve/learn/torch_loader.hpp"
@@ -185,6 +188,76 @@ TEST(TorchTask, MissingCompanionNamesTheFixAndFile) {
     EXPECT_NE(std::string(e.what()).find("/nonexistent/libfoo.torch.so"), std::string::npos);
     EXPECT_NE(std::string(e.what()).find("TORCH"), std::string::npos);
   }
+}
+
+TEST(ViolationRows, ProbabilitiesSumToTheExpectedRowsAndFollowTheWeights) {
+  // The header's example: c = 1 / 0.61 once the largest weight is capped at 1.
+  const auto p = ds::violation_row_probabilities({1.0, 0.5, 0.1, 0.01}, 2.0);
+  ASSERT_EQ(p.size(), 4u);
+  EXPECT_DOUBLE_EQ(p[0], 1.0);
+  EXPECT_NEAR(p[1], 0.5 / 0.61, 1e-12);
+  EXPECT_NEAR(p[2], 0.1 / 0.61, 1e-12);
+  EXPECT_NEAR(p[3], 0.01 / 0.61, 1e-12);
+  // inverse_k weights of 230 rows at random noise levels in 1..500, 15% of the rows expected.
+  std::mt19937_64 rng(7);
+  std::uniform_int_distribution<int> level(1, 500);
+  std::vector<double> w(230);
+  for (double& x : w) x = 1.0 / level(rng);
+  w[3] = 0.0;  // a weight of 0 (low_noise's high levels) is never computed
+  const auto q = ds::violation_row_probabilities(w, 0.15 * 230);
+  EXPECT_NEAR(std::accumulate(q.begin(), q.end(), 0.0), 0.15 * 230, 1e-9);
+  EXPECT_EQ(q[3], 0.0);
+  for (std::size_t i = 0; i < w.size(); ++i) {
+    EXPECT_GE(q[i], 0.0);
+    EXPECT_LE(q[i], 1.0);
+    for (std::size_t j = 0; j < w.size(); ++j) {
+      if (w[i] > w[j]) {
+        EXPECT_GE(q[i], q[j]) << i << " " << j;
+      }
+    }
+  }
+  // The largest weight (level 1 or the lowest drawn) is always computed.
+  EXPECT_EQ(q[std::max_element(w.begin(), w.end()) - w.begin()], 1.0);
+  // More rows expected than have a weight: every weighted row, once.
+  const auto all = ds::violation_row_probabilities({0.0, 2.0, 1e-9}, 5.0);
+  EXPECT_EQ(all, (std::vector<double>{0.0, 1.0, 1.0}));
+  EXPECT_EQ(ds::violation_row_probabilities({0.0, 0.0}, 1.0), (std::vector<double>{0.0, 0.0}));
+  EXPECT_THROW(ds::violation_row_probabilities({1.0, -0.1}, 1.0), std::invalid_argument);
+  EXPECT_THROW(ds::violation_row_probabilities({1.0, NAN}, 1.0), std::invalid_argument);
+  EXPECT_THROW(ds::violation_row_probabilities({1.0}, 0.0), std::invalid_argument);
+}
+
+TEST(ViolationRows, APoissonSampleWeightedByOneOverPIsUnbiased) {
+  // sum over drawn rows of w_i V_i / p_i has the mean sum w_i V_i: the subsampled L_vio is an
+  // estimate of the full one, not a different loss.
+  std::mt19937_64 rng(11);
+  std::uniform_int_distribution<int> level(1, 500);
+  std::lognormal_distribution<double> v_of(0.0, 1.0);
+  const int rows = 230;
+  std::vector<double> w(rows), v(rows);
+  double exact = 0;
+  for (int i = 0; i < rows; ++i) {
+    w[i] = 1.0 / level(rng);
+    v[i] = v_of(rng) * (1 + 1.0 / w[i] / 100);  // V grows with the noise level
+    exact += w[i] * v[i];
+  }
+  const auto p = ds::violation_row_probabilities(w, 0.15 * rows);
+  std::uniform_real_distribution<double> u(0.0, 1.0);
+  const int draws = 20000;
+  double mean = 0, mean_sq = 0, computed = 0;
+  for (int d = 0; d < draws; ++d) {
+    double est = 0;
+    for (int i = 0; i < rows; ++i)
+      if (u(rng) < p[i]) {
+        est += w[i] * v[i] / p[i];
+        ++computed;
+      }
+    mean += est / draws;
+    mean_sq += est * est / draws;
+  }
+  const double se = std::sqrt((mean_sq - mean * mean) / draws);
+  EXPECT_NEAR(mean, exact, 4 * se) << "exact " << exact << ", standard error " << se;
+  EXPECT_NEAR(computed / draws, 0.15 * rows, 0.5);
 }
 
 }  // namespace

@@ -36,4 +36,19 @@ class TaskViolation {
   std::vector<std::pair<int, int>> nz_;
 };
 
+/// cdm's subsampled L_vio (`--generator-opt violation_rows=f`): the probability with which each
+/// row's V is computed, given the rows' weights w_i >= 0 (the violation schedule's) and the
+/// expected number of rows to compute. p_i = min(1, c w_i), with c such that sum p_i equals
+/// `expected_rows` (or the number of rows with w_i > 0, if fewer): rows with the largest weights
+/// are always computed, the others in proportion to their weight, and a row of weight 0 never.
+/// Drawing row i with probability p_i and weighting its V by w_i / p_i estimates sum w_i V_i
+/// without bias (a Poisson sample), at sum p_i evaluations instead of one per row. Throws
+/// std::invalid_argument for a negative or non-finite weight or expected_rows <= 0.
+///
+/// Example (inverse_k weights of 4 rows at noise levels 1, 2, 10, 100; 2 rows expected):
+///   auto p = ds::violation_row_probabilities({1.0, 0.5, 0.1, 0.01}, 2.0);
+///   // p = {1, 0.82, 0.16, 0.016}: c = 1.64 (up to rounding)
+std::vector<double> violation_row_probabilities(const std::vector<double>& weights,
+                                                double expected_rows);
+
 }  // namespace ds
