@@ -26,9 +26,11 @@ train() {  # TASK GENERATOR: the exact command for one shipped model
     # cr3bp: the at-scale collection's shards (data/cr3bp/collection, --assemble). dm and cdm
     # at the same batch (256) and epochs, so the same number of updates; the cdm from scratch,
     # its V from the task plugin itself (violation_source=task, the default: the adaptive
-    # integrator the solver sees; 1031 s for 600 epochs of 5 updates on one thread).
-    cr3bp:dm | cr3bp:cdm) args=(--epochs 600) ;;
-    cr3bp:cvae-lstm) args=(--epochs 300) ;;
+    # integrator the solver sees). Width 512 x 3 blocks: bench/results/cr3bp/architectures.txt
+    # (raw V 2.65 against 2.85 for 256 x 3). 250 epochs of 76 updates on the 21446 optima:
+    # 1.9x the updates of the 600 epochs of 17 on the 4816 before.
+    cr3bp:dm | cr3bp:cdm) args=(--epochs 250 --generator-opt hidden=512) ;;
+    cr3bp:cvae-lstm) args=(--epochs 100) ;;
     *) echo "train-models.sh: unknown model $task:$gen" >&2; return 2 ;;
   esac
   mkdir -p "$out/$task"
