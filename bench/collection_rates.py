@@ -69,10 +69,11 @@ def report(task):
                         e[0] += int((p == k).sum())
                         e[1].update(c[p == k].tolist())
         gen = infos[0].get("generator", "?")
-        label = f"{int(fam[1:])}: {gen}, {len(infos)} shards"
+        revs = sorted({i.get("git_revision", "?")[:7] for i in infos})
+        label = f"{int(fam[1:])}: {gen}, {len(infos)} shards at {'/'.join(revs)}"
         print(row(label, sum(i["attempts"] for i in infos), sum(i["verified"] for i in infos),
                   sum(i["solver_time_s"] for i in infos), kept, len(cond_all)))
-        if names:
+        if names and len(names) > 1:
             for k, name in enumerate(names):
                 ps = [next(p for p in i["by_proposer"] if p["generator"] == name) for i in infos]
                 print(row(f"{int(fam[1:])} ({name})", sum(p["attempts"] for p in ps),
@@ -87,8 +88,10 @@ def main():
     for t in tasks:
         report(t)
     print("\nSolver core-hours are the sum of the solves' times at nice 19 beside development "
-          "work: the rates are lower bounds. A proposer's 'kept' counts the optima it found "
-          "first in its shard (de-duplication keeps one of each).")
+          "work: the rates are lower bounds, and rounds run at different revisions (the solver's "
+          "speed changed between them) compare only roughly; within a bootstrapped round the "
+          "proposers share conditions, shards and machine load. A proposer's 'kept' counts the "
+          "optima it found first in its shard (de-duplication keeps one of each).")
 
 
 if __name__ == "__main__":
