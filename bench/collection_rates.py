@@ -19,7 +19,6 @@ import re
 import sys
 
 import h5py
-import numpy as np
 
 
 def shards(task):
@@ -82,8 +81,8 @@ def report(task):
 
 
 def main():
+    os.chdir(os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))  # the repository
     tasks = sys.argv[1:] or sorted({p.split("/")[1] for p in glob.glob("data/*/collection")})
-    os.chdir(os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
     print("# Collection rates (bench/collection_rates.py, from the committed shards)")
     for t in tasks:
         report(t)
