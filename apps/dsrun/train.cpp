@@ -51,7 +51,9 @@ int cmd_train(const TrainArgs& a, const std::string& command_line) {
   const bool tty = ::isatty(2) != 0;
   gen->train(*task, req, [&](const ds::TrainProgress& p) {
     if (a.quiet || a.no_progress) return;
-    const double eta = p.epoch > 0 ? p.elapsed_s / p.epoch * (p.epochs - p.epoch) : 0.0;
+    // This run's pace: a resumed run's earlier epochs ran at another time, perhaps another load.
+    const int done_here = p.epoch - p.first_epoch;
+    const double eta = done_here > 0 ? p.run_elapsed_s / done_here * (p.epochs - p.epoch) : 0.0;
     std::string parts;
     for (auto [name, v] : p.parts) {
       if (name.ends_with("_loss")) name.resize(name.size() - 5);  // "diffusion 0.25"

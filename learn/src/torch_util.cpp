@@ -7,6 +7,7 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <fstream>
 #include <nlohmann/json.hpp>
 
@@ -302,10 +303,20 @@ void run_training(const TrainRequest& req, const TrainingData& data, const std::
   }
   const std::string csv_path = req.out + ".loss.csv";
   std::string csv;
+  double before_s = 0.0;  // the curve's time at the checkpoint: a resume counts on from it
   if (start > 0) {
     std::ifstream in(csv_path);
-    std::string line;
-    for (int l = 0; l <= start && std::getline(in, line); ++l) csv += line + "\n";
+    std::string line, last;
+    for (int l = 0; l <= start && std::getline(in, line); ++l) {
+      csv += line + "\n";
+      if (l > 0) last = line;
+    }
+    const std::size_t comma = last.rfind(',');
+    if (comma != std::string::npos) {
+      char* end = nullptr;
+      const double v = std::strtod(last.c_str() + comma + 1, &end);
+      if (end != last.c_str() + comma + 1 && std::isfinite(v) && v >= 0.0) before_s = v;
+    }
   } else {
     csv = "epoch,train_loss";
     for (const auto& p : hooks.parts) csv.append(",").append(p);
@@ -333,7 +344,9 @@ void run_training(const TrainRequest& req, const TrainingData& data, const std::
     for (std::size_t i = 0; i < hooks.parts.size(); ++i)
       p.parts.emplace_back(hooks.parts[i], sums[i + 1] / std::max(steps, 1));
     p.validation_loss = hooks.validate ? hooks.validate() : 0.0;
-    p.elapsed_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    p.first_epoch = start;
+    p.run_elapsed_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    p.elapsed_s = before_s + p.run_elapsed_s;
     csv.append(std::to_string(p.epoch)).append(",").append(std::to_string(p.train_loss));
     for (const auto& part : p.parts) csv.append(",").append(std::to_string(part.second));
     csv.append(",").append(std::to_string(p.validation_loss));

@@ -66,8 +66,13 @@ a, b = h5py.File(sys.argv[1], "r")["params"], h5py.File(sys.argv[2], "r")["param
 assert set(a) == set(b)
 worst = max(float(np.abs(a[k][:] - b[k][:]).max()) for k in a)
 assert worst < 1e-5, worst
-epochs = [int(l.split(",")[0]) for l in open(sys.argv[3]).read().split("\n")[1:] if l]
+rows = [l.split(",") for l in open(sys.argv[3]).read().split("\n")[1:] if l]
+epochs = [int(r[0]) for r in rows]
 assert epochs == list(range(1, 31)), epochs
+# elapsed_s is the training time over every run: a resume counts on, it never starts again at 0
+elapsed = [float(r[-1]) for r in rows]
+for e, (a, b) in enumerate(zip(elapsed, elapsed[1:]), start=2):
+    assert b >= a, f"elapsed_s decreases at epoch {e}: {a} -> {b}"
 PY
 
 "$dsrun" --task "$task" --generator dm --model "$work/dm.h5" --solver slsqp --samples 4 \

@@ -44,7 +44,10 @@ struct TrainProgress {
   double train_loss = 0.0;  ///< the total minimised (e.g. diffusion + lambda * violation)
   std::vector<std::pair<std::string, double>> parts;  ///< its named terms, epoch means
   double validation_loss = 0.0;                       ///< held-out rows
-  double elapsed_s = 0.0;
+  double elapsed_s = 0.0;      ///< training time so far, s, over every run (resumes included)
+  int first_epoch = 0;         ///< epochs already done when this run started (a resume's start)
+  double run_elapsed_s = 0.0;  ///< this run's time, s: ETA = run_elapsed_s / (epoch -
+                               ///< first_epoch) x (epochs - epoch)
 };
 using TrainProgressFn = std::function<void(const TrainProgress&)>;
 
