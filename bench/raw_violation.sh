@@ -3,7 +3,8 @@
 # conditions and seed. For each model x sampler: raw violation V (mean, q25, median), raw
 # feasible ratio, sampling time, and the spread of the samples' objective J (q5-q95) against
 # the training set's, for each model its training x_range (the box x was scaled over).
-#   TASK (quadrotor)  SAMPLERS ("ddim ddpm"; ddim:STEPS for other DDIM step counts)
+#   TASK (quadrotor)  SAMPLERS ("ddim ddpm"; ddim:STEPS for other DDIM step counts,
+#   ddim:STEPS:ETA for stochastic DDIM, e.g. ddim:50:1)
 #   SAMPLES (600)  SEED (1)  BUILD_DIR (build)  PYTHON (/usr/bin/python3, with h5py)
 #   OUT (a temporary directory: the runs' records)
 #   MODELS: "LABEL=GENERATOR=MODEL ...", MODEL a path or REV:PATH (that file at git revision
@@ -42,9 +43,11 @@ for entry in $models; do
   gs=$samplers
   [[ $gen == dm || $gen == cdm ]] || gs=-  # no sampler choice
   for s in $gs; do
-    run=$out/$label-$gen-${s/:/-} sopt=()
+    run=$out/$label-$gen-${s//:/-} sopt=()
     [ "$s" = - ] || sopt=(--generator-opt sampler="${s%%:*}")
-    [[ $s == *:* ]] && sopt+=(--generator-opt steps="${s#*:}")
+    IFS=: read -r _ steps eta <<< "$s"
+    [ -n "$steps" ] && sopt+=(--generator-opt steps="$steps")
+    [ -n "$eta" ] && sopt+=(--generator-opt eta="$eta")
     "$build/dsrun" --task "$task" --generator "$gen" --model "$file" "${sopt[@]}" \
       --generator-opt threads=1 --raw-only --samples "$samples" --seed "$seed" -j 1 -q \
       --out "$run" 2> "$run.err" || { echo "$label $s: run failed ($run.err)"; continue; }

@@ -77,6 +77,9 @@ flags_of() {
   if [ -n "$fam" ]; then  # the task's flags on the conditions of seed R + 1, from the mixture
     flags_of "$(task_of "$1")" | sed "s/--seed 1 /--seed $((${fam#b} + 1)) /"
     echo "--generator uniform:0.3,dm:0.7 --generator-opt dm.model=$(proposer_of "$1")"
+    # b1's shards were collected before the dm had `eta` (deterministic DDIM, eta = 0, then the
+    # only DDIM): the rest of b1 draws the same way; later families take the default (eta = 1).
+    [ "$fam" = b1 ] && echo "--generator-opt dm.eta=0"
     return
   fi
   case $1 in

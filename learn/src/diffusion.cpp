@@ -140,9 +140,13 @@ torch::Tensor sample_ddpm(torch::Tensor x, const Schedule& sched, int K, const E
   return x;
 }
 
-// DDIM (eta = 0) on S of the K steps, evenly spaced.
-template <class Eps>
-torch::Tensor sample_ddim(torch::Tensor x, const Schedule& sched, int K, int S, const Eps& eps_at) {
+// DDIM on S of the K steps, evenly spaced (Song et al., "Denoising Diffusion Implicit Models",
+// eq. 12). eta = 0: deterministic; eta = 1: each step adds the noise of the DDPM posterior
+// between its two steps, so that with S = K it is the DDPM sampler above (the same draws, in the
+// same order: none at the last step). No draw at eta = 0, as before the option.
+template <class Eps, class Draw>
+torch::Tensor sample_ddim(torch::Tensor x, const Schedule& sched, int K, int S, const Eps& eps_at,
+                          double eta, const Draw& draw) {
   const auto ab = sched.alpha_bar;
   std::vector<int> ts;
   for (int i = 0; i < S; ++i)
@@ -154,7 +158,13 @@ torch::Tensor sample_ddim(torch::Tensor x, const Schedule& sched, int K, int S, 
     torch::Tensor e = eps_at(x, t);
     torch::Tensor x0 = ((x - std::sqrt(1 - abt) * e) / std::sqrt(abt)).clamp(-1, 1);
     e = (x - std::sqrt(abt) * x0) / std::sqrt(1 - abt);
-    x = std::sqrt(abp) * x0 + std::sqrt(1 - abp) * e;
+    if (eta == 0.0 || tp == 0) {
+      x = std::sqrt(abp) * x0 + std::sqrt(1 - abp) * e;
+      continue;
+    }
+    const double sigma = eta * std::sqrt((1 - abp) / (1 - abt) * (1 - abt / abp));
+    x = std::sqrt(abp) * x0 + std::sqrt(std::max(0.0, 1 - abp - sigma * sigma)) * e +
+        sigma * draw();
   }
   return x;
 }
@@ -183,9 +193,18 @@ DiffusionGenerator::DiffusionGenerator(bool constrained)
       {"sampler",
        OptionType::kString,
        "ddim",
-       "ddpm: all K diffusion steps; ddim: `steps` strided deterministic steps",
+       "ddpm: all K diffusion steps; ddim: `steps` strided steps, stochastic unless eta = 0",
        {"ddpm", "ddim"}},
       {"steps", OptionType::kInt, "50", "DDIM steps", {}, 1, 100000},
+      {"eta",
+       OptionType::kDouble,
+       "1",
+       "DDIM's noise: 1 (the default) the DDPM posterior's variance between its strided steps "
+       "(with steps >= the model's K it is the ddpm sampler); 0 deterministic DDIM, the only "
+       "DDIM before the option (bench/results/eta.md)",
+       {},
+       0.0,
+       1.0},
       hint_option("near_optimal"),
       {"guidance",
        OptionType::kDouble,
@@ -359,7 +378,7 @@ std::vector<Mat> DiffusionGenerator::compute_rows(const Task& task,
     x = sample_ddpm(x, *s.sched, K, eps_at, draw);
   else
     x = sample_ddim(x, *s.sched, K, std::min<int>(static_cast<int>(options_.get_int("steps")), K),
-                    eps_at);
+                    eps_at, options_.get_double("eta"), draw);
   const Mat all = s.norm.to_box(x.clamp(-1, 1).to(torch::kCPU), task);
   Eigen::Index at = 0;
   for (const GuessRequest& r : requests) {

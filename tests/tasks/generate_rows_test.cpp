@@ -5,6 +5,7 @@
 
 #include <cstdlib>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "diffusolve/experiment/mixture.hpp"
@@ -57,9 +58,13 @@ TEST_P(DiffusionRows, EqualTheRowsOfTheFullBatch) {
   gen->set_option("threads", "1");
   gen->prepare(*task);
   const double span = (task->upper_bounds() - task->lower_bounds()).maxCoeff();
-  for (const char* sampler : {"ddim", "ddpm"}) {
-    SCOPED_TRACE(sampler);
+  // (sampler, DDIM's eta): stochastic DDIM draws noise at every step, as DDPM does
+  const std::vector<std::pair<std::string, std::string>> samplers = {
+      {"ddim", "0"}, {"ddim", "1"}, {"ddpm", "0"}};
+  for (const auto& [sampler, eta] : samplers) {
+    SCOPED_TRACE(sampler + " eta " + eta);
     gen->set_option("sampler", sampler);
+    gen->set_option("eta", eta);
     const ds::Mat all = gen->generate(*task, two_car_condition(), 64, 11);
     expect_rows_of(gen->generate_rows(*task, two_car_condition(), 64, 11, kRows), all, 1e-4 * span);
     // Two conditions in one batch: each request's rows are its own condition's and seed's.
@@ -76,6 +81,32 @@ TEST_P(DiffusionRows, EqualTheRowsOfTheFullBatch) {
     EXPECT_GT((other.row(0) - all.row(kRows[0])).cwiseAbs().maxCoeff(), 1e-2 * span);
   }
   EXPECT_THROW(gen->generate_rows(*task, two_car_condition(), 64, 11, {-1}), ds::InvalidInput);
+}
+
+// DDIM with eta = 1 on all K steps is DDPM: the same posterior mean and variance at every step,
+// the same noise draws in the same order. With eta between 0 and 1, or fewer steps, it is neither.
+TEST_P(DiffusionRows, DdimWithEtaOneOnEveryStepIsDdpm) {
+  auto task = ds::load_task(ds::test::plugin_path("libtwo_car.so"));
+  auto gen = ds::load_generator(ds::test::plugin_path("libgenerator_" + GetParam() + ".so"));
+  gen->set_option("model", shipped_model(GetParam() + ".h5"));
+  gen->set_option("threads", "1");
+  gen->prepare(*task);
+  const double span = (task->upper_bounds() - task->lower_bounds()).maxCoeff();
+  gen->set_option("sampler", "ddpm");
+  const ds::Mat ddpm = gen->generate(*task, two_car_condition(), 16, 3);
+  gen->set_option("sampler", "ddim");
+  gen->set_option("steps", "100000");  // every step of the model's K
+  gen->set_option("eta", "1");
+  const ds::Mat all_steps = gen->generate(*task, two_car_condition(), 16, 3);
+  EXPECT_LE((all_steps - ddpm).cwiseAbs().maxCoeff(), 1e-3 * span);
+  gen->set_option("eta", "0.5");
+  const ds::Mat half = gen->generate(*task, two_car_condition(), 16, 3);
+  EXPECT_GT((half - ddpm).cwiseAbs().maxCoeff(), 1e-2 * span);
+  gen->set_option("eta", "1");
+  gen->set_option("steps", "50");
+  const ds::Mat strided = gen->generate(*task, two_car_condition(), 16, 3);
+  EXPECT_GT((strided - ddpm).cwiseAbs().maxCoeff(), 1e-2 * span);
+  EXPECT_THROW(gen->set_option("eta", "1.5"), ds::InvalidInput);
 }
 
 INSTANTIATE_TEST_SUITE_P(Shipped, DiffusionRows, ::testing::Values("dm", "cdm"));
