@@ -4,6 +4,7 @@
 #include <gtest/gtest.h>
 
 #include <cstdlib>
+#include <memory>
 #include <string>
 #include <utility>
 #include <vector>
@@ -47,17 +48,25 @@ TEST(GenerateRows, DefaultKeepsTheAskedRowsExactly) {
   EXPECT_THROW(gen->generate_rows(*task, two_car_condition(), 64, 7, {64}), ds::InvalidInput);
 }
 
-class DiffusionRows : public ::testing::TestWithParam<std::string> {};
+// The shipped two_car dm or cdm (the parameter), on one LibTorch thread.
+class DiffusionRows : public ::testing::TestWithParam<std::string> {
+ protected:
+  void SetUp() override {
+    task = ds::load_task(ds::test::plugin_path("libtwo_car.so"));
+    gen = ds::load_generator(ds::test::plugin_path("libgenerator_" + GetParam() + ".so"));
+    gen->set_option("model", shipped_model(GetParam() + ".h5"));
+    gen->set_option("threads", "1");
+    gen->prepare(*task);
+    span = (task->upper_bounds() - task->lower_bounds()).maxCoeff();
+  }
+  std::shared_ptr<ds::Task> task;
+  std::shared_ptr<ds::Generator> gen;
+  double span = 0.0;
+};
 
 // The noise of every row is drawn as for all 64, so a row does not depend on which are asked;
 // only the batch's float32 rounding differs.
 TEST_P(DiffusionRows, EqualTheRowsOfTheFullBatch) {
-  auto task = ds::load_task(ds::test::plugin_path("libtwo_car.so"));
-  auto gen = ds::load_generator(ds::test::plugin_path("libgenerator_" + GetParam() + ".so"));
-  gen->set_option("model", shipped_model(GetParam() + ".h5"));
-  gen->set_option("threads", "1");
-  gen->prepare(*task);
-  const double span = (task->upper_bounds() - task->lower_bounds()).maxCoeff();
   // (sampler, DDIM's eta): stochastic DDIM draws noise at every step, as DDPM does
   const std::vector<std::pair<std::string, std::string>> samplers = {
       {"ddim", "0"}, {"ddim", "1"}, {"ddpm", "0"}};
@@ -86,12 +95,6 @@ TEST_P(DiffusionRows, EqualTheRowsOfTheFullBatch) {
 // DDIM with eta = 1 on all K steps is DDPM: the same posterior mean and variance at every step,
 // the same noise draws in the same order. With eta between 0 and 1, or fewer steps, it is neither.
 TEST_P(DiffusionRows, DdimWithEtaOneOnEveryStepIsDdpm) {
-  auto task = ds::load_task(ds::test::plugin_path("libtwo_car.so"));
-  auto gen = ds::load_generator(ds::test::plugin_path("libgenerator_" + GetParam() + ".so"));
-  gen->set_option("model", shipped_model(GetParam() + ".h5"));
-  gen->set_option("threads", "1");
-  gen->prepare(*task);
-  const double span = (task->upper_bounds() - task->lower_bounds()).maxCoeff();
   gen->set_option("sampler", "ddpm");
   const ds::Mat ddpm = gen->generate(*task, two_car_condition(), 16, 3);
   gen->set_option("sampler", "ddim");
