@@ -27,6 +27,13 @@
 # 32 shards, not per shard: a mixture gives each component a block of guess indices (two_car:
 # guesses 0-18 of a condition uniform, 19-63 dm) and shard i holds guesses i and i + 32, so
 # two_car:b1's shards 0-18 are half uniform and shards 19-31 all dm.
+# Every shard of a collection must carry its collection key (a hash of the task, solver and
+# generator with all their options, seed, conditions, limits), or `data merge` will not merge it
+# with the others; a dsrun with other options, even an option added since at a neutral value,
+# gives another key. A finished shard whose key differs from the collection's last shard done
+# stays in $COLLECT_DIR and the script stops, naming the revision to build. two_car:b1 and
+# quadrotor:b1 (shards 0-3 done) continue with DSRUN from a build of 454fb1f: later revisions
+# add the dm options x_range and eta.
 #   JOBS (default: cores)  DSRUN (default build/dsrun)  COLLECT_DIR (default /work/collections)
 #   NICE (default 19)  PROPOSER_EPOCHS (default 300)
 #
@@ -77,9 +84,6 @@ flags_of() {
   if [ -n "$fam" ]; then  # the task's flags on the conditions of seed R + 1, from the mixture
     flags_of "$(task_of "$1")" | sed "s/--seed 1 /--seed $((${fam#b} + 1)) /"
     echo "--generator uniform:0.3,dm:0.7 --generator-opt dm.model=$(proposer_of "$1")"
-    # b1's shards were collected before the dm had `eta` (deterministic DDIM, eta = 0, then the
-    # only DDIM): the rest of b1 draws the same way; later families take the default (eta = 1).
-    [ "$fam" = b1 ] && echo "--generator-opt dm.eta=0"
     return
   fi
   case $1 in
@@ -90,6 +94,14 @@ flags_of() {
   esac
 }
 done_file() { echo "data/$(task_of "$1")/collection/$(prefix_of "$1")shard-$2-of-$(shards_of "$1").h5"; }
+# The last shard done of collection $1 (empty if none).
+last_done() {
+  local n i
+  n=$(shards_of "$1")
+  for ((i = n - 1; i >= 0; i--)); do
+    [ -s "$(done_file "$1" "$i")" ] && { done_file "$1" "$i"; return; }
+  done
+}
 
 status() {
   local task=$1 n i done=0 optima=0
@@ -128,8 +140,27 @@ collect_shard() {
   # shellcheck disable=SC2046
   nice -n "$nice" "$dsrun" collect $(flags_of "$task") --shard "$i/$n" --jobs "$jobs" \
     --no-progress --out "$raw"
-  local filt
+  local filt last
   "$dsrun" data info "$raw" --json "${out%.h5}.info.tmp" > /dev/null
+  # Every shard of a collection must have its collection key (`data merge` merges only those): a
+  # dsrun with other generator options (an option added since, even at a neutral value) gives
+  # another key. Such a shard stays in $dir, out of data/.
+  last=$(last_done "$task")
+  if [ -n "$last" ] && ! python3 - "${last%.h5}.json" "${out%.h5}.info.tmp" <<'PY'
+import json, sys
+a, b = (json.load(open(f)) for f in sys.argv[1:])
+if a["collection_key"] != b["collection_key"]:
+    sys.exit("collect-at-scale: this shard's collection key differs from that of %s (collected "
+             "at revision %s, this one at %s): its shards do not merge. Collect with DSRUN from a "
+             "build of %s (git worktree add DIR %s; cmake; ninja dsrun and the plugins)."
+             % (sys.argv[1], a.get("git_revision"), b.get("git_revision"),
+                a.get("git_revision"), a.get("git_revision")))
+PY
+  then
+    rm -f "${out%.h5}.info.tmp"
+    echo "collect-at-scale: kept $raw out of data/" >&2
+    exit 1
+  fi
   filt=$("$dsrun" data filter "$raw" --float32 --out "${out%.h5}.tmp.h5")
   mv "${out%.h5}.tmp.h5" "$out"
   python3 -c "$annotate" "$out" "$filt" < "${out%.h5}.info.tmp" > "${out%.h5}.json.tmp"
