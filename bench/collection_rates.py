@@ -12,11 +12,14 @@ same machine load):
   core-hour, and optima kept per condition (over the conditions with one at least).
 Usage: /usr/bin/python3 bench/collection_rates.py [TASK ...]   (default: every task with shards)
 """
+import atexit
 import glob
 import json
 import os
 import re
+import subprocess
 import sys
+import tempfile
 
 import h5py
 
@@ -28,10 +31,26 @@ def shards(task):
         m = re.match(r"(?:(b\d+)-)?shard-\d+-of-\d+\.json$", os.path.basename(j))
         if not m:
             continue
-        h = j[:-5] + ".h5"
-        if os.path.exists(h):
-            out.setdefault(m.group(1) or "b0", []).append((j, h))
+        out.setdefault(m.group(1) or "b0", []).append((j, optima(j[:-5] + ".h5")))
     return out
+
+
+def optima(h):
+    """The shard's optima file: H, or, once the .h5 files of a complete collection have left the
+    tree (data/README.md), its version in git history, copied to a temporary file."""
+    if os.path.exists(h):
+        return h
+    rev = subprocess.run(["git", "rev-list", "-1", "HEAD", "--", h], capture_output=True,
+                         text=True).stdout.strip()  # the commit that took it out
+    blob = subprocess.run(["git", "show", f"{rev}^:{h}"], capture_output=True) if rev else None
+    if not blob or blob.returncode != 0:
+        sys.exit(f"collection_rates: {h} is neither in the tree nor in git history "
+                 "(a shallow clone?); its .json alone does not give the optima kept per proposer")
+    tmp = tempfile.NamedTemporaryFile(suffix=".h5", delete=False)
+    tmp.write(blob.stdout)
+    tmp.close()
+    atexit.register(os.unlink, tmp.name)
+    return tmp.name
 
 
 def row(label, attempts, verified, seconds, kept, conditions):

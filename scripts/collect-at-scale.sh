@@ -94,12 +94,33 @@ flags_of() {
   esac
 }
 done_file() { echo "data/$(task_of "$1")/collection/$(prefix_of "$1")shard-$2-of-$(shards_of "$1").h5"; }
+# A shard is done when its report (.json, written last) is in the tree. Its optima (.h5) are
+# there too until the task's collection is complete and assembled: then data/TASK/train.h5 is
+# what ships, and the shards' .h5 files leave the tree (data/README.md); git history keeps them.
+is_done() { local f; f=$(done_file "$1" "$2"); [ -s "${f%.h5}.json" ]; }
+# optima_of COLLECTION I DIR: the file of the optima of shard I (done): the one in the tree, or,
+# once taken out of the tree, the version in git history, copied into DIR.
+optima_of() {
+  local f rev
+  f=$(done_file "$1" "$2")
+  [ -s "$f" ] && { echo "$f"; return 0; }
+  rev=$(git rev-list -1 --abbrev-commit HEAD -- "$f" 2> /dev/null || true)  # its removal
+  if [ -n "$rev" ] && git show "$rev^:$f" > "$3/$(basename "$f")" 2> /dev/null; then
+    echo "collect-at-scale: $f from git history ($rev^)" >&2
+    echo "$3/$(basename "$f")"
+    return 0
+  fi
+  echo "collect-at-scale: shard $2 of $1 is done (${f%.h5}.json) but its optima $f are neither" \
+    "in the tree nor in this clone's git history (a shallow clone?): fetch the history, or" \
+    "git checkout a commit that has them -- $(dirname "$f")" >&2
+  return 1
+}
 # The last shard done of collection $1 (empty if none).
 last_done() {
   local n i
   n=$(shards_of "$1")
   for ((i = n - 1; i >= 0; i--)); do
-    [ -s "$(done_file "$1" "$i")" ] && { done_file "$1" "$i"; return; }
+    is_done "$1" "$i" && { done_file "$1" "$i"; return; }
   done
 }
 
@@ -109,7 +130,7 @@ status() {
   for ((i = 0; i < n; i++)); do
     local f
     f=$(done_file "$task" "$i")
-    [ -s "$f" ] || continue
+    is_done "$task" "$i" || continue
     done=$((done + 1))
     optima=$((optima + $(python3 -c 'import json,sys; print(json.load(open(sys.argv[1]))["filtered"]["out"])' "${f%.h5}.json")))
   done
@@ -174,7 +195,7 @@ families_of() {
   local task=$1 r
   echo "$task"
   for ((r = 1; ; r++)); do
-    compgen -G "data/$task/collection/b$r-shard-*.h5" > /dev/null || break
+    compgen -G "data/$task/collection/b$r-shard-*.json" > /dev/null || break
     echo "$task:b$r"
   done
 }
@@ -184,8 +205,9 @@ merge_done() {
   n=$(shards_of "$c")
   for ((i = 0; i < n; i++)); do
     local f
-    f=$(done_file "$c" "$i")
-    [ -s "$f" ] && files+=("$f")
+    is_done "$c" "$i" || continue
+    f=$(optima_of "$c" "$i" "$(dirname "$2")") || exit 1
+    files+=("$f")
   done
   [ ${#files[@]} -gt 0 ] || return 1
   # (called in an && list, where set -e does not apply: a failed merge must stop by itself)
@@ -269,7 +291,7 @@ main() {
       for ((i = 0; i < max; i++)); do
         for t in "${tasks[@]}"; do
           [ "$i" -lt "$(shards_of "$t")" ] || continue
-          [ -s "$(done_file "$t" "$i")" ] && continue
+          is_done "$t" "$i" && continue
           collect_shard "$t" "$i"
         done
       done
