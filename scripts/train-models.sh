@@ -20,9 +20,14 @@ models=("$@")
 train() {  # TASK GENERATOR: the exact command for one shipped model
   local task=$1 gen=$2 args=()
   case $task:$gen in
-    two_car:dm | two_car:cdm | quadrotor:dm | quadrotor:cdm) args=(--epochs 600) ;;
+    two_car:dm | two_car:cdm) args=(--epochs 600) ;;
     two_car:cvae-lstm) args=(--epochs 60) ;;
-    quadrotor:cvae-lstm) args=(--epochs 40) ;;
+    # quadrotor: the at-scale collection (51274 optima, --assemble quadrotor). 300 epochs of 181
+    # updates (batch 256): 54k updates, twice those of the 12612-optimum trial that met the raw-V
+    # targets (bench/results/quadrotor/models_12612.txt: 600 epochs of 45); width 256 x 3 as there.
+    quadrotor:dm | quadrotor:cdm) args=(--epochs 300) ;;
+    # 10 epochs of 181 updates: 2.4x the updates of the 40 epochs of 19 on the 5419 before.
+    quadrotor:cvae-lstm) args=(--epochs 10) ;;
     # cr3bp: the at-scale collection's shards (data/cr3bp/collection, --assemble). dm and cdm
     # at the same batch (256) and epochs, so the same number of updates; the cdm from scratch,
     # its V from the task plugin itself (violation_source=task, the default: the adaptive
