@@ -59,8 +59,9 @@ Plugins load_plugins(const PluginChoice& choice) {
   Plugins l;
   l.task = load_task(choice.task, &l.task_info);
   const TaskSpec& spec = l.task->spec();
-  // The task's protocol solver stands in for a solver that was not named.
-  const std::string solver = !choice.solver.empty() ? choice.solver : protocol_solver(spec);
+  // The task's protocol solver, with its options, stands in for a solver that was not named.
+  const bool protocol = choice.solver.empty();
+  const std::string solver = protocol ? protocol_solver(spec) : choice.solver;
   l.solver = load_solver(solver, &l.solver_info);
   if (is_mixture_spec(choice.generator)) {  // uniform:0.3,dm:0.7
     auto mix = std::make_shared<MixtureGenerator>(choice.generator);
@@ -74,6 +75,9 @@ Plugins load_plugins(const PluginChoice& choice) {
     l.generator = load_generator(choice.generator, &l.generator_info);
   }
   apply_options(*l.task, choice.task_options, "--task-opt");
+  if (protocol)
+    apply_options(*l.solver, spec.protocol_solver_options,
+                  "task '" + spec.name + "': protocol solver option");
   apply_options(*l.solver, choice.solver_options, "--solver-opt");
   apply_options(*l.generator, choice.generator_options, "--generator-opt");
   set_file_option(*l.generator, "data", choice.data,

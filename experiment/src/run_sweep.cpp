@@ -79,12 +79,27 @@ struct Loaded {
 void load_solvers(BenchTask& t, const Sweep& sweep, Loaded& l) {
   const TaskSpec& spec = t.task->spec();
   for (const auto& s : sweep.solvers) {
-    const std::string resolved = s == "protocol" ? protocol_solver(spec) : s;
+    const bool protocol = s == "protocol";
+    const std::string resolved = protocol ? protocol_solver(spec) : s;
+    // "protocol" carries the task's solver options and the named solver does not: the two are
+    // different settings and would share one label.
+    if (protocol && !spec.protocol_solver_options.empty() &&
+        std::find(sweep.solvers.begin(), sweep.solvers.end(), resolved) != sweep.solvers.end()) {
+      std::string opts;
+      for (const auto& o : spec.protocol_solver_options) opts += (opts.empty() ? "" : " ") + o;
+      throw InvalidInput("sweep solvers: on task '" + t.name + "', \"protocol\" is " + resolved +
+                         " with the task's options (" + opts + ") and \"" + resolved +
+                         "\" (its plugin's defaults) is listed too; keep one, or run the other "
+                         "as a baseline_solvers setting with its own label");
+    }
     if (std::find(t.solvers.begin(), t.solvers.end(), resolved) == t.solvers.end())
       t.solvers.push_back(resolved);
     if (l.solvers.count({t.name, resolved})) continue;  // one instance per task: NAME@TASK
     PluginDescription d;
     auto solver = load_solver(resolved, &d);
+    if (protocol)
+      apply_options(*solver, spec.protocol_solver_options,
+                    "task '" + t.name + "': protocol solver option");
     apply_table(*solver, sweep.solver_options, resolved, t.name, "solver_options");
     l.solvers[{t.name, resolved}] = solver;
     l.solver_info[resolved] = d;

@@ -259,6 +259,11 @@ ds::TaskSpec make_spec() {
   for (int o = 1; o <= kObstacles; ++o) s.condition_names.push_back("r" + std::to_string(o));
   s.protocol_conditions = 20;
   s.objective_threshold = 4.57;
+  // The protocol (docs/protocol.md): Ipopt with the task's exact second derivatives, under which
+  // a good initial guess pays off (L-BFGS, the plugin's default, takes about twice the
+  // iterations from a learned guess).
+  s.protocol_solver = "ipopt";
+  s.protocol_solver_options = {"hessian_approximation=exact"};
   s.sequence_offset = 1;  // t_f
   s.sequence_steps = kSteps;
   s.sequence_width = 3;

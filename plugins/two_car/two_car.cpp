@@ -203,6 +203,11 @@ ds::TaskSpec make_spec(int substeps) {
   s.condition_names = {"ox1", "oy1", "ox2", "oy2", "r1", "r2"};
   s.protocol_conditions = 20;
   s.objective_threshold = 12.0;
+  // The protocol (docs/protocol.md): Ipopt with the task's exact second derivatives, under which
+  // a good initial guess pays off (L-BFGS, the plugin's default, takes about twice the
+  // iterations from a learned guess).
+  s.protocol_solver = "ipopt";
+  s.protocol_solver_options = {"hessian_approximation=exact"};
   s.sequence_offset = 1;  // t_f
   s.sequence_steps = kSteps;
   s.sequence_width = kCarsControls;

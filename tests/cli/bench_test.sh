@@ -109,6 +109,11 @@ expect 2 "'oracle' is not a generator" -- "$ds" bench --generators uniform,oracl
 expect 2 "--seeds 0: expected 1 .. 1000" -- "$ds" bench --seeds 0 --out "$work/x"
 expect 2 "--samples 0: expected at least 1" -- "$ds" bench --samples 0 --out "$work/x"
 expect 2 "'dm' is named twice" -- "$ds" bench --generators dm,dm --out "$work/x"
+# "protocol" on two_car is Ipopt with the task's exact Hessian, "ipopt" Ipopt at its defaults:
+# two settings that would share one label.
+expect 2 '"protocol" is ipopt with the task.s options \(hessian_approximation=exact\) and "ipopt"' \
+  -- "$ds" bench --tasks two_car --solvers protocol,ipopt --generators uniform --samples 1 --seeds 1 \
+  --no-oracle --no-progress --out "$work/x"
 expect 3 "nosuchtask" -- "$ds" bench --tasks nosuchtask --out "$work/x"
 expect 2 "no plugin of the sweep has an option 'bogus'" -- "$ds" bench --tasks two_car --solver-opt bogus=1 --out "$work/x"
 echo "not json" > "$work/b/cells/two_car/ipopt/uniform/seed-1/records.jsonl"

@@ -62,6 +62,16 @@ PY
   && "$dsrun" --task cr3bp --solver ipopt --time-limit 5 --raw-only --samples 1 -q --json "$work/cr.json" \
   && "$py" -c "import json,sys; s=json.load(open(sys.argv[1])); assert s['solver'] == 'ipopt' and s['provenance']['time_limit_s'] == 5" "$work/cr.json" \
   && ok "protocol solver and time limit, flags take precedence" || bad "protocol solver defaults"
+# The protocol solver's options come with it (two_car: Ipopt with the exact Hessian); a named
+# --solver starts from its plugin's defaults, and --solver-opt overrides the protocol's.
+hess() { "$py" -c "import json,sys; print(json.load(open(sys.argv[1]))['provenance']['solver_options']['hessian_approximation'])" "$1"; }
+"$dsrun" info --task two_car > "$work/info" && grep -q "solver ipopt hessian_approximation=exact" "$work/info" \
+  && "$dsrun" --task two_car --raw-only --samples 1 --conditions 1 -q --json "$work/h.json" && [ "$(hess "$work/h.json")" = exact ] \
+  && "$dsrun" --task two_car --solver ipopt --raw-only --samples 1 --conditions 1 -q --json "$work/h.json" \
+  && [ "$(hess "$work/h.json")" = limited-memory ] \
+  && "$dsrun" --task two_car --solver-opt hessian_approximation=limited-memory --raw-only --samples 1 --conditions 1 -q \
+       --json "$work/h.json" && [ "$(hess "$work/h.json")" = limited-memory ] \
+  && ok "protocol solver options, a named solver at its defaults" || bad "protocol solver options"
 
 "$dsrun" list > "$work/list" && grep -q two_car "$work/list" && grep -q ipopt "$work/list" && grep -q slsqp "$work/list" \
   && grep -q uniform "$work/list" && ok "list" || bad "list"

@@ -69,6 +69,12 @@ struct TaskSpec {
   /// ds::protocol_time_limit below resolve them, the one place that does).
   std::string protocol_solver;
   double protocol_time_limit = 0.0;
+  /// The protocol solver's options, "NAME=VALUE" as given to --solver-opt. They are applied
+  /// when the solver is not named (`dsrun` without --solver, a sweep's "protocol"), before the
+  /// user's --solver-opt, which take precedence; a solver named with --solver runs at its
+  /// plugin's defaults. Example (two_car): protocol_solver = "ipopt",
+  /// protocol_solver_options = {"hessian_approximation=exact"}.
+  std::vector<std::string> protocol_solver_options;
   /// Layout of x for sequence models (cvae-lstm): x[0 .. sequence_offset) are the non-control
   /// variables (e.g. t_f); control j < sequence_width of step s < sequence_steps is
   /// x[sequence_index(spec, s, j)] = x[sequence_offset + s * step stride + j * control stride].

@@ -32,8 +32,10 @@ namespace ds {
 
 /// Which plugins an experiment uses, and their options.
 struct PluginChoice {
-  std::string task;                   ///< a path (plugins/libtwo_car.so) or a name (two_car)
-  std::string solver;                 ///< empty: the task's protocol solver, else ipopt
+  std::string task;  ///< a path (plugins/libtwo_car.so) or a name (two_car)
+  /// Empty: the task's protocol solver (else ipopt) with the task's protocol_solver_options,
+  /// applied before solver_options. A named solver starts from its plugin's defaults.
+  std::string solver;
   std::string generator = "uniform";  ///< a plugin, or a mixture "uniform:0.3,dm:0.7"
   /// NAME=VALUE assignments, applied in order (errors name the flag of the same name).
   std::vector<std::string> task_options, solver_options, generator_options;
