@@ -21,10 +21,10 @@ train() {  # TASK GENERATOR: the exact command for one shipped model
   local task=$1 gen=$2 args=()
   case $task:$gen in
     # two_car: the at-scale collection (uniform shard 0 + the 32 two_car:b1 shards, --assemble
-    # two_car: >= 100k optima). 150 epochs of ~390 updates (batch 256): 58k updates, 1.9x the
-    # 600 epochs of 52 on the 13276 optima before; width 256 x 3 as there.
+    # two_car: 113956 optima). 150 epochs of 401 updates (batch 256, 90% of the rows): 60k
+    # updates, 2.1x the 600 epochs of 47 on the 13276 optima before; width 256 x 3 as there.
     two_car:dm | two_car:cdm) args=(--epochs 150) ;;
-    # 12 epochs of ~390 updates: 1.7x the updates of the 60 epochs of 47 before.
+    # 12 epochs of 401 updates: 1.7x the updates of the 60 epochs of 47 before.
     two_car:cvae-lstm) args=(--epochs 12) ;;
     # quadrotor: the at-scale collection (51274 optima, --assemble quadrotor). 300 epochs of 181
     # updates (batch 256): 54k updates, twice those of the 12612-optimum trial that met the raw-V
