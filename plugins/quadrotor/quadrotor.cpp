@@ -259,9 +259,8 @@ ds::TaskSpec make_spec() {
   for (int o = 1; o <= kObstacles; ++o) s.condition_names.push_back("r" + std::to_string(o));
   s.protocol_conditions = 20;
   s.objective_threshold = 4.57;
-  // The protocol (docs/protocol.md): Ipopt with the task's exact second derivatives, under which
-  // a good initial guess pays off (L-BFGS, the plugin's default, takes about twice the
-  // iterations from a learned guess).
+  // The protocol (docs/protocol.md): Ipopt with the task's exact second derivatives, the setting
+  // of every quadrotor sweep (L-BFGS is the plugin's default).
   s.protocol_solver = "ipopt";
   s.protocol_solver_options = {"hessian_approximation=exact"};
   s.sequence_offset = 1;  // t_f
