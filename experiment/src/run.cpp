@@ -81,7 +81,7 @@ Plugins load_plugins(const PluginChoice& choice) {
   apply_options(*l.solver, choice.solver_options, "--solver-opt");
   apply_options(*l.generator, choice.generator_options, "--generator-opt");
   set_file_option(*l.generator, "data", choice.data,
-                  "does not read a dataset (optimal-uniform does)");
+                  "does not read a dataset (optimal-uniform and nearest do)");
   set_file_option(*l.generator, "model", choice.model, "has no model (dm, cdm and cvae-lstm do)");
   return l;
 }

@@ -2,7 +2,7 @@
 # dsrun collect / dsrun data end to end: a reference collection; kill -9 at random moments and
 # resume until complete, then the result equals the reference (no attempt lost or duplicated,
 # the file readable after every kill); SIGINT saves and exits 130; shards merged equal the
-# reference; data info/filter/merge; the optimal-uniform generator; bad input refused.
+# reference; data info/filter/merge; the optimal-uniform and nearest generators; bad input refused.
 # Arguments: BUILD_DIR PYTHON (with h5py: Debian's python3-h5py).
 set -uo pipefail
 build=$1 py=$2
@@ -135,6 +135,55 @@ expect 2 "different collection.*--concat" -- "$dsrun" data merge "$work/ref.h5" 
   || bad "optimal-uniform"
 expect 2 "dataset of task 'two_car'" -- "$dsrun" --task "$build/plugins/libquadrotor.so" \
   --generator optimal-uniform --data "$work/train.h5" --samples 2 -q
+
+# nearest: at a condition near one of the set's, the guesses are exactly that condition's
+# verified solutions (all of them, once each, in a seeded order); with more guesses than that
+# condition holds, the next-nearest condition's solutions fill the pool.
+"$py" - "$work/train.h5" "$work" <<'PY' > "$work/nearest.args" || bad "nearest: reading the training set"
+import sys, h5py, numpy as np
+f = h5py.File(sys.argv[1], "r"); a = f["attempts"]; c = f["conditions"][:]
+lo, hi = f["bounds/condition_lower"][:], f["bounds/condition_upper"][:]
+cond, ver = a["condition"][:], a["verified"][:].astype(bool)
+for i in range(len(c)):
+    own = int(np.sum(ver & (cond == i)))
+    if own == 0: continue
+    y = c[i] + 1e-3 * (hi - lo)  # near condition i, not equal to it
+    d = np.linalg.norm((c - y) / (hi - lo), axis=1); d[i] = np.inf
+    nxt = int(np.argmin(d))
+    print(i, own, nxt, ",".join("%.17g" % v for v in y))
+PY
+nearest_ok=1 nearest_runs=0
+while read -r ci own nxt y; do
+  nearest_runs=$((nearest_runs + 1))
+  for n in "$own" "$((own + 1))"; do
+    "$dsrun" --task "$build/plugins/libtwo_car.so" --generator nearest --data "$work/train.h5" \
+      --condition "$y" --samples "$n" --seed 3 --raw-only -q --out "$work/nearest-$ci-$n" \
+      || { nearest_ok=0; continue; }
+    "$py" - "$work/train.h5" "$work/nearest-$ci-$n/records.jsonl" "$ci" "$nxt" "$n" "$own" <<'PY' || nearest_ok=0
+import sys, json, h5py, numpy as np
+f = h5py.File(sys.argv[1], "r"); a = f["attempts"]
+ci, nxt, n, own = (int(v) for v in sys.argv[3:7])
+cond, ver, X = a["condition"][:], a["verified"][:].astype(bool), a["x"][:].astype(float)
+mine = X[ver & (cond == ci)]; theirs = X[ver & (cond == nxt)]
+g = np.array([json.loads(l)["x0"] for l in open(sys.argv[2])])
+assert len(g) == n, (len(g), n)
+def index_in(rows, x):
+    hit = np.nonzero(np.all(np.abs(rows - x) <= 1e-6 * (1 + np.abs(rows)), axis=1))[0]
+    return int(hit[0]) if len(hit) else -1
+from_mine = [index_in(mine, x) for x in g]
+got = sorted(i for i in from_mine if i >= 0)
+assert got == list(range(own)), ("not each of condition %d's solutions once" % ci, got)
+if n > own:
+    extra = [x for x, i in zip(g, from_mine) if i < 0]
+    assert len(extra) == 1 and index_in(theirs, extra[0]) >= 0, "the extra guess is not the next condition's"
+PY
+  done
+done < "$work/nearest.args"
+[ "$nearest_runs" -gt 0 ] && [ "$nearest_ok" = 1 ] \
+  && ok "nearest: the nearest condition's solutions, then the next one's ($nearest_runs conditions)" \
+  || bad "nearest generator (conditions checked: $nearest_runs)"
+expect 2 "dataset of task 'two_car'" -- "$dsrun" --task "$build/plugins/libquadrotor.so" \
+  --generator nearest --data "$work/train.h5" --samples 2 -q
 expect 2 "does not read a dataset" -- "$dsrun" --task "$build/plugins/libtwo_car.so" --generator uniform \
   --data "$work/train.h5" --samples 2 -q
 

@@ -11,9 +11,8 @@
 #include <string>
 #include <vector>
 
-#include "diffusolve/dataset.hpp"
+#include "../common/solution_bank.hpp"
 #include "diffusolve/generator.hpp"
-#include "diffusolve/loader.hpp"
 #include "diffusolve/plugin.hpp"
 #include "diffusolve/provenance.hpp"
 
@@ -31,30 +30,15 @@ class OptimalUniform final : public ds::Generator {
   std::string name() const override { return "optimal-uniform"; }
 
   void prepare(const ds::Task& task) override {
-    std::string path = options_.get_string("data");
-    if (path.empty()) {
-      const std::string rel = task.name() + "/train.h5";
-      path = ds::find_data_file(rel);
-      if (path.empty()) {
-        std::string dirs;
-        for (const auto& d : ds::data_search_path()) dirs += "\n  " + d;
-        throw ds::InvalidInput("generator 'optimal-uniform': no shipped solution bank " + rel +
-                               " for task '" + task.name() + "' on the data search path" +
-                               (dirs.empty() ? std::string(" (no data directory found)") : dirs) +
-                               "\nmake it with: scripts/build-datasets.sh " + task.name() +
-                               " (data/README.md), or pass --data FILE");
-      }
-    }
-    const ds::Dataset d = ds::read_dataset(path);
-    ds::check_dataset_dims(d.info, task.name(), task.num_variables(), task.num_conditions(),
-                           "generator 'optimal-uniform': --data " + path);
+    const ds::generators::SolutionBank bank =
+        ds::generators::open_solution_bank(task, options_.get_string("data"), name());
     solutions_.clear();
-    for (const auto& a : d.attempts)
+    for (const auto& a : bank.data.attempts)
       if (a.verified && a.x.allFinite()) solutions_.push_back(a.x);
     if (solutions_.empty())
-      throw ds::InvalidInput("generator 'optimal-uniform': dataset " + path +
+      throw ds::InvalidInput("generator 'optimal-uniform': dataset " + bank.path +
                              " holds no verified solution");
-    provenance_ = "dataset " + path + " sha256 " + ds::sha256_file(path) + " (" +
+    provenance_ = "dataset " + bank.path + " sha256 " + ds::sha256_file(bank.path) + " (" +
                   std::to_string(solutions_.size()) + " verified solutions)";
   }
 

@@ -1,0 +1,2 @@
+diffusolve_add_plugin(generator_nearest KIND generator NAME nearest SOURCES nearest.cpp)
+target_link_libraries(generator_nearest PRIVATE ds_dataset)
