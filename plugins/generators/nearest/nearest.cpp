@@ -68,6 +68,7 @@ class Nearest final : public ds::Generator {
     for (Eigen::Index i = 0; i < scale_.size(); ++i)
       if (!(scale_[i] > 0)) scale_[i] = 1.0;  // a fixed condition entry: unscaled
     conditions_.clear();
+    scaled_.clear();
     solutions_.assign(d.conditions.size(), {});
     for (const auto& a : d.attempts)
       if (a.verified && a.x.allFinite() && a.condition >= 0 &&
