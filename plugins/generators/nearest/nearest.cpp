@@ -8,7 +8,7 @@
 // drawn without replacement, in a seeded order. With `pool` 0 they are thus the nearest
 // condition's solutions, then the next one's, and so on. A condition equal to y counts like any
 // other (the protocol's test conditions are not in the shipped training sets: the nearest one is
-// 13-26% of the box away on two_car).
+// 13-26% of the box away on two_car, bench/results/two_car/condition_distance.txt).
 //
 // Options: data (an HDF5 dataset from `dsrun collect` / `dsrun data filter`; default: the task's
 // shipped solution bank <task>/train.h5; `dsrun --data FILE` sets it), pool (the least number
