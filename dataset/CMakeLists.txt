@@ -1,7 +1,7 @@
 # ds_dataset: HDF5 solution datasets and the collection journal (dataset/README.md).
 find_package(HDF5 REQUIRED COMPONENTS C)
 add_library(ds_dataset SHARED src/dataset.cpp src/guess_file.cpp src/journal.cpp src/model_file.cpp
-  src/seal.cpp)
+  src/seal.cpp src/solution_bank.cpp)
 add_library(diffusolve::dataset ALIAS ds_dataset)
 set_target_properties(ds_dataset PROPERTIES EXPORT_NAME dataset VERSION ${PROJECT_VERSION}
   SOVERSION ${PROJECT_VERSION_MAJOR} INSTALL_RPATH "$ORIGIN")

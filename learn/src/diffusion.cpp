@@ -18,6 +18,7 @@
 #include "diffusolve/model_file.hpp"
 #include "diffusolve/pipeline.hpp"
 #include "diffusolve/provenance.hpp"
+#include "diffusolve/solution_bank.hpp"
 
 namespace ds::learn {
 namespace {
@@ -116,13 +117,14 @@ struct Schedule {
   }
 };
 
-// The samplers of compute_rows. eps_at(x, t): the guided noise estimate at step t; draw(): fresh
-// noise of x's shape. DDPM: ancestral sampling through every step, as the paper samples.
+// The samplers of compute_rows, from x at step T (T = K: pure noise; T < K: a start noised to
+// step T, start=nearest). eps_at(x, t): the guided noise estimate at step t; draw(): fresh noise
+// of x's shape. DDPM: ancestral sampling through every step, as the paper samples.
 template <class Eps, class Draw>
-torch::Tensor sample_ddpm(torch::Tensor x, const Schedule& sched, int K, const Eps& eps_at,
+torch::Tensor sample_ddpm(torch::Tensor x, const Schedule& sched, int T, const Eps& eps_at,
                           const Draw& draw) {
   const auto ab = sched.alpha_bar, al = sched.alpha, be = sched.beta;
-  for (int t = K; t >= 1; --t) {
+  for (int t = T; t >= 1; --t) {
     const double abt = ab[t - 1].item<double>(), at = al[t - 1].item<double>();
     const double abp = t > 1 ? ab[t - 2].item<double>() : 1.0, bt = be[t - 1].item<double>();
     torch::Tensor e = eps_at(x, t);
@@ -140,17 +142,17 @@ torch::Tensor sample_ddpm(torch::Tensor x, const Schedule& sched, int K, const E
   return x;
 }
 
-// DDIM on S of the K steps, evenly spaced (Song et al., "Denoising Diffusion Implicit Models",
+// DDIM on S of the steps T..1, evenly spaced (Song et al., "Denoising Diffusion Implicit Models",
 // eq. 12). eta = 0: deterministic; eta = 1: each step adds the noise of the DDPM posterior
-// between its two steps, so that with S = K it is the DDPM sampler above (the same draws, in the
+// between its two steps, so that with S = T it is the DDPM sampler above (the same draws, in the
 // same order: none at the last step). No draw at eta = 0, as before the option.
 template <class Eps, class Draw>
-torch::Tensor sample_ddim(torch::Tensor x, const Schedule& sched, int K, int S, const Eps& eps_at,
+torch::Tensor sample_ddim(torch::Tensor x, const Schedule& sched, int T, int S, const Eps& eps_at,
                           double eta, const Draw& draw) {
   const auto ab = sched.alpha_bar;
   std::vector<int> ts;
   for (int i = 0; i < S; ++i)
-    ts.push_back(K - static_cast<int>(std::llround(static_cast<double>(i) * K / S)));
+    ts.push_back(T - static_cast<int>(std::llround(static_cast<double>(i) * T / S)));
   for (std::size_t i = 0; i < ts.size(); ++i) {
     const int t = ts[i];
     const int tp = i + 1 < ts.size() ? ts[i + 1] : 0;
@@ -182,6 +184,9 @@ struct DiffusionGenerator::Impl {
   Normaliser norm;
   std::string model_path, model_sha;
   std::string loaded_for;  // task the model is loaded for
+  // start=nearest: the bank's verified solutions, and what the provenance says of them.
+  NearestSolutions nearest;
+  std::string start_provenance;
 };
 
 DiffusionGenerator::DiffusionGenerator(bool constrained)
@@ -206,6 +211,26 @@ DiffusionGenerator::DiffusionGenerator(bool constrained)
        0.0,
        1.0},
       hint_option("near_optimal"),
+      {"start",
+       OptionType::kString,
+       "noise",
+       "where sampling starts: noise (pure noise at step K, the paper's) or nearest (the "
+       "verified solutions of the bank's conditions nearest to y, as the generator nearest "
+       "draws them, noised to step start_level * K and denoised from there with condition y: "
+       "SDEdit, Meng et al. 2022; the model moves a neighbour's optimum towards y's)",
+       {"noise", "nearest"}},
+      {"start_level",
+       OptionType::kDouble,
+       "0.3",
+       "start=nearest: the noise level the start is taken to, as a fraction of the K steps "
+       "(1: as much noise as start=noise, the start all but forgotten); the samplers run the "
+       "steps below it (ddim: that fraction of `steps`)",
+       {},
+       1e-6,
+       1.0},
+      {"start_data", OptionType::kString, "",
+       "start=nearest: the bank (HDF5 dataset) the starts are drawn from; empty: the task's "
+       "shipped <task>/train.h5, the data the shipped models were trained on"},
       {"guidance",
        OptionType::kDouble,
        "1",
@@ -285,7 +310,7 @@ DiffusionGenerator::~DiffusionGenerator() = default;
 
 std::string DiffusionGenerator::provenance() const {
   if (impl_->model_path.empty()) return {};
-  return "model " + impl_->model_path + " sha256 " + impl_->model_sha;
+  return "model " + impl_->model_path + " sha256 " + impl_->model_sha + impl_->start_provenance;
 }
 
 StartHint DiffusionGenerator::hint() const {
@@ -311,6 +336,14 @@ void DiffusionGenerator::prepare(const Task& task) {
   s.model_path = path;
   s.model_sha = sha256_file(path);
   s.loaded_for = task.name();
+  s.nearest = NearestSolutions();
+  s.start_provenance.clear();
+  if (options_.get_string("start") == "nearest") {
+    const SolutionBank bank = open_solution_bank(task, options_.get_string("start_data"), name());
+    s.nearest = NearestSolutions(bank.data);
+    s.start_provenance = "; start nearest, level " + options_.get_string("start_level") +
+                         ", dataset " + bank.path + " sha256 " + sha256_file(bank.path);
+  }
 }
 
 Mat DiffusionGenerator::generate(const Task& task, const Vec& y, int count, std::uint64_t seed) {
@@ -361,7 +394,32 @@ std::vector<Mat> DiffusionGenerator::compute_rows(const Task& task,
   torch::Tensor y2 = torch::cat({yn, yn}, 0).to(device);
   torch::Tensor drop =
       torch::cat({torch::zeros({b}, torch::kBool), torch::ones({b}, torch::kBool)}).to(device);
+  // The start: pure noise at step K, or (start=nearest) each request's nearest-condition
+  // solutions, its asked rows, noised to step T.
+  const bool from_nearest = options_.get_string("start") == "nearest";
+  const int T =
+      from_nearest
+          ? std::clamp(static_cast<int>(std::llround(options_.get_double("start_level") * K)), 1, K)
+          : K;
   torch::Tensor x = draw();
+  if (from_nearest) {
+    if (s.nearest.conditions() == 0)
+      throw InvalidInput("generator '" + name() + "': start=nearest has no bank (prepare())");
+    std::vector<torch::Tensor> starts;
+    for (const GuessRequest& r : requests) {
+      const Mat nb = s.nearest.draw(r.y, r.count, 0, r.seed, name());
+      RowMat rows(static_cast<Eigen::Index>(r.rows.size()), n);
+      for (std::size_t i = 0; i < r.rows.size(); ++i)
+        rows.row(static_cast<Eigen::Index>(i)) = nb.row(r.rows[i]);
+      starts.push_back(torch::from_blob(rows.data(), {rows.rows(), rows.cols()},
+                                        torch::TensorOptions().dtype(torch::kFloat64))
+                           .clone());
+    }
+    const torch::Tensor x0 =
+        s.norm.x_to_unit(torch::cat(starts, 0).to(torch::kFloat32)).clamp(-1, 1).to(device);
+    const double abt = s.sched->alpha_bar[T - 1].item<double>();
+    x = std::sqrt(abt) * x0 + std::sqrt(1 - abt) * x;
+  }
   const auto eps_at = [&](const torch::Tensor& xt, int t) {
     if (c == 1.0) {  // the conditional noise alone: half the work
       torch::Tensor tt =
@@ -374,11 +432,14 @@ std::vector<Mat> DiffusionGenerator::compute_rows(const Task& task,
     auto parts = e.chunk(2, 0);
     return c * parts[0] + (1.0 - c) * parts[1];
   };
-  if (options_.get_string("sampler") == "ddpm")
-    x = sample_ddpm(x, *s.sched, K, eps_at, draw);
-  else
-    x = sample_ddim(x, *s.sched, K, std::min<int>(static_cast<int>(options_.get_int("steps")), K),
-                    eps_at, options_.get_double("eta"), draw);
+  if (options_.get_string("sampler") == "ddpm") {
+    x = sample_ddpm(x, *s.sched, T, eps_at, draw);
+  } else {
+    const int steps = std::min<int>(static_cast<int>(options_.get_int("steps")), K);
+    const int S =
+        std::clamp(static_cast<int>(std::llround(static_cast<double>(steps) * T / K)), 1, T);
+    x = sample_ddim(x, *s.sched, T, S, eps_at, options_.get_double("eta"), draw);
+  }
   const Mat all = s.norm.to_box(x.clamp(-1, 1).to(torch::kCPU), task);
   Eigen::Index at = 0;
   for (const GuessRequest& r : requests) {

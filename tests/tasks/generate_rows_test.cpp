@@ -112,6 +112,43 @@ TEST_P(DiffusionRows, DdimWithEtaOneOnEveryStepIsDdpm) {
   EXPECT_THROW(gen->set_option("eta", "1.5"), ds::InvalidInput);
 }
 
+// start=nearest (SDEdit): the bank's nearest-condition solutions, noised to start_level of the
+// K steps and denoised from there. At the lowest level the guesses are those solutions, as the
+// generator nearest hands them over (the same rows in the same order for the same seed); at
+// level 1 the start is forgotten; the asked rows are still the full batch's rows.
+TEST_P(DiffusionRows, NearestStartDenoisesTheNearestConditionsSolutions) {
+  const std::string bank = shipped_model("train.h5");
+  auto nearest = ds::load_generator(ds::test::plugin_path("libgenerator_nearest.so"));
+  nearest->set_option("data", bank);
+  nearest->prepare(*task);
+  const ds::Mat nb = nearest->generate(*task, two_car_condition(), 64, 11);
+  const auto mean_dist = [&](const ds::Mat& a) { return (a - nb).rowwise().norm().mean() / span; };
+  const ds::Mat from_noise = gen->generate(*task, two_car_condition(), 64, 11);
+  gen->set_option("start", "nearest");
+  gen->set_option("start_data", bank);
+  gen->prepare(*task);
+  gen->set_option("start_level", "1e-6");  // one step at the lowest noise level
+  const ds::Mat low = gen->generate(*task, two_car_condition(), 64, 11);
+  gen->set_option("start_level", "0.3");
+  const ds::Mat mid = gen->generate(*task, two_car_condition(), 64, 11);
+  expect_rows_of(gen->generate_rows(*task, two_car_condition(), 64, 11, kRows), mid, 1e-4 * span);
+  gen->set_option("start_level", "1");
+  const ds::Mat high = gen->generate(*task, two_car_condition(), 64, 11);
+  EXPECT_LT(mean_dist(low), 0.02) << "the lowest level keeps the neighbours' solutions";
+  EXPECT_LT(mean_dist(low), mean_dist(mid));
+  EXPECT_LT(mean_dist(mid), mean_dist(high));
+  EXPECT_GT(mean_dist(high), 0.5 * mean_dist(from_noise)) << "level 1 forgets the start";
+  EXPECT_NE(gen->provenance().find("start nearest"), std::string::npos) << gen->provenance();
+  // A bank that is not there is refused at prepare(), naming the file.
+  gen->set_option("start_data", "/nonexistent/bank.h5");
+  try {
+    gen->prepare(*task);
+    ADD_FAILURE() << "prepare() accepted a missing bank";
+  } catch (const ds::InvalidInput& e) {
+    EXPECT_NE(std::string(e.what()).find("/nonexistent/bank.h5"), std::string::npos) << e.what();
+  }
+}
+
 INSTANTIATE_TEST_SUITE_P(Shipped, DiffusionRows, ::testing::Values("dm", "cdm"));
 
 TEST(GenerateRows, MixtureAsksEachComponentForItsOwnRows) {

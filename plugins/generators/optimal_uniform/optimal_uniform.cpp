@@ -11,10 +11,10 @@
 #include <string>
 #include <vector>
 
-#include "../common/solution_bank.hpp"
 #include "diffusolve/generator.hpp"
 #include "diffusolve/plugin.hpp"
 #include "diffusolve/provenance.hpp"
+#include "diffusolve/solution_bank.hpp"
 
 namespace {
 
@@ -30,8 +30,7 @@ class OptimalUniform final : public ds::Generator {
   std::string name() const override { return "optimal-uniform"; }
 
   void prepare(const ds::Task& task) override {
-    const ds::generators::SolutionBank bank =
-        ds::generators::open_solution_bank(task, options_.get_string("data"), name());
+    const ds::SolutionBank bank = ds::open_solution_bank(task, options_.get_string("data"), name());
     solutions_.clear();
     for (const auto& a : bank.data.attempts)
       if (a.verified && a.x.allFinite()) solutions_.push_back(a.x);
