@@ -1,16 +1,18 @@
 #!/usr/bin/env bash
-# Benchmark: one task's generators under several settings of one solver, side by side, with the
-# protocol's statistics (docs/protocol.md): verified optima, q25 and median time to solution
-# (the mean over seeds of the per-seed value, as the sweep reports them) and the median number
-# of solver iterations. What a solver profile (e.g. Ipopt's warm profile) buys each generator.
+# Benchmark: one task's generators under several settings of one solver (or of the generators),
+# side by side, with the protocol's statistics (docs/protocol.md): verified optima, q25 and
+# median time to solution (the mean over seeds of the per-seed value, as the sweep reports them),
+# the median number of solver iterations and the raw guesses' mean violation V. What a solver profile (e.g. Ipopt's warm profile) buys each generator.
 #   TASK (default two_car)  GENERATORS (default "cdm uniform")  SOLVER (default: the task's
 #   protocol solver; its protocol options apply only then)  SAMPLES (per seed, default 200)
 #   SEEDS (default "1 2 3")  BUILD_DIR (default build)  OUT (JSON summaries; a temporary directory)
 #   VARIANTS: one setting per line, "NAME: OPT=VALUE OPT=VALUE ..." (options as --solver-opt
-#   takes them; "NAME:" alone is the solver's defaults). Default: Ipopt's warm profile with the
-#   adaptive barrier update (the plugin's) against monotone updates from mu_init 1e-3 and 1e-4.
-# Example:
+#   takes them; g:OPT=VALUE goes to --generator-opt instead; "NAME:" alone is the defaults).
+#   Default: Ipopt's warm profile with the adaptive barrier update (the plugin's) against
+#   monotone updates from mu_init 1e-3 and 1e-4.
+# Examples:
 #   TASK=quadrotor GENERATORS="dm uniform" bench/solver_profiles.sh
+#   GENERATORS=cdm VARIANTS=$'noise:\nnearest: g:start=nearest g:start_level=0.05' bench/solver_profiles.sh
 set -euo pipefail
 cd "$(dirname "$0")/.."
 build=${BUILD_DIR:-build}
@@ -32,7 +34,12 @@ while IFS= read -r line; do
   [ "$name" = "$line" ] && { echo "VARIANTS: '$line' is not 'NAME: OPT=VALUE ...'" >&2; exit 2; }
   names+=("$name")
   flags=()
-  for o in $opts; do flags+=(--solver-opt "$o"); done
+  for o in $opts; do
+    case $o in
+      g:*) flags+=(--generator-opt "${o#g:}") ;;
+      *) flags+=(--solver-opt "$o") ;;
+    esac
+  done
   [ -n "$solver" ] && flags+=(--solver "$solver")
   echo "  $name:${opts:- (no options: the plugin's, after the task's protocol options)}"
   for g in $gens; do
@@ -49,8 +56,8 @@ done <<< "$variants"
 /usr/bin/python3 - "$out" "$gens" "$seeds" "${names[@]}" <<'PY'
 import json, os, statistics, sys
 out, gens, seeds, names = sys.argv[1], sys.argv[2].split(), sys.argv[3].split(), sys.argv[4:]
-print("%-16s %-16s %12s %10s %10s %12s %13s" % ("setting", "generator", "ok/guesses", "q25 [s]",
-      "median [s]", "median iter", "q25 vs first"))
+print("%-16s %-16s %12s %10s %10s %12s %13s %9s" % ("setting", "generator", "ok/guesses", "q25 [s]",
+      "median [s]", "median iter", "q25 vs first", "raw V"))
 first = {}
 for n in names:
     for g in gens:
@@ -63,8 +70,9 @@ for n in names:
         q25 = statistics.mean(r["time_s"]["q25"] for r in have) if have else float("nan")
         med = statistics.mean(r["time_s"]["median"] for r in have) if have else float("nan")
         it = statistics.mean(r["iterations"]["median"] for r in have) if have else float("nan")
+        v = statistics.mean(r["violation_raw"]["mean"] for r in runs)
         first.setdefault(g, q25)
-        print("%-16s %-16s %12s %10.4f %10.4f %12.1f %12.2fx" % (n, g, f"{ok}/{tot}", q25, med, it,
-              first[g] / q25))
+        print("%-16s %-16s %12s %10.4f %10.4f %12.1f %12.2fx %9.3f" % (n, g, f"{ok}/{tot}", q25, med,
+              it, first[g] / q25, v))
 print("(q25, median and iterations: mean over seeds of the per-seed value; JSON in %s)" % out)
 PY
