@@ -6,6 +6,7 @@
 #include <cmath>
 #include <cstdio>
 #include <fstream>
+#include <limits>
 #include <nlohmann/json.hpp>
 #include <numeric>
 
@@ -19,6 +20,7 @@
 #include "diffusolve/pipeline.hpp"
 #include "diffusolve/provenance.hpp"
 #include "diffusolve/solution_bank.hpp"
+#include "diffusolve/verify.hpp"
 
 namespace ds::learn {
 namespace {
@@ -231,6 +233,15 @@ DiffusionGenerator::DiffusionGenerator(bool constrained)
       {"start_data", OptionType::kString, "",
        "start=nearest: the bank (HDF5 dataset) the starts are drawn from; empty: the task's "
        "shipped <task>/train.h5, the data the shipped models were trained on"},
+      {"candidates",
+       OptionType::kInt,
+       "1",
+       "samples drawn per guess; the guess is the one with the least raw violation V at y "
+       "(sum of max(g, 0) + |h|, core's verify()). Their sampling and V count as the guess's "
+       "sampling time",
+       {},
+       1,
+       1000},
       {"guidance",
        OptionType::kDouble,
        "1",
@@ -356,8 +367,51 @@ Mat DiffusionGenerator::generate(const Task& task, const Vec& y, int count, std:
 // Each request's noise is drawn from its own seed, count x n as for all its rows, so a row does
 // not depend on which rows or which other conditions are asked with it; the network then runs
 // once per step on the asked rows of every request together.
+// candidates = C > 1: candidate j of a request is the request again with seed
+// derive_seed(seed, kCandidateStream + j) (j = 0: the seed itself), every candidate's rows the
+// asked ones, so that a guess still depends only on its condition, seed and index; each row keeps
+// the candidate with the least V at y (core's verify(), NaN as +inf; ties: the earlier).
 std::vector<Mat> DiffusionGenerator::compute_rows(const Task& task,
                                                   const std::vector<GuessRequest>& requests) {
+  const int C = static_cast<int>(options_.get_int("candidates"));
+  if (C <= 1) return sample_rows(task, requests);
+  constexpr std::uint64_t kCandidateStream = 0xca4d1da7e0000000ull;
+  std::vector<GuessRequest> all;
+  for (const GuessRequest& r : requests)
+    for (int j = 0; j < C; ++j) {
+      GuessRequest c = r;
+      if (j > 0) c.seed = derive_seed(r.seed, kCandidateStream + static_cast<std::uint64_t>(j));
+      all.push_back(std::move(c));
+    }
+  const std::vector<Mat> got = sample_rows(task, all);
+  const auto violation = [&](const Vec& y, const Vec& x) {
+    const double v = verify(task, y, x).violation;
+    return std::isfinite(v) ? v : std::numeric_limits<double>::infinity();
+  };
+  std::vector<Mat> out;
+  for (std::size_t i = 0; i < requests.size(); ++i) {
+    const Vec& y = requests[i].y;
+    Mat best = got[i * static_cast<std::size_t>(C)];
+    std::vector<double> bv(static_cast<std::size_t>(best.rows()));
+    for (Eigen::Index r = 0; r < best.rows(); ++r)
+      bv[static_cast<std::size_t>(r)] = violation(y, best.row(r).transpose());
+    for (int j = 1; j < C; ++j) {
+      const Mat& cand = got[i * static_cast<std::size_t>(C) + static_cast<std::size_t>(j)];
+      for (Eigen::Index r = 0; r < cand.rows(); ++r) {
+        const double v = violation(y, cand.row(r).transpose());
+        if (v < bv[static_cast<std::size_t>(r)]) {
+          bv[static_cast<std::size_t>(r)] = v;
+          best.row(r) = cand.row(r);
+        }
+      }
+    }
+    out.push_back(std::move(best));
+  }
+  return out;
+}
+
+std::vector<Mat> DiffusionGenerator::sample_rows(const Task& task,
+                                                 const std::vector<GuessRequest>& requests) {
   Impl& s = *impl_;
   if (!s.net) throw InvalidInput("generator '" + name() + "': prepare() was not called");
   int b = 0;  // rows computed, over all requests

@@ -11,6 +11,7 @@
 
 #include "diffusolve/experiment/mixture.hpp"
 #include "diffusolve/loader.hpp"
+#include "diffusolve/verify.hpp"
 #include "test_support.hpp"
 
 namespace {
@@ -147,6 +148,32 @@ TEST_P(DiffusionRows, NearestStartDenoisesTheNearestConditionsSolutions) {
   } catch (const ds::InvalidInput& e) {
     EXPECT_NE(std::string(e.what()).find("/nonexistent/bank.h5"), std::string::npos) << e.what();
   }
+}
+
+// candidates = C: each guess is the least violating of C samples, the first of them the guess of
+// candidates = 1 (same seed, up to the batch's float32 rounding), so no row gets worse; the asked
+// rows are still the full batch's.
+TEST_P(DiffusionRows, CandidatesKeepTheLeastViolatingSampleOfEachGuess) {
+  const auto v_of = [&](const ds::Mat& m) {
+    std::vector<double> v;
+    for (Eigen::Index r = 0; r < m.rows(); ++r)
+      v.push_back(ds::verify(*task, two_car_condition(), m.row(r).transpose()).violation);
+    return v;
+  };
+  gen->set_option("steps", "10");
+  const std::vector<double> one = v_of(gen->generate(*task, two_car_condition(), 64, 11));
+  gen->set_option("candidates", "4");
+  const ds::Mat all = gen->generate(*task, two_car_condition(), 64, 11);
+  const std::vector<double> four = v_of(all);
+  double sum1 = 0, sum4 = 0;
+  for (std::size_t r = 0; r < one.size(); ++r) {
+    EXPECT_LE(four[r], one[r] * (1 + 1e-4) + 1e-6) << "row " << r;  // float32 batch rounding
+    sum1 += one[r];
+    sum4 += four[r];
+  }
+  EXPECT_LT(sum4, 0.9 * sum1) << "four candidates lower the mean V";
+  expect_rows_of(gen->generate_rows(*task, two_car_condition(), 64, 11, kRows), all, 1e-4 * span);
+  EXPECT_THROW(gen->set_option("candidates", "0"), ds::InvalidInput);
 }
 
 INSTANTIATE_TEST_SUITE_P(Shipped, DiffusionRows, ::testing::Values("dm", "cdm"));

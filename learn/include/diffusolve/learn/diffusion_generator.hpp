@@ -10,7 +10,10 @@
 // on tensors (its LibTorch companion), the condition never dropped in that term.
 //
 // Sampling: `sampler=ddpm` (all K steps) or `ddim` (`steps` strided steps, deterministic given
-// the seed), guided noise c * eps(x, k, y) + (1 - c) * eps(x, k, null) with c = `guidance`.
+// the seed), guided noise c * eps(x, k, y) + (1 - c) * eps(x, k, null) with c = `guidance`;
+// from pure noise (`start=noise`) or from the bank's nearest-condition optima noised to
+// `start_level` (`start=nearest`, SDEdit); `candidates` > 1 keeps, per guess, the least violating
+// (raw V at y) of that many samples.
 //
 // Example:
 //   dsrun train --task two_car --generator cdm --data data/two_car/train.h5 --out cdm.h5
@@ -44,6 +47,8 @@ class DiffusionGenerator : public Generator {
                                 const std::vector<GuessRequest>& requests) override;
 
  private:
+  /// One sample per asked row (compute_rows draws `candidates` of them per row through this).
+  std::vector<Mat> sample_rows(const Task& task, const std::vector<GuessRequest>& requests);
   struct Impl;
   bool constrained_;
   std::unique_ptr<Impl> impl_;
