@@ -147,6 +147,7 @@ TEST_P(DiffusionRows, NearestStartDenoisesTheNearestConditionsSolutions) {
     ADD_FAILURE() << "prepare() accepted a missing bank";
   } catch (const ds::InvalidInput& e) {
     EXPECT_NE(std::string(e.what()).find("/nonexistent/bank.h5"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("start_data"), std::string::npos) << e.what();
   }
 }
 
