@@ -2,7 +2,8 @@
 # Benchmark: one task's generators under several settings of one solver (or of the generators),
 # side by side, with the protocol's statistics (docs/protocol.md): verified optima, q25 and
 # median time to solution (the mean over seeds of the per-seed value, as the sweep reports them),
-# the median number of solver iterations and the raw guesses' mean violation V. What a solver profile (e.g. Ipopt's warm profile) buys each generator.
+# the median number of solver iterations, the raw guesses' mean violation V and the Vendi score
+# of the verified solutions (the protocol's kernel, per condition). What a solver profile (e.g. Ipopt's warm profile) buys each generator.
 #   TASK (default two_car)  GENERATORS (default "cdm uniform")  SOLVER (default: the task's
 #   protocol solver; its protocol options apply only then)  SAMPLES (per seed, default 200)
 #   SEEDS (default "1 2 3")  BUILD_DIR (default build)  OUT (JSON summaries; a temporary directory)
@@ -56,8 +57,9 @@ done <<< "$variants"
 /usr/bin/python3 - "$out" "$gens" "$seeds" "${names[@]}" <<'PY'
 import json, os, statistics, sys
 out, gens, seeds, names = sys.argv[1], sys.argv[2].split(), sys.argv[3].split(), sys.argv[4:]
-print("%-16s %-16s %12s %10s %10s %12s %13s %9s" % ("setting", "generator", "ok/guesses", "q25 [s]",
-      "median [s]", "median iter", "q25 vs first", "raw V"))
+print("%-16s %-16s %12s %10s %10s %12s %13s %9s %10s" % ("setting", "generator", "ok/guesses",
+      "q25 [s]", "median [s]", "median iter", "q25 vs first", "raw V", "Vendi sol"))
+revisions = set()
 first = {}
 for n in names:
     for g in gens:
@@ -71,8 +73,11 @@ for n in names:
         med = statistics.mean(r["time_s"]["median"] for r in have) if have else float("nan")
         it = statistics.mean(r["iterations"]["median"] for r in have) if have else float("nan")
         v = statistics.mean(r["violation_raw"]["mean"] for r in runs)
+        vendi = statistics.mean(r["vendi_solutions"] for r in runs)
+        revisions.update(r["provenance"]["git_revision"] for r in runs)
         first.setdefault(g, q25)
-        print("%-16s %-16s %12s %10.4f %10.4f %12.1f %12.2fx %9.3f" % (n, g, f"{ok}/{tot}", q25, med,
-              it, first[g] / q25, v))
-print("(q25, median and iterations: mean over seeds of the per-seed value; JSON in %s)" % out)
+        print("%-16s %-16s %12s %10.4f %10.4f %12.1f %12.2fx %9.3f %10.3f" % (n, g, f"{ok}/{tot}", q25,
+              med, it, first[g] / q25, v, vendi))
+print("(q25, median, iterations, raw V and Vendi of the verified solutions: mean over seeds of the "
+      "per-seed value; runs at revision %s; JSON in %s)" % (", ".join(sorted(revisions)), out))
 PY
