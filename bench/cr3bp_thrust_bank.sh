@@ -53,9 +53,9 @@ print("bank %s: %d verified optima over %d thrusts; nearest to 0.15 N: %s" % (
     ", ".join("%.4f N (%d optima)" % (y[c], (ok & (a["condition"][:] == c)).sum()) for c in near)))
 PY
 done
-run() {  # NAME BANK GENERATOR [--generator-opt ...]
-  local name=$1 bank=$2 gen=$3
-  shift 3
+run() {  # NAME GENERATOR [dsrun flags ...]
+  local name=$1 gen=$2
+  shift 2
   for s in $seeds; do
     local j="$work/runs/$name-$s.json"
     [ -s "$j" ] && continue
@@ -65,13 +65,13 @@ run() {  # NAME BANK GENERATOR [--generator-opt ...]
     mv "$j.tmp" "$j"
   done
 }
-run uniform "" uniform
-run cdm "" cdm
+run uniform uniform
+run cdm cdm
 for b in shipped bank; do
   f=$shipped
   [ $b = bank ] && f=$work/bank.h5
-  run "nearest-$b" "$f" nearest --data "$f"
-  run "cdm-nearest-$b" "$f" cdm --generator-opt start=nearest --generator-opt start_level=0.05 \
+  run "nearest-$b" nearest --data "$f"
+  run "cdm-nearest-$b" cdm --generator-opt start=nearest --generator-opt start_level=0.05 \
     --generator-opt "start_data=$f"
 done
 /usr/bin/python3 - "$work/runs" "$seeds" <<'PY'
