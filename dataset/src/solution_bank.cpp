@@ -9,7 +9,8 @@
 
 namespace ds {
 
-SolutionBank open_solution_bank(const Task& task, std::string path, const std::string& generator) {
+SolutionBank open_solution_bank(const Task& task, std::string path, const std::string& generator,
+                                const std::string& source) {
   if (path.empty()) {
     const std::string rel = task.name() + "/train.h5";
     path = find_data_file(rel);
@@ -20,12 +21,18 @@ SolutionBank open_solution_bank(const Task& task, std::string path, const std::s
                          " for task '" + task.name() + "' on the data search path" +
                          (dirs.empty() ? std::string(" (no data directory found)") : dirs) +
                          "\nmake it with: scripts/build-datasets.sh " + task.name() +
-                         " (data/README.md), or pass --data FILE");
+                         " (data/README.md), or pass " + source + " FILE");
     }
   }
-  SolutionBank bank{path, read_dataset(path)};
+  const std::string named = "generator '" + generator + "': " + source + " " + path;
+  SolutionBank bank{path, {}};
+  try {
+    bank.data = read_dataset(path);
+  } catch (const InvalidInput& e) {
+    throw InvalidInput(named + ": " + e.what());
+  }
   check_dataset_dims(bank.data.info, task.name(), task.num_variables(), task.num_conditions(),
-                     "generator '" + generator + "': --data " + path);
+                     named);
   if (bank.data.verified_count() == 0)
     throw InvalidInput("generator '" + generator + "': dataset " + path +
                        " holds no verified solution");

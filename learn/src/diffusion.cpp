@@ -350,13 +350,8 @@ void DiffusionGenerator::prepare(const Task& task) {
   s.nearest = NearestSolutions();
   s.start_provenance.clear();
   if (options_.get_string("start") == "nearest") {
-    SolutionBank bank;
-    try {
-      bank = open_solution_bank(task, options_.get_string("start_data"), name());
-    } catch (const InvalidInput& e) {
-      throw InvalidInput("generator '" + name() +
-                         "', start=nearest, option start_data: " + e.what());
-    }
+    const SolutionBank bank =
+        open_solution_bank(task, options_.get_string("start_data"), name(), "start_data");
     s.nearest = NearestSolutions(bank.data);
     s.start_provenance = "; start nearest, level " + options_.get_string("start_level") +
                          ", dataset " + bank.path + " sha256 " + sha256_file(bank.path);

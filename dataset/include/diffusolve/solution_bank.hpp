@@ -35,10 +35,12 @@ struct SolutionBank {
 };
 
 /// Opens `path`, or with `path` empty the task's shipped <task>/train.h5 on the data search path
-/// (data/README.md). Throws InvalidInput naming `generator` and the file when there is none,
-/// when it belongs to another task or has other dimensions, or when it holds no verified
-/// solution.
-SolutionBank open_solution_bank(const Task& task, std::string path, const std::string& generator);
+/// (data/README.md). Throws InvalidInput naming `generator`, `source` (how the user named the
+/// file: the flag --data, or an option such as dm's start_data) and the file when there is none,
+/// when it cannot be read, when it belongs to another task or has other dimensions, or when it
+/// holds no verified solution.
+SolutionBank open_solution_bank(const Task& task, std::string path, const std::string& generator,
+                                const std::string& source = "--data");
 
 /// The verified solutions (finite x) of a dataset, grouped by condition, for nearest-condition
 /// lookups. Copies what it needs: the dataset may go away afterwards.
