@@ -6,7 +6,8 @@
 # uniform:0.3,dm:0.7, the shipped dm), filters it as the training sets are filtered, appends it
 # to the shipped bank, and then runs, 3 seeds x 200 guesses at 0.15 N with the protocol solver:
 # uniform, nearest and the cdm (from noise, and start=nearest at start_level 0.05) on the
-# shipped bank and on the shipped bank + the new one. Every step resumes: the collection from
+# shipped bank and on the shipped bank + the new one; and uniform at SLSQP's warm profile too,
+# the best-configured uniform on cr3bp (data/sweeps/default.toml), for the speedups against it. Every step resumes: the collection from
 # its journal (the same command again), the runs from their JSON summaries.
 #   BUILD_DIR (default build)  WORK (default /work/collections/cr3bp-thrusts: the collection,
 #   the banks and the summaries; outside the tree)  CONDITIONS (default 240)  GUESSES (16)
@@ -40,6 +41,7 @@ fi
   mv "$work/bank.h5.tmp" "$work/bank.h5"
 }
 echo "collection: $("$dsrun" data info "$collection" | sed -n 3p | sed 's/^ *//')"
+echo "  after the filter (thrusts.h5): $("$dsrun" data info "$work/thrusts.h5" | sed -n 3p | sed 's/^ *//')"
 echo "  $(grep -m1 'time: wall' "$work/collect.log" | sed 's/^ *//')"
 for f in "$shipped" "$work/bank.h5"; do
   /usr/bin/python3 - "$f" <<'PY'
@@ -47,10 +49,14 @@ import sys, h5py, numpy as np
 f = h5py.File(sys.argv[1], "r")
 y = f["conditions"][:, 0]; a = f["attempts"]
 ok = a["verified"][:] == 1; used = np.unique(a["condition"][:][ok])
-near = used[np.argsort(np.abs(y[used] - 0.15))[:3]]
+order = used[np.argsort(np.abs(y[used] - 0.15))]
+count = np.array([(ok & (a["condition"][:] == c)).sum() for c in order])
 print("bank %s: %d verified optima over %d thrusts; nearest to 0.15 N: %s" % (
     sys.argv[1], ok.sum(), len(used),
-    ", ".join("%.4f N (%d optima)" % (y[c], (ok & (a["condition"][:] == c)).sum()) for c in near)))
+    ", ".join("%.4f N (%d optima)" % (y[c], k) for c, k in zip(order[:3], count[:3]))))
+k = int(np.searchsorted(np.cumsum(count), 200)) + 1  # nearest's 200 guesses take these thrusts
+print("  nearest's 200 guesses at 0.15 N come from its %d nearest thrusts, up to %.4f N away" % (
+    k, abs(y[order[k - 1]] - 0.15)))
 PY
 done
 run() {  # NAME GENERATOR [dsrun flags ...]
@@ -66,6 +72,7 @@ run() {  # NAME GENERATOR [dsrun flags ...]
   done
 }
 run uniform uniform
+run uniform-warm uniform --solver-opt profile=warm
 run cdm cdm
 for b in shipped bank; do
   f=$shipped
@@ -77,20 +84,25 @@ done
 /usr/bin/python3 - "$work/runs" "$seeds" <<'PY'
 import json, os, statistics, sys
 d, seeds = sys.argv[1], sys.argv[2].split()
-rows = [("uniform", "uniform"), ("cdm", "cdm (from noise)"),
+rows = [("uniform", "uniform"), ("uniform-warm", "uniform, slsqp profile=warm"), ("cdm", "cdm (from noise)"),
         ("nearest-shipped", "nearest, shipped bank"), ("cdm-nearest-shipped", "cdm start=nearest, shipped bank"),
         ("nearest-bank", "nearest, shipped + sampled thrusts"), ("cdm-nearest-bank", "cdm start=nearest, shipped + sampled thrusts")]
 def runs(n): return [json.load(open(p)) for s in seeds if os.path.exists(p := os.path.join(d, f"{n}-{s}.json"))]
-u = {s: json.load(open(os.path.join(d, f"uniform-{s}.json")))["time_s"]["q25"] for s in seeds}
-print("%-46s %12s %10s %10s %12s %10s %8s" % ("method (cr3bp, 0.15 N, slsqp)", "ok/guesses", "q25 [s]", "median [s]", "median evals", "vs uniform", "raw V"))
+q = lambda n, s: json.load(open(os.path.join(d, f"{n}-{s}.json")))["time_s"]["q25"]
+u = {s: q("uniform", s) for s in seeds}
+best = {s: min(q("uniform", s), q("uniform-warm", s)) for s in seeds}
+revisions = set()
+print("%-46s %12s %10s %10s %12s %10s %9s %8s" % ("method (cr3bp, 0.15 N, slsqp)", "ok/guesses", "q25 [s]", "median [s]", "median evals", "vs uniform", "vs best", "raw V"))
 for n, label in rows:
     r = runs(n)
     if not r: print("%-46s %12s" % (label, "no run")); continue
     ok = sum(x["successes"] for x in r); tot = sum(x["samples"] for x in r)
     q25 = statistics.mean(x["time_s"]["q25"] for x in r); med = statistics.mean(x["time_s"]["median"] for x in r)
     ev = statistics.mean(x["iterations"]["median"] for x in r)
-    sp = statistics.mean(u[x["seed"] if isinstance(x["seed"], str) else str(x["seed"])] / x["time_s"]["q25"] for x in r)
+    sp = statistics.mean(u[str(x["seed"])] / x["time_s"]["q25"] for x in r)
+    sb = statistics.mean(best[str(x["seed"])] / x["time_s"]["q25"] for x in r)
     v = statistics.mean(x["violation_raw"]["mean"] for x in r)
-    print("%-46s %12s %10.4f %10.4f %12.1f %9.2fx %8.3f" % (label, f"{ok}/{tot}", q25, med, ev, sp, v))
-print("(mean over seeds %s of the per-seed value; 'vs uniform': uniform's q25 of the same seed at the same (protocol) solver / the method's; JSON in %s)" % (" ".join(seeds), d))
+    revisions.update(x["provenance"]["git_revision"] for x in r)
+    print("%-46s %12s %10.4f %10.4f %12.1f %9.2fx %8.2fx %8.3f" % (label, f"{ok}/{tot}", q25, med, ev, sp, sb, v))
+print("(mean over seeds %s of the per-seed value; 'vs uniform': uniform's q25 of the same seed at the same (protocol) solver / the method's; 'vs best': the lower of uniform's q25 at the protocol and the warm profile, same seed / the method's; runs at revision %s; JSON in %s)" % (" ".join(seeds), ", ".join(sorted(revisions)), d))
 PY
