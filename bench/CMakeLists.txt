@@ -24,3 +24,10 @@ if(TARGET torch)
   set_target_properties(ds_torch_collocation PROPERTIES RUNTIME_OUTPUT_DIRECTORY
                                                         ${CMAKE_BINARY_DIR}/bench)
 endif()
+# Issue 40: the precision benchmark of the diffusion models (bench/precision.sh).
+if(TARGET ds_learn)
+  add_executable(ds_denoiser_precision denoiser_precision.cpp)
+  target_link_libraries(ds_denoiser_precision PRIVATE ds_learn ds_core ds_warnings)
+  set_target_properties(ds_denoiser_precision PROPERTIES RUNTIME_OUTPUT_DIRECTORY
+                                                         ${CMAKE_BINARY_DIR}/bench)
+endif()

@@ -3,7 +3,9 @@
 # two_car, quadrotor and cr3bp) from the shipped datasets data/<task>/train.h5, with the exact
 # commands we used. Each training checkpoints (MODEL.ckpt) and a rerun resumes where it stopped;
 # MODEL.loss.csv / MODEL.loss.svg are the loss curves.
-# Usage: scripts/train-models.sh [TASK:GENERATOR ...]   (default: all nine)
+# Usage: scripts/train-models.sh [TASK:GENERATOR[:VARIANT] ...]   (default: the nine shipped)
+#   VARIANT retrieval: the retrieval-conditioned x0-predicting candidates of issue 40
+#   (docs/training.md), written to OUT_DIR/<task>/<generator>-retrieval.h5.
 #   QUEUES (default 2): trainings run in this many parallel queues, each with
 #   THREADS (default: cores / QUEUES) LibTorch threads.   DSRUN (default build/dsrun)
 #   OUT_DIR (default data): where the models go.
@@ -17,9 +19,19 @@ models=("$@")
 [ ${#models[@]} -gt 0 ] || models=(two_car:dm two_car:cdm quadrotor:dm cr3bp:dm cr3bp:cvae-lstm
   two_car:cvae-lstm quadrotor:cvae-lstm quadrotor:cdm cr3bp:cdm)
 
-train() {  # TASK GENERATOR: the exact command for one shipped model
-  local task=$1 gen=$2 args=()
-  case $task:$gen in
+train() {  # TASK GENERATOR [VARIANT]: the exact command for one model
+  local task=$1 gen=$2 variant=${3:-} args=() file=$2
+  case $task:$gen${variant:+:$variant} in
+    # Retrieval-conditioned denoisers (issue 40): the denoiser also sees a nearby training
+    # condition's optimum and predicts x0 of the residual from it; the same updates as the
+    # shipped model of the task (bench/results/<task>/precision.txt compares them).
+    two_car:dm:retrieval | two_car:cdm:retrieval)
+      args=(--epochs 150 --generator-opt retrieval=on --generator-opt prediction=x0) ;;
+    cr3bp:dm:retrieval | cr3bp:cdm:retrieval)
+      args=(--epochs 150 --generator-opt hidden=512 --generator-opt retrieval=on
+        --generator-opt prediction=x0) ;;
+    quadrotor:dm:retrieval | quadrotor:cdm:retrieval)
+      args=(--epochs 300 --generator-opt retrieval=on --generator-opt prediction=x0) ;;
     # two_car: the at-scale collection (uniform shard 0 + the 32 two_car:b1 shards, --assemble
     # two_car: 113956 optima). 150 epochs of 401 updates (batch 256, 90% of the rows): 60k
     # updates, 2.1x the 600 epochs of 47 on the 13276 optima before; width 256 x 3 as there.
@@ -40,11 +52,12 @@ train() {  # TASK GENERATOR: the exact command for one shipped model
     # 1.9x the updates of the 600 epochs of 17 on the 4816 before.
     cr3bp:dm | cr3bp:cdm) args=(--epochs 250 --generator-opt hidden=512) ;;
     cr3bp:cvae-lstm) args=(--epochs 100) ;;
-    *) echo "train-models.sh: unknown model $task:$gen" >&2; return 2 ;;
+    *) echo "train-models.sh: unknown model $task:$gen${variant:+:$variant}" >&2; return 2 ;;
   esac
+  [ -z "$variant" ] || file=$gen-$variant
   mkdir -p "$out/$task"
   "$dsrun" train --task "$task" --generator "$gen" --data "data/$task/train.h5" \
-    --out "$out/$task/$gen.h5" --seed 1 --threads "$threads" "${args[@]}"
+    --out "$out/$task/$file.h5" --seed 1 --threads "$threads" "${args[@]}"
 }
 
 pids=()
@@ -52,10 +65,11 @@ for ((q = 0; q < queues; ++q)); do
   (
     for ((i = q; i < ${#models[@]}; i += queues)); do
       m=${models[i]}
-      echo "== queue $q: ${m%%:*} ${m##*:} ($(date -u +%H:%M:%S))"
+      IFS=: read -r task gen variant <<< "$m"
+      echo "== queue $q: $task $gen${variant:+ $variant} ($(date -u +%H:%M:%S))"
       start=$(date +%s)
-      train "${m%%:*}" "${m##*:}"
-      echo "== queue $q: ${m%%:*} ${m##*:} done in $(( $(date +%s) - start )) s"
+      train "$task" "$gen" "$variant"
+      echo "== queue $q: $task $gen${variant:+ $variant} done in $(( $(date +%s) - start )) s"
     done
   ) &
   pids+=($!)

@@ -3,6 +3,7 @@
 
 #include <algorithm>
 #include <numeric>
+#include <utility>
 
 #include "diffusolve/loader.hpp"
 #include "diffusolve/rng.hpp"
@@ -52,6 +53,7 @@ NearestSolutions::NearestSolutions(const Dataset& d) : n_(d.info.num_variables) 
   for (std::size_t c = 0; c < d.conditions.size(); ++c) {
     if (by_condition[c].empty()) continue;
     scaled_.push_back((d.conditions[c] - lower_).cwiseQuotient(scale_));
+    raw_.push_back(d.conditions[c]);
     total_ += by_condition[c].size();
     solutions_.push_back(std::move(by_condition[c]));
   }
@@ -59,6 +61,12 @@ NearestSolutions::NearestSolutions(const Dataset& d) : n_(d.info.num_variables) 
 
 Mat NearestSolutions::draw(const Vec& y, int count, std::size_t pool_size, std::uint64_t seed,
                            const std::string& who) const {
+  Mat conditions;
+  return draw(y, count, pool_size, seed, who, conditions);
+}
+
+Mat NearestSolutions::draw(const Vec& y, int count, std::size_t pool_size, std::uint64_t seed,
+                           const std::string& who, Mat& conditions) const {
   if (count < 0) throw InvalidInput("generator '" + who + "': count must be >= 0");
   if (scaled_.empty())
     throw InvalidInput("generator '" + who + "': no verified solution to draw from");
@@ -76,14 +84,15 @@ Mat NearestSolutions::draw(const Vec& y, int count, std::size_t pool_size, std::
   // The pool: the nearest conditions' solutions, nearest first, the last condition's a seeded
   // subset when it does not fit whole. Then `count` of the pool, drawn without replacement.
   Rng rng(seed);
-  const auto shuffle = [&rng](std::vector<const Vec*>& v) {  // seeded Fisher-Yates
+  using Pick = std::pair<const Vec*, std::size_t>;     // a solution and its condition
+  const auto shuffle = [&rng](std::vector<Pick>& v) {  // seeded Fisher-Yates
     for (std::size_t i = 0; i + 1 < v.size(); ++i) std::swap(v[i], v[i + rng.below(v.size() - i)]);
   };
-  std::vector<const Vec*> pool;
+  std::vector<Pick> pool;
   for (std::size_t i : order) {
     if (pool.size() >= want) break;
-    std::vector<const Vec*> these;
-    for (const auto& x : solutions_[i]) these.push_back(&x);
+    std::vector<Pick> these;
+    for (const auto& x : solutions_[i]) these.emplace_back(&x, i);
     if (pool.size() + these.size() > want) {
       shuffle(these);
       these.resize(want - pool.size());
@@ -92,8 +101,12 @@ Mat NearestSolutions::draw(const Vec& y, int count, std::size_t pool_size, std::
   }
   shuffle(pool);
   Mat m(count, n_);
-  for (int r = 0; r < count; ++r)
-    m.row(r) = pool[static_cast<std::size_t>(r) % pool.size()]->transpose();
+  conditions.resize(count, lower_.size());
+  for (int r = 0; r < count; ++r) {
+    const Pick& p = pool[static_cast<std::size_t>(r) % pool.size()];
+    m.row(r) = p.first->transpose();
+    conditions.row(r) = raw_[p.second].transpose();
+  }
   return m;
 }
 

@@ -31,7 +31,46 @@ struct Arch {
   int n = 0, k = 0;
   int hidden = 256, blocks = 3, embed = 128;
   int diffusion_steps = 500;
+  std::string prediction = "eps";  // what the network outputs: eps, x0 or v
+  // Retrieval conditioning: the network also sees a bank optimum x_nn of a nearby condition
+  // y_nn (inputs [x_t, x_nn] and [y, y - y_nn]) and denoises the residual (x - x_nn) / scale.
+  bool retrieval = false;
+  int kc() const { return std::max(k, 1); }
 };
+
+/// The clean sample and the noise that a denoiser output `out` at x_t stands for, at
+/// alpha_bar `abt` (a tensor broadcasting over the rows: (B, 1) or a scalar).
+struct Prediction {
+  torch::Tensor x0, eps;
+};
+Prediction interpret(const std::string& prediction, const torch::Tensor& out,
+                     const torch::Tensor& xt, const torch::Tensor& abt) {
+  const torch::Tensor sa = abt.sqrt(), sb = (1 - abt).sqrt();
+  if (prediction == "x0") return {out, (xt - sa * out) / sb};
+  if (prediction == "v") return {sa * xt - sb * out, sb * xt + sa * out};
+  return {(xt - sb * out) / sa, out};
+}
+
+/// The regression target of each prediction for clean x0, noise eps at alpha_bar abt.
+torch::Tensor target_of(const std::string& prediction, const torch::Tensor& x0,
+                        const torch::Tensor& eps, const torch::Tensor& abt) {
+  if (prediction == "x0") return x0;
+  if (prediction == "v") return abt.sqrt() * eps - (1 - abt).sqrt() * x0;
+  return eps;
+}
+
+/// Min-SNR-gamma loss weights (Hang et al., "Efficient Diffusion Training via Min-SNR Weighting
+/// Strategy", 2023) for each prediction: the x0 error weighted by min(SNR, gamma).
+torch::Tensor min_snr_weight(const std::string& prediction, const torch::Tensor& abt,
+                             double gamma) {
+  const torch::Tensor snr = abt / (1 - abt);
+  const torch::Tensor clipped = torch::clamp_max(snr, gamma);
+  if (prediction == "x0") return clipped;
+  if (prediction == "v") return clipped / (snr + 1);
+  return clipped / snr;
+}
+
+constexpr const char* kPredictions[] = {"eps", "x0", "v"};
 
 // Sinusoidal embedding of the step index (dim even).
 torch::Tensor step_embedding(const torch::Tensor& t, int dim) {
@@ -62,10 +101,12 @@ TORCH_MODULE(Block);
 
 struct DenoiserImpl : torch::nn::Module {
   explicit DenoiserImpl(const Arch& a) : arch(a) {
-    in = register_module("in", torch::nn::Linear(a.n, a.hidden));
+    const int r = a.retrieval ? 2 : 1;  // retrieval: [x_t, x_nn] and [y, y - y_nn]
+    in = register_module("in", torch::nn::Linear(r * a.n, a.hidden));
     t1 = register_module("t1", torch::nn::Linear(a.embed, a.hidden));
     t2 = register_module("t2", torch::nn::Linear(a.hidden, a.hidden));
-    y1 = register_module("y1", torch::nn::Linear(std::max(a.k, 1), a.hidden));
+    y1 = register_module("y1", torch::nn::Linear(r * a.kc(), a.hidden));
+    if (a.retrieval) res_scale = register_buffer("res_scale", torch::ones({a.n}));
     y2 = register_module("y2", torch::nn::Linear(a.hidden, a.hidden));
     null_y = register_parameter("null_y", torch::zeros({a.hidden}));
     for (int b = 0; b < a.blocks; ++b)
@@ -75,6 +116,7 @@ struct DenoiserImpl : torch::nn::Module {
     out = register_module("out", torch::nn::Linear(a.hidden, a.n));
   }
   /// x (B, n) normalised, t (B) long, y (B, k) normalised, drop (B) bool: use the null condition.
+  /// Retrieval: x is [x_t, x_nn] (B, 2n) and y is [y, y - y_nn] (B, 2k).
   torch::Tensor forward(const torch::Tensor& x, const torch::Tensor& t, const torch::Tensor& y,
                         const torch::Tensor& drop) {
     auto te = t2(torch::silu(t1(step_embedding(t, arch.embed))));
@@ -88,6 +130,7 @@ struct DenoiserImpl : torch::nn::Module {
   Arch arch;
   torch::nn::Linear in{nullptr}, t1{nullptr}, t2{nullptr}, y1{nullptr}, y2{nullptr};
   torch::Tensor null_y;
+  torch::Tensor res_scale;  // retrieval: the residual's scale per variable (unit box)
   std::vector<Block> blocks;
   torch::nn::LayerNorm out_norm{nullptr};
   torch::nn::Linear out{nullptr};
@@ -120,17 +163,17 @@ struct Schedule {
 };
 
 // The samplers of compute_rows, from x at step T (T = K: pure noise; T < K: a start noised to
-// step T, start=nearest). eps_at(x, t): the guided noise estimate at step t; draw(): fresh noise
-// of x's shape. DDPM: ancestral sampling through every step, as the paper samples.
-template <class Eps, class Draw>
-torch::Tensor sample_ddpm(torch::Tensor x, const Schedule& sched, int T, const Eps& eps_at,
+// step T, start=nearest). pred_at(x, t): the guided estimate at step t, its x0 clipped to the
+// box and its eps the noise consistent with that x0; draw(): fresh noise of x's shape. DDPM:
+// ancestral sampling through every step, as the paper samples.
+template <class Pred, class Draw>
+torch::Tensor sample_ddpm(torch::Tensor x, const Schedule& sched, int T, const Pred& pred_at,
                           const Draw& draw) {
   const auto ab = sched.alpha_bar, al = sched.alpha, be = sched.beta;
   for (int t = T; t >= 1; --t) {
     const double abt = ab[t - 1].item<double>(), at = al[t - 1].item<double>();
     const double abp = t > 1 ? ab[t - 2].item<double>() : 1.0, bt = be[t - 1].item<double>();
-    torch::Tensor e = eps_at(x, t);
-    torch::Tensor x0 = ((x - std::sqrt(1 - abt) * e) / std::sqrt(abt)).clamp(-1, 1);
+    const torch::Tensor x0 = pred_at(x, t).x0;
     // Posterior q(x_{t-1} | x_t, x0): mean and variance beta_tilde.
     torch::Tensor mean =
         (std::sqrt(abp) * bt / (1 - abt)) * x0 + (std::sqrt(at) * (1 - abp) / (1 - abt)) * x;
@@ -148,8 +191,8 @@ torch::Tensor sample_ddpm(torch::Tensor x, const Schedule& sched, int T, const E
 // eq. 12). eta = 0: deterministic; eta = 1: each step adds the noise of the DDPM posterior
 // between its two steps, so that with S = T it is the DDPM sampler above (the same draws, in the
 // same order: none at the last step). No draw at eta = 0, as before the option.
-template <class Eps, class Draw>
-torch::Tensor sample_ddim(torch::Tensor x, const Schedule& sched, int T, int S, const Eps& eps_at,
+template <class Pred, class Draw>
+torch::Tensor sample_ddim(torch::Tensor x, const Schedule& sched, int T, int S, const Pred& pred_at,
                           double eta, const Draw& draw) {
   const auto ab = sched.alpha_bar;
   std::vector<int> ts;
@@ -159,9 +202,8 @@ torch::Tensor sample_ddim(torch::Tensor x, const Schedule& sched, int T, int S, 
     const int t = ts[i];
     const int tp = i + 1 < ts.size() ? ts[i + 1] : 0;
     const double abt = ab[t - 1].item<double>(), abp = tp > 0 ? ab[tp - 1].item<double>() : 1.0;
-    torch::Tensor e = eps_at(x, t);
-    torch::Tensor x0 = ((x - std::sqrt(1 - abt) * e) / std::sqrt(abt)).clamp(-1, 1);
-    e = (x - std::sqrt(abt) * x0) / std::sqrt(1 - abt);
+    const Prediction p = pred_at(x, t);
+    const torch::Tensor &x0 = p.x0, &e = p.eps;
     if (eta == 0.0 || tp == 0) {
       x = std::sqrt(abp) * x0 + std::sqrt(1 - abp) * e;
       continue;
@@ -189,7 +231,36 @@ struct DiffusionGenerator::Impl {
   // start=nearest: the bank's verified solutions, and what the provenance says of them.
   NearestSolutions nearest;
   std::string start_provenance;
+  // A retrieval model's bank: the x_nn (and y_nn) of every guess, drawn as nearest draws them.
+  NearestSolutions retrieval;
 };
+
+namespace {
+
+/// A model attribute that older model files do not have: `fallback` when absent.
+std::string attr_or(const ModelFile& m, const std::string& key, const std::string& fallback) {
+  const auto it = m.attrs.find(key);
+  return it == m.attrs.end() ? fallback : it->second;
+}
+
+/// The architecture attributes of a dm / cdm model file, checked (InvalidInput names the file).
+void read_arch(const ModelFile& m, const std::string& path, Arch& a) {
+  a.hidden = std::stoi(m.attr("hidden"));
+  a.blocks = std::stoi(m.attr("blocks"));
+  a.embed = std::stoi(m.attr("embed"));
+  a.diffusion_steps = std::stoi(m.attr("diffusion_steps"));
+  a.prediction = attr_or(m, "prediction", "eps");
+  if (std::find(std::begin(kPredictions), std::end(kPredictions), a.prediction) ==
+      std::end(kPredictions))
+    throw InvalidInput("model " + path + ": prediction '" + a.prediction +
+                       "' is none of eps, x0, v (a model of another diffusolve version?)");
+  const std::string r = attr_or(m, "retrieval", "off");
+  if (r != "off" && r != "on")
+    throw InvalidInput("model " + path + ": retrieval '" + r + "', expected off or on");
+  a.retrieval = r == "on";
+}
+
+}  // namespace
 
 DiffusionGenerator::DiffusionGenerator(bool constrained)
     : constrained_(constrained), impl_(std::make_unique<Impl>()) {
@@ -250,6 +321,10 @@ DiffusionGenerator::DiffusionGenerator(bool constrained)
        {},
        0.0,
        100.0},
+      {"retrieval_data", OptionType::kString, "",
+       "retrieval models (trained with retrieval=on): the bank (HDF5 dataset of this task) whose "
+       "nearest-condition optima each guess is denoised from, drawn as the generator nearest "
+       "draws them; empty: the task's shipped <task>/train.h5"},
       {"threads", OptionType::kInt, "0", "LibTorch threads (0: every core)", {}, 0, 1024},
       {"device",
        OptionType::kString,
@@ -263,10 +338,48 @@ DiffusionGenerator::DiffusionGenerator(bool constrained)
       {"ema",
        OptionType::kDouble,
        "0.999",
-       "training: EMA decay of the weights",
+       "training: EMA decay of the weights (0: none, the trained weights are the model)",
        {},
        0.0,
        0.999999},
+      {"prediction",
+       OptionType::kString,
+       "eps",
+       "training: what the denoiser predicts: eps (the noise, the paper's), x0 (the clean "
+       "sample) or v (alpha_bar^1/2 eps - (1 - alpha_bar)^1/2 x0, Salimans & Ho 2022); a model "
+       "samples with the one it was trained with",
+       {"eps", "x0", "v"}},
+      {"loss_weight",
+       OptionType::kString,
+       "uniform",
+       "training: the weight of each noise level in the diffusion loss: uniform (the plain mean "
+       "squared error of the prediction) or min_snr (min(SNR, min_snr_gamma) on the x0 error, "
+       "expressed in the prediction's own terms)",
+       {"uniform", "min_snr"}},
+      {"min_snr_gamma",
+       OptionType::kDouble,
+       "5",
+       "training: gamma of loss_weight=min_snr",
+       {},
+       1e-6,
+       1e6},
+      {"retrieval",
+       OptionType::kString,
+       "off",
+       "training: on: the denoiser also receives an optimum x_nn of a nearby training condition "
+       "y_nn and denoises the residual from it to this condition's optimum; each row is paired "
+       "with the nearest-in-x optimum of one of its neighbouring conditions, its own condition "
+       "left out (sampling then draws x_nn from retrieval_data as nearest draws its guesses)",
+       {"off", "on"}},
+      {"retrieval_pool",
+       OptionType::kInt,
+       "200",
+       "training, retrieval=on: a row's neighbouring conditions are the nearest ones (its own "
+       "left out) whose solutions fill the first retrieval_pool of them, as nearest's pool "
+       "for that many guesses; each update picks one of them at random",
+       {},
+       1,
+       1000000},
   };
   specs.push_back(x_range_option());
   specs.push_back({"init", OptionType::kString, "",
@@ -334,10 +447,7 @@ void DiffusionGenerator::prepare(const Task& task) {
   Impl& s = *impl_;
   s.arch.n = task.num_variables();
   s.arch.k = task.num_conditions();
-  s.arch.hidden = std::stoi(m.attr("hidden"));
-  s.arch.blocks = std::stoi(m.attr("blocks"));
-  s.arch.embed = std::stoi(m.attr("embed"));
-  s.arch.diffusion_steps = std::stoi(m.attr("diffusion_steps"));
+  read_arch(m, path, s.arch);
   set_threads(static_cast<int>(options_.get_int("threads")));
   s.net = Denoiser(s.arch);
   load_module(*s.net, m, "net.", path);
@@ -355,6 +465,14 @@ void DiffusionGenerator::prepare(const Task& task) {
     s.nearest = NearestSolutions(bank.data);
     s.start_provenance = "; start nearest, level " + options_.get_string("start_level") +
                          ", dataset " + bank.path + " sha256 " + sha256_file(bank.path);
+  }
+  s.retrieval = NearestSolutions();
+  if (s.arch.retrieval) {
+    const SolutionBank bank =
+        open_solution_bank(task, options_.get_string("retrieval_data"), name(), "retrieval_data");
+    s.retrieval = NearestSolutions(bank.data);
+    s.start_provenance +=
+        "; retrieval from dataset " + bank.path + " sha256 " + sha256_file(bank.path);
   }
 }
 
@@ -446,11 +564,39 @@ std::vector<Mat> DiffusionGenerator::sample_rows(const Task& task,
   };
   const double c = options_.get_double("guidance");
   torch::Tensor yn = torch::cat(conds, 0);
+  // Retrieval models: each asked row's x_nn and y_nn, drawn as nearest draws its guesses; the
+  // condition input is [y, y - y_nn] and the state is the residual (x - x_nn) / scale.
+  torch::Tensor xnn, scale;
+  if (s.arch.retrieval) {
+    if (s.retrieval.conditions() == 0)
+      throw InvalidInput("generator '" + name() + "': a retrieval model has no bank (prepare())");
+    std::vector<torch::Tensor> xs, ys;
+    for (const GuessRequest& r : requests) {
+      Mat nbc;
+      const Mat nb = s.retrieval.draw(r.y, r.count, 0, r.seed, name(), nbc);
+      RowMat rx(static_cast<Eigen::Index>(r.rows.size()), n),
+          ry(static_cast<Eigen::Index>(r.rows.size()), nbc.cols());
+      for (std::size_t i = 0; i < r.rows.size(); ++i) {
+        rx.row(static_cast<Eigen::Index>(i)) = nb.row(r.rows[i]);
+        ry.row(static_cast<Eigen::Index>(i)) = nbc.row(r.rows[i]);
+      }
+      xs.push_back(torch::from_blob(rx.data(), {rx.rows(), rx.cols()},
+                                    torch::TensorOptions().dtype(torch::kFloat64))
+                       .clone());
+      ys.push_back(torch::from_blob(ry.data(), {ry.rows(), ry.cols()},
+                                    torch::TensorOptions().dtype(torch::kFloat64))
+                       .clone());
+    }
+    xnn = s.norm.x_to_unit(torch::cat(xs, 0).to(torch::kFloat32)).clamp(-1, 1).to(device);
+    const torch::Tensor ynn = s.norm.y_to_unit(torch::cat(ys, 0).to(torch::kFloat32)).to(device);
+    yn = torch::cat({yn.to(device), yn.to(device) - ynn}, 1);
+    scale = s.net->res_scale.unsqueeze(0);
+  }
   torch::Tensor y2 = torch::cat({yn, yn}, 0).to(device);
   torch::Tensor drop =
       torch::cat({torch::zeros({b}, torch::kBool), torch::ones({b}, torch::kBool)}).to(device);
   // The start: pure noise at step K, or (start=nearest) each request's nearest-condition
-  // solutions, its asked rows, noised to step T.
+  // solutions, its asked rows, noised to step T (a retrieval model: its x_nn, residual 0).
   const bool from_nearest = options_.get_string("start") == "nearest";
   const int T =
       from_nearest
@@ -458,43 +604,64 @@ std::vector<Mat> DiffusionGenerator::sample_rows(const Task& task,
           : K;
   torch::Tensor x = draw();
   if (from_nearest) {
-    if (s.nearest.conditions() == 0)
-      throw InvalidInput("generator '" + name() + "': start=nearest has no bank (prepare())");
-    std::vector<torch::Tensor> starts;
-    for (const GuessRequest& r : requests) {
-      const Mat nb = s.nearest.draw(r.y, r.count, 0, r.seed, name());
-      RowMat rows(static_cast<Eigen::Index>(r.rows.size()), n);
-      for (std::size_t i = 0; i < r.rows.size(); ++i)
-        rows.row(static_cast<Eigen::Index>(i)) = nb.row(r.rows[i]);
-      starts.push_back(torch::from_blob(rows.data(), {rows.rows(), rows.cols()},
-                                        torch::TensorOptions().dtype(torch::kFloat64))
-                           .clone());
-    }
-    const torch::Tensor x0 =
-        s.norm.x_to_unit(torch::cat(starts, 0).to(torch::kFloat32)).clamp(-1, 1).to(device);
     const double abt = s.sched->alpha_bar[T - 1].item<double>();
-    x = std::sqrt(abt) * x0 + std::sqrt(1 - abt) * x;
+    if (s.arch.retrieval) {
+      x = std::sqrt(1 - abt) * x;
+    } else {
+      if (s.nearest.conditions() == 0)
+        throw InvalidInput("generator '" + name() + "': start=nearest has no bank (prepare())");
+      std::vector<torch::Tensor> starts;
+      for (const GuessRequest& r : requests) {
+        const Mat nb = s.nearest.draw(r.y, r.count, 0, r.seed, name());
+        RowMat rows(static_cast<Eigen::Index>(r.rows.size()), n);
+        for (std::size_t i = 0; i < r.rows.size(); ++i)
+          rows.row(static_cast<Eigen::Index>(i)) = nb.row(r.rows[i]);
+        starts.push_back(torch::from_blob(rows.data(), {rows.rows(), rows.cols()},
+                                          torch::TensorOptions().dtype(torch::kFloat64))
+                             .clone());
+      }
+      const torch::Tensor x0 =
+          s.norm.x_to_unit(torch::cat(starts, 0).to(torch::kFloat32)).clamp(-1, 1).to(device);
+      x = std::sqrt(abt) * x0 + std::sqrt(1 - abt) * x;
+    }
   }
-  const auto eps_at = [&](const torch::Tensor& xt, int t) {
-    if (c == 1.0) {  // the conditional noise alone: half the work
+  // The state's x0 clipped to the box: [-1, 1], or for a residual the residual whose x is.
+  const auto clip = [&](const torch::Tensor& x0) {
+    if (!s.arch.retrieval) return x0.clamp(-1, 1);
+    return ((xnn + scale * x0).clamp(-1, 1) - xnn) / scale;
+  };
+  const torch::Tensor xnn2 = s.arch.retrieval ? torch::cat({xnn, xnn}, 0) : torch::Tensor();
+  const auto pred_at = [&](const torch::Tensor& xt, int t) {
+    torch::Tensor o;
+    if (c == 1.0) {  // the conditional estimate alone: half the work
       torch::Tensor tt =
           torch::full({b}, t - 1, torch::TensorOptions().dtype(torch::kLong)).to(device);
-      return s.net->forward(xt, tt, y2.narrow(0, 0, b), drop.narrow(0, 0, b));
+      o = s.net->forward(s.arch.retrieval ? torch::cat({xt, xnn}, 1) : xt, tt, y2.narrow(0, 0, b),
+                         drop.narrow(0, 0, b));
+    } else {
+      torch::Tensor tt =
+          torch::full({2 * b}, t - 1, torch::TensorOptions().dtype(torch::kLong)).to(device);
+      torch::Tensor x2 = torch::cat({xt, xt}, 0);
+      torch::Tensor e =
+          s.net->forward(s.arch.retrieval ? torch::cat({x2, xnn2}, 1) : x2, tt, y2, drop);
+      auto parts = e.chunk(2, 0);
+      o = c * parts[0] + (1.0 - c) * parts[1];
     }
-    torch::Tensor tt =
-        torch::full({2 * b}, t - 1, torch::TensorOptions().dtype(torch::kLong)).to(device);
-    torch::Tensor e = s.net->forward(torch::cat({xt, xt}, 0), tt, y2, drop);
-    auto parts = e.chunk(2, 0);
-    return c * parts[0] + (1.0 - c) * parts[1];
+    const torch::Tensor abt = s.sched->alpha_bar[t - 1];
+    Prediction p = interpret(s.arch.prediction, o, xt, abt);
+    p.x0 = clip(p.x0);
+    p.eps = (xt - abt.sqrt() * p.x0) / (1 - abt).sqrt();
+    return p;
   };
   if (options_.get_string("sampler") == "ddpm") {
-    x = sample_ddpm(x, *s.sched, T, eps_at, draw);
+    x = sample_ddpm(x, *s.sched, T, pred_at, draw);
   } else {
     const int steps = std::min<int>(static_cast<int>(options_.get_int("steps")), K);
     const int S =
         std::clamp(static_cast<int>(std::llround(static_cast<double>(steps) * T / K)), 1, T);
-    x = sample_ddim(x, *s.sched, T, S, eps_at, options_.get_double("eta"), draw);
+    x = sample_ddim(x, *s.sched, T, S, pred_at, options_.get_double("eta"), draw);
   }
+  if (s.arch.retrieval) x = xnn + scale * x;
   const Mat all = s.norm.to_box(x.clamp(-1, 1).to(torch::kCPU), task);
   Eigen::Index at = 0;
   for (const GuessRequest& r : requests) {
@@ -506,6 +673,107 @@ std::vector<Mat> DiffusionGenerator::sample_rows(const Task& task,
 }
 
 namespace {
+
+/// Retrieval pairs: for each query row, the bank rows of its neighbouring conditions that it is
+/// paired with (index (M, R), rows of the bank; columns past count[i] repeat the first).
+struct Neighbours {
+  torch::Tensor index;  // (M, R) long
+  torch::Tensor count;  // (M) long, >= 1
+};
+
+/// Each query row (qx, qy: unit box) paired with the bank (bx, by): its condition's neighbours
+/// are the bank's conditions nearest in y (Euclidean on the unit box; a condition equal to the
+/// query's left out) whose solutions fill the first `pool`, as NearestSolutions::draw fills
+/// its pool; in each, the row is paired with the solution nearest to it in x (the same mode).
+Neighbours pair_neighbours(const torch::Tensor& qx, const torch::Tensor& qy,
+                           const torch::Tensor& bx, const torch::Tensor& by, int pool) {
+  constexpr int kMaxNeighbours = 64;
+  const auto [bc, binv, bcount] = torch::unique_dim(by, 0, true, true, true);
+  const torch::Tensor border = std::get<1>(torch::sort(binv, 0, false));
+  const torch::Tensor boff = torch::cat({torch::zeros({1}, torch::kLong), bcount.cumsum(0)});
+  const auto [qc, qinv, qcount] = torch::unique_dim(qy, 0, true, true, true);
+  const torch::Tensor qorder = std::get<1>(torch::sort(qinv, 0, false));
+  const torch::Tensor qoff = torch::cat({torch::zeros({1}, torch::kLong), qcount.cumsum(0)});
+  const std::int64_t M = qx.size(0);
+  Neighbours nb{torch::zeros({M, kMaxNeighbours}, torch::kLong), torch::zeros({M}, torch::kLong)};
+  const auto bo = boff.accessor<std::int64_t, 1>();
+  const auto qo = qoff.accessor<std::int64_t, 1>();
+  for (std::int64_t u = 0; u < qc.size(0); ++u) {
+    const torch::Tensor d = (bc - qc[u].unsqueeze(0)).pow(2).sum(1);
+    const torch::Tensor order = std::get<1>(torch::sort(d, 0, false));
+    const torch::Tensor qrows = qorder.slice(0, qo[u], qo[u + 1]);
+    const torch::Tensor q = qx.index_select(0, qrows);
+    std::int64_t filled = 0;
+    int r = 0;
+    for (std::int64_t i = 0; i < order.size(0) && filled < pool && r < kMaxNeighbours; ++i) {
+      const std::int64_t j = order[i].item<std::int64_t>();
+      if (d[j].item<double>() < 1e-12) continue;  // the row's own condition
+      const torch::Tensor brows = border.slice(0, bo[j], bo[j + 1]);
+      const torch::Tensor best = torch::cdist(q, bx.index_select(0, brows)).argmin(1);
+      nb.index.index_put_({qrows, r}, brows.index_select(0, best));
+      filled += bo[j + 1] - bo[j];
+      ++r;
+    }
+    if (r == 0) throw InvalidInput("retrieval: the training data has a single condition");
+    nb.count.index_fill_(0, qrows, r);
+    for (int c = r; c < kMaxNeighbours; ++c)
+      nb.index.index_put_({qrows, c}, nb.index.index({qrows, 0}));
+  }
+  return nb;
+}
+
+/// One rank per row, drawn uniformly among its count: the paired bank rows (M).
+torch::Tensor pick_neighbour(const Neighbours& nb, const torch::Tensor& rows, at::Generator& g) {
+  const torch::Tensor c = nb.count.index_select(0, rows);
+  const torch::Tensor r =
+      (torch::rand({rows.size(0)}, g, torch::TensorOptions().dtype(torch::kFloat64)) *
+       c.to(torch::kFloat64))
+          .floor()
+          .to(torch::kLong)
+          .clamp_max(c - 1);
+  return nb.index.index_select(0, rows).gather(1, r.unsqueeze(1)).squeeze(1);
+}
+
+/// The denoiser's inputs and its state's clean value for clean unit-box rows x (B, n) with
+/// conditions y (B, k): plain, x itself; retrieval, the residual from the paired x_nn.
+struct Inputs {
+  torch::Tensor x0;    // the state's clean value (x, or (x - x_nn) / scale)
+  torch::Tensor cond;  // y, or [y, y - y_nn]
+  torch::Tensor xnn;   // retrieval: x_nn (B, n)
+};
+
+/// x0-reconstruction error of a denoiser at noise levels (fractions of its K steps), over
+/// unit-box rows x with inputs `in`: RMS over rows and variables of |x0_hat - x| on [-1, 1],
+/// x0_hat clipped to the box, noise seeded by `seed`, the condition kept.
+std::vector<double> x0_errors(DenoiserImpl& net, const Arch& arch, const torch::Tensor& ab,
+                              const torch::Tensor& x, const Inputs& in,
+                              const std::vector<double>& levels, std::uint64_t seed) {
+  torch::NoGradGuard ng;
+  std::vector<double> out;
+  const auto B = x.size(0);
+  const torch::Tensor keep = torch::zeros({B}, torch::kBool).to(x.device());
+  for (std::size_t l = 0; l < levels.size(); ++l) {
+    at::Generator g = make_generator(derive_seed(seed, 0x1e7e1ull + l));
+    const int t = std::clamp(static_cast<int>(std::llround(levels[l] * arch.diffusion_steps)), 1,
+                             arch.diffusion_steps);
+    const torch::Tensor abt = ab[t - 1];
+    const torch::Tensor eps = torch::randn(in.x0.sizes(), g, torch::TensorOptions()).to(x.device());
+    const torch::Tensor xt = abt.sqrt() * in.x0 + (1 - abt).sqrt() * eps;
+    const torch::Tensor tt = torch::full({B}, t - 1, torch::kLong).to(x.device());
+    const torch::Tensor o =
+        net.forward(arch.retrieval ? torch::cat({xt, in.xnn}, 1) : xt, tt, in.cond, keep);
+    torch::Tensor x0 = interpret(arch.prediction, o, xt, abt).x0;
+    if (arch.retrieval) x0 = in.xnn + net.res_scale.unsqueeze(0) * x0;
+    out.push_back(std::sqrt((x0.clamp(-1, 1) - x).pow(2).mean().item<double>()));
+  }
+  return out;
+}
+
+/// The levels the precision figures are reported at (fractions of K).
+const std::vector<double>& precision_levels() {
+  static const std::vector<double> levels = {0.01, 0.05, 0.1, 0.3, 0.6, 1.0};
+  return levels;
+}
 
 /// One dm / cdm training (DiffusionGenerator::train): its settings, the networks (trained and
 /// EMA), the optimiser, and the minibatch step; run() hands them to run_training.
@@ -525,6 +793,11 @@ class DiffusionTrainer {
     arch_.hidden = static_cast<int>(o.get_int("hidden"));
     arch_.blocks = static_cast<int>(o.get_int("blocks"));
     arch_.diffusion_steps = static_cast<int>(o.get_int("diffusion_steps"));
+    arch_.prediction = o.get_string("prediction");
+    arch_.retrieval = o.get_string("retrieval") == "on";
+    loss_weight_ = o.get_string("loss_weight");
+    min_snr_gamma_ = o.get_double("min_snr_gamma");
+    retrieval_pool_ = static_cast<int>(o.get_int("retrieval_pool"));
     p_uncond_ = o.get_double("p_uncond");
     ema_decay_ = o.get_double("ema");
     epochs_ = req.epochs > 0 ? req.epochs : 200;
@@ -547,6 +820,7 @@ class DiffusionTrainer {
     net_->to(device_);
     ema_->to(device_);
     if (!init_.empty()) load_init();
+    if (arch_.retrieval) pair_rows();
     copy_parameters(*net_, *ema_);
     opt_ = std::make_unique<torch::optim::Adam>(net_->parameters(), torch::optim::AdamOptions(lr_));
     ab_ = Schedule(arch_.diffusion_steps).alpha_bar.to(device_);
@@ -566,6 +840,13 @@ class DiffusionTrainer {
       return step(x0, y, g);
     };
     hooks.validate = [this] { return validate(); };
+    for (double l : precision_levels()) {
+      char name[48];
+      std::snprintf(name, sizeof name, "val_x0_rmse_%g", l);
+      hooks.validation_parts.emplace_back(name);
+    }
+    if (arch_.retrieval) hooks.validation_parts.emplace_back("val_lookup_rmse");
+    hooks.validate_parts = [this] { return validate_parts(); };
     hooks.make_file = [this](bool checkpoint, int epoch) { return make_file(checkpoint, epoch); };
     hooks.restore = [this](const ModelFile& c, const std::string& path) { restore(c, path); };
     run_training(req_, data_, gen_, task_.name(), hyper_, epochs_, batch_, hooks, progress);
@@ -607,6 +888,51 @@ class DiffusionTrainer {
     return tt_ ? tt_->violation(x, y) : (*task_violation_)(x, y);
   }
 
+  /// retrieval=on: pairs every training and validation row with the optima of its neighbouring
+  /// conditions among the training rows (the bank), sets the residual scale (RMS per variable
+  /// of x - x_nn over a random pairing, at least 1e-3) and appends each training row's index
+  /// to its x (run_training's minibatches carry it to step()).
+  void pair_rows() {
+    if (arch_.k == 0) throw InvalidInput("--generator-opt retrieval=on: the task has no condition");
+    bank_x_ = data_.train_x.clone();
+    bank_y_ = data_.train_y.clone();
+    train_nb_ = pair_neighbours(bank_x_, bank_y_, bank_x_, bank_y_, retrieval_pool_);
+    at::Generator g = make_generator(derive_seed(req_.seed, 0x5ca1eull));
+    const torch::Tensor all = torch::arange(bank_x_.size(0), torch::kLong);
+    const torch::Tensor r = bank_x_ - bank_x_.index_select(0, pick_neighbour(train_nb_, all, g));
+    scale_ = r.pow(2).mean(0).sqrt().clamp_min(1e-3);
+    {
+      torch::NoGradGuard ng;
+      net_->res_scale.copy_(scale_);
+      ema_->res_scale.copy_(scale_);
+    }
+    data_.train_x = torch::cat({data_.train_x, all.to(torch::kFloat32).unsqueeze(1)}, 1);
+    if (data_.val_x.size(0) > 0) {
+      const Neighbours vnb =
+          pair_neighbours(data_.val_x, data_.val_y, bank_x_, bank_y_, retrieval_pool_);
+      at::Generator gv = make_generator(derive_seed(req_.seed, 0x7a1ull));
+      val_in_ = inputs(data_.val_x, data_.val_y,
+                       pick_neighbour(vnb, torch::arange(data_.val_x.size(0), torch::kLong), gv));
+    }
+  }
+
+  /// The denoiser's inputs for unit rows x, y: as they are, or paired with bank rows `nb`.
+  Inputs inputs(const torch::Tensor& x, const torch::Tensor& y, const torch::Tensor& nb) const {
+    if (!arch_.retrieval) return {x, y, {}};
+    const torch::Tensor xnn = bank_x_.index_select(0, nb.to(bank_x_.device()));
+    const torch::Tensor ynn = bank_y_.index_select(0, nb.to(bank_y_.device()));
+    return {(x - xnn) / scale_.unsqueeze(0), torch::cat({y, y - ynn}, 1), xnn};
+  }
+
+  /// The diffusion loss of outputs `out` for clean states x0 noised as q: the mean squared error
+  /// of the prediction, each row weighted by loss_weight.
+  torch::Tensor diffusion_loss(const torch::Tensor& out, const torch::Tensor& x0, const Noised& q,
+                               bool weighted) const {
+    const torch::Tensor per = (out - target_of(arch_.prediction, x0, q.eps, q.abt)).pow(2).mean(1);
+    if (!weighted || loss_weight_ != "min_snr") return per.mean();
+    return (min_snr_weight(arch_.prediction, q.abt.squeeze(1), min_snr_gamma_) * per).mean();
+  }
+
   /// Both the trained and the averaged weights start from the given model's (EMA) weights.
   void load_init() {
     const ModelFile m = read_model_file(init_, {}, task_.name());
@@ -614,14 +940,22 @@ class DiffusionTrainer {
     if (g != "dm" && g != "cdm")
       throw InvalidInput("--generator-opt init=" + init_ + ": a " + g +
                          " model, expected a dm or cdm model");
-    const std::pair<const char*, int> dims[] = {{"hidden", arch_.hidden},
-                                                {"blocks", arch_.blocks},
-                                                {"embed", arch_.embed},
-                                                {"diffusion_steps", arch_.diffusion_steps}};
-    for (const auto& [a, value] : dims)
-      if (m.attr(a) != std::to_string(value))
-        throw InvalidInput("--generator-opt init=" + init_ + ": " + a + " = " + m.attr(a) +
-                           ", this training uses " + std::to_string(value));
+    const std::pair<const char*, std::string> dims[] = {
+        {"hidden", std::to_string(arch_.hidden)},
+        {"blocks", std::to_string(arch_.blocks)},
+        {"embed", std::to_string(arch_.embed)},
+        {"diffusion_steps", std::to_string(arch_.diffusion_steps)},
+        {"prediction", arch_.prediction},
+        {"retrieval", arch_.retrieval ? "on" : "off"}};
+    Arch theirs;
+    read_arch(m, init_, theirs);
+    const std::string got[] = {m.attr("hidden"),  m.attr("blocks"),
+                               m.attr("embed"),   m.attr("diffusion_steps"),
+                               theirs.prediction, theirs.retrieval ? "on" : "off"};
+    for (std::size_t i = 0; i < std::size(dims); ++i)
+      if (got[i] != dims[i].second)
+        throw InvalidInput("--generator-opt init=" + init_ + ": " + dims[i].first + " = " + got[i] +
+                           ", this training uses " + dims[i].second);
     load_module(*net_, m, "net.", init_);
     data_.renormalise(Normaliser::from_model(m, init_));  // the weights' unit box
   }
@@ -650,6 +984,16 @@ class DiffusionTrainer {
       if (vio_rows_ < 1) hyper["violation_rows"] = vio_rows_;
     }
     if (!init_.empty()) hyper["init_sha256"] = sha256_file(init_);
+    // (only when not the defaults: the hyperparameters of every model trained before stay)
+    if (arch_.prediction != "eps") hyper["prediction"] = arch_.prediction;
+    if (loss_weight_ != "uniform") {
+      hyper["loss_weight"] = loss_weight_;
+      hyper["min_snr_gamma"] = min_snr_gamma_;
+    }
+    if (arch_.retrieval) {
+      hyper["retrieval"] = "on";
+      hyper["retrieval_pool"] = retrieval_pool_;
+    }
     return json_text(hyper);
   }
 
@@ -660,6 +1004,8 @@ class DiffusionTrainer {
     m.attrs["blocks"] = std::to_string(arch_.blocks);
     m.attrs["embed"] = std::to_string(arch_.embed);
     m.attrs["diffusion_steps"] = std::to_string(arch_.diffusion_steps);
+    m.attrs["prediction"] = arch_.prediction;
+    m.attrs["retrieval"] = arch_.retrieval ? "on" : "off";
     data_.norm.store(m);
     save_module(*ema_, m, "net.");  // the EMA weights are the model
     if (checkpoint) {
@@ -715,16 +1061,16 @@ class DiffusionTrainer {
 
   /// L_vio of the predicted clean samples of the rows that kept their condition (undefined
   /// when there are none); `vio` gets its value.
-  torch::Tensor violation_loss(const Noised& q, const torch::Tensor& pred, const torch::Tensor& y,
-                               const torch::Tensor& drop, at::Generator& g, double& vio) {
+  torch::Tensor violation_loss(const Noised& q, const torch::Tensor& x0_unit,
+                               const torch::Tensor& y, const torch::Tensor& drop, at::Generator& g,
+                               double& vio) {
     const torch::Tensor kept = torch::logical_not(drop).nonzero().squeeze(1);
     if (kept.numel() == 0) return {};
     torch::Tensor keep = kept;
     torch::Tensor w = violation_weights(q, keep);
     if (vio_rows_ < 1) subsample_rows(keep, w, g);
     if (keep.numel() == 0) return {};
-    torch::Tensor x0_hat =
-        ((q.xt - (1 - q.abt).sqrt() * pred) / q.abt.sqrt()).index_select(0, keep).clamp(-1, 1);
+    torch::Tensor x0_hat = x0_unit.index_select(0, keep).clamp(-1, 1);
     // V in double: a rollout (cr3bp) of a poor x0_hat loses too much in float32.
     torch::Tensor xb = data_.norm.x_from_unit(x0_hat.to(torch::kCPU)).to(torch::kFloat64);
     torch::Tensor yb =
@@ -784,19 +1130,29 @@ class DiffusionTrainer {
   }
 
   /// One minibatch: the diffusion loss (+ lambda L_vio for cdm), the update, the EMA.
-  std::vector<double> step(const torch::Tensor& x0, const torch::Tensor& y, at::Generator& g) {
+  std::vector<double> step(const torch::Tensor& batch, const torch::Tensor& y, at::Generator& g) {
     net_->train();
-    const auto B = x0.size(0);
-    const Noised q = noise(x0, g);
+    const auto B = batch.size(0);
+    Inputs in;
+    if (arch_.retrieval) {  // the row indices pair_rows() appended
+      const torch::Tensor rows = batch.select(1, arch_.n).round().to(torch::kLong).to(torch::kCPU);
+      in = inputs(batch.narrow(1, 0, arch_.n), y, pick_neighbour(train_nb_, rows, g));
+    } else {
+      in = inputs(batch, y, {});
+    }
+    const Noised q = noise(in.x0, g);
     torch::Tensor drop = (torch::rand({B}, g) < p_uncond_).to(device_);
-    torch::Tensor pred = net_->forward(q.xt, q.t - 1, y, drop);
-    torch::Tensor l_diff = torch::mse_loss(pred, q.eps);
+    torch::Tensor pred = net_->forward(arch_.retrieval ? torch::cat({q.xt, in.xnn}, 1) : q.xt,
+                                       q.t - 1, in.cond, drop);
+    torch::Tensor l_diff = diffusion_loss(pred, in.x0, q, true);
     torch::Tensor loss = l_diff;
     torch::Tensor l_vio;
     double vio = 0;
     if (constrained_ && lambda_ > 0) {
       // The condition is never dropped in L_vio: only rows that kept it.
-      l_vio = violation_loss(q, pred, y, drop, g, vio);
+      torch::Tensor x0_unit = interpret(arch_.prediction, pred, q.xt, q.abt).x0;
+      if (arch_.retrieval) x0_unit = in.xnn + scale_.unsqueeze(0) * x0_unit;
+      l_vio = violation_loss(q, x0_unit, y, drop, g, vio);
       if (l_vio.defined()) loss = loss + lambda_ * l_vio.to(torch::kFloat32).to(device_);
     }
     opt_->zero_grad();
@@ -823,15 +1179,31 @@ class DiffusionTrainer {
     return out;
   }
 
-  /// Validation: diffusion loss of the EMA model on held-out rows, fixed noise.
+  /// Validation: diffusion loss (unweighted, in the prediction's terms) of the EMA model on
+  /// held-out rows, fixed noise.
   double validate() {
     if (vx_.size(0) == 0) return 0.0;
     torch::NoGradGuard ng;
     ema_->eval();
     at::Generator gv = make_generator(derive_seed(req_.seed, 0xFA11ull));
-    const Noised q = noise(vx_, gv);
+    const Inputs in = arch_.retrieval ? val_in_ : inputs(vx_, vy_, {});
+    const Noised q = noise(in.x0, gv);
     torch::Tensor keep_all = torch::zeros({vx_.size(0)}, torch::kBool).to(device_);
-    return torch::mse_loss(ema_->forward(q.xt, q.t - 1, vy_, keep_all), q.eps).item<double>();
+    const torch::Tensor out = ema_->forward(arch_.retrieval ? torch::cat({q.xt, in.xnn}, 1) : q.xt,
+                                            q.t - 1, in.cond, keep_all);
+    return diffusion_loss(out, in.x0, q, false).item<double>();
+  }
+
+  /// The x0-reconstruction error of the EMA model on the held-out rows at precision_levels()
+  /// (and, retrieval, that of the paired x_nn itself: the lookup's).
+  std::vector<double> validate_parts() {
+    if (vx_.size(0) == 0) return {};
+    ema_->eval();
+    const Inputs in = arch_.retrieval ? val_in_ : inputs(vx_, vy_, {});
+    std::vector<double> out =
+        x0_errors(*ema_, arch_, ab_, vx_, in, precision_levels(), derive_seed(req_.seed, 0xE0ull));
+    if (arch_.retrieval) out.push_back(std::sqrt((in.xnn - vx_).pow(2).mean().item<double>()));
+    return out;
   }
 
   const OptionSet& o_;
@@ -842,8 +1214,14 @@ class DiffusionTrainer {
   TrainingData data_;
   Arch arch_;
   double p_uncond_ = 0, ema_decay_ = 0, lr_ = 0, lambda_ = 0, grad_cap_ = 0, vio_rows_ = 1;
-  int epochs_ = 0, batch_ = 0;
-  std::string vio_schedule_, init_, hyper_;
+  double min_snr_gamma_ = 5;
+  int epochs_ = 0, batch_ = 0, retrieval_pool_ = 200;
+  std::string vio_schedule_, init_, hyper_, loss_weight_;
+  // retrieval: the bank (the training rows, unit box), the rows' pairs, the residual scale and
+  // the held-out rows' fixed inputs.
+  torch::Tensor bank_x_, bank_y_, scale_;
+  Neighbours train_nb_;
+  Inputs val_in_;
   torch::Device device_;
   std::shared_ptr<TorchTask> tt_;                  // violation_source companion
   std::shared_ptr<Task> vio_task_;                 // violation_source task
@@ -861,6 +1239,59 @@ void DiffusionGenerator::train(const Task& task, const TrainRequest& req,
                                const TrainProgressFn& progress) {
   if (req.out.empty()) throw InvalidInput("dsrun train needs --out MODEL");
   DiffusionTrainer(options_, constrained_, task, req).run(progress);
+}
+
+DenoiserPrecision denoiser_precision(const Task& task, const std::string& model_path,
+                                     const std::string& data_path, long long max_rows) {
+  const ModelFile m = read_model_file(model_path, {}, task.name());
+  const std::string gen = m.attr("generator");
+  if (gen != "dm" && gen != "cdm")
+    throw InvalidInput("model " + model_path + ": a " + gen + " model, expected dm or cdm");
+  Arch arch;
+  arch.n = task.num_variables();
+  arch.k = task.num_conditions();
+  read_arch(m, model_path, arch);
+  nlohmann::json hyper;
+  try {
+    hyper = nlohmann::json::parse(m.attr("hyperparameters"));
+  } catch (const nlohmann::json::exception& e) {
+    throw InvalidInput("model " + model_path + ": hyperparameters are not JSON: " + e.what());
+  }
+  TrainingData data = load_training_data(data_path, task, hyper.value("validation", 0.1),
+                                         hyper.value("seed", std::uint64_t{1}),
+                                         hyper.value("x_range", std::string("data")));
+  data.renormalise(Normaliser::from_model(m, model_path));
+  DenoiserPrecision p;
+  p.model = model_path;
+  p.prediction = arch.prediction;
+  p.retrieval = arch.retrieval;
+  p.same_dataset = hyper.value("dataset_sha256", std::string()) == data.sha256;
+  p.levels = precision_levels();
+  torch::Tensor vx = data.val_x, vy = data.val_y;
+  if (max_rows > 0 && vx.size(0) > max_rows) {
+    vx = vx.narrow(0, 0, max_rows);
+    vy = vy.narrow(0, 0, max_rows);
+  }
+  p.rows = vx.size(0);
+  if (p.rows == 0) throw InvalidInput("model " + model_path + ": no held-out rows in " + data_path);
+  Denoiser net(arch);
+  load_module(*net, m, "net.", model_path);
+  net->eval();
+  const int pool = hyper.value("retrieval_pool", 200);
+  const Neighbours nb = pair_neighbours(vx, vy, data.train_x, data.train_y, pool);
+  at::Generator g = make_generator(derive_seed(hyper.value("seed", std::uint64_t{1}), 0x7a1ull));
+  const torch::Tensor rows = pick_neighbour(nb, torch::arange(vx.size(0), torch::kLong), g);
+  const torch::Tensor xnn = data.train_x.index_select(0, rows);
+  Inputs in{vx, vy, {}};
+  if (arch.retrieval) {
+    const torch::Tensor ynn = data.train_y.index_select(0, rows);
+    in = {(vx - xnn) / net->res_scale.unsqueeze(0), torch::cat({vy, vy - ynn}, 1), xnn};
+  }
+  const Schedule sched(arch.diffusion_steps);
+  p.x0_rmse = x0_errors(*net, arch, sched.alpha_bar, vx, in, p.levels,
+                        derive_seed(hyper.value("seed", std::uint64_t{1}), 0xE0ull));
+  p.lookup_rmse = std::sqrt((xnn - vx).pow(2).mean().item<double>());
+  return p;
 }
 
 }  // namespace ds::learn

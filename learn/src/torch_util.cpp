@@ -320,7 +320,9 @@ void run_training(const TrainRequest& req, const TrainingData& data, const std::
   } else {
     csv = "epoch,train_loss";
     for (const auto& p : hooks.parts) csv.append(",").append(p);
-    csv += ",validation_loss,elapsed_s\n";
+    csv += ",validation_loss";
+    for (const auto& p : hooks.validation_parts) csv.append(",").append(p);
+    csv += ",elapsed_s\n";
   }
   const auto t0 = std::chrono::steady_clock::now();
   const std::int64_t n = data.train_x.size(0);
@@ -350,6 +352,11 @@ void run_training(const TrainRequest& req, const TrainingData& data, const std::
     csv.append(std::to_string(p.epoch)).append(",").append(std::to_string(p.train_loss));
     for (const auto& part : p.parts) csv.append(",").append(std::to_string(part.second));
     csv.append(",").append(std::to_string(p.validation_loss));
+    if (hooks.validate_parts) {
+      const std::vector<double> extra = hooks.validate_parts();
+      for (std::size_t i = 0; i < hooks.validation_parts.size(); ++i)
+        csv.append(",").append(std::to_string(i < extra.size() ? extra[i] : 0.0));
+    }
     csv.append(",").append(std::to_string(p.elapsed_s)).append("\n");
     // The curve first: a kill before the checkpoint leaves one extra line, dropped on resume.
     write_text_atomic(csv_path, csv);

@@ -57,10 +57,15 @@ class NearestSolutions {
   /// has another size than the bank's conditions; `who` names the caller in the message.
   Mat draw(const Vec& y, int count, std::size_t pool, std::uint64_t seed,
            const std::string& who) const;
+  /// The same rows as draw(), and in `conditions` (count x k) the bank condition each row is a
+  /// solution of (retrieval-conditioned models use both).
+  Mat draw(const Vec& y, int count, std::size_t pool, std::uint64_t seed, const std::string& who,
+           Mat& conditions) const;
 
  private:
   Vec lower_, scale_;
   std::vector<Vec> scaled_;                  // y on [0, 1] of each condition kept
+  std::vector<Vec> raw_;                     // ... and as the bank holds it
   std::vector<std::vector<Vec>> solutions_;  // its verified x
   std::size_t total_ = 0;
   Eigen::Index n_ = 0;

@@ -20,6 +20,7 @@
 //   dsrun --task two_car --generator cdm --model cdm.h5 --generator-opt sampler=ddim
 #pragma once
 
+#include <limits>
 #include <memory>
 #include <string>
 #include <vector>
@@ -53,5 +54,28 @@ class DiffusionGenerator : public Generator {
   bool constrained_;
   std::unique_ptr<Impl> impl_;
 };
+
+/// The precision of a dm / cdm model on the held-out rows of its training data (the same
+/// validation split: the model's seed and fraction): the x0-reconstruction error at noise levels
+/// (fractions of its K steps; RMS over rows and variables on the unit box [-1, 1] of the model's
+/// normalisation, x0 clipped to it), next to the lookup's error: each held-out optimum against
+/// the nearest-in-x optimum of one of its condition's nearest other training conditions, as the
+/// retrieval models are paired (the bound a lookup that picked the right neighbour would reach).
+struct DenoiserPrecision {
+  std::string model, prediction;  ///< the file; eps, x0 or v
+  bool retrieval = false;
+  long long rows = 0;          ///< held-out rows evaluated
+  bool same_dataset = false;   ///< the data file is the one the model was trained on (SHA-256)
+  std::vector<double> levels;  ///< fractions of K
+  std::vector<double> x0_rmse;
+  double lookup_rmse = std::numeric_limits<double>::quiet_NaN();
+};
+
+/// Evaluates `model_path` on `data_path` (its training set; at most `max_rows` held-out rows,
+/// 0: all). Throws InvalidInput naming the file for another task's model or data.
+/// Example: DenoiserPrecision p = denoiser_precision(task, "data/two_car/cdm.h5",
+///                                                   "data/two_car/train.h5", 4000);
+DenoiserPrecision denoiser_precision(const Task& task, const std::string& model_path,
+                                     const std::string& data_path, long long max_rows);
 
 }  // namespace ds::learn

@@ -102,6 +102,10 @@ struct TrainHooks {
       step;
   /// Loss on the held-out rows (fixed noise), or 0 when there are none.
   std::function<double()> validate;
+  /// Optional further held-out figures, one CSV column each after validation_loss (e.g. the
+  /// x0-reconstruction error at several noise levels): their names and, per epoch, values.
+  std::vector<std::string> validation_parts;
+  std::function<std::vector<double>()> validate_parts;
   /// The model file: checkpoint = also the training state (optimiser, raw weights).
   std::function<ModelFile(bool checkpoint, int epochs_done)> make_file;
   /// Restores the training state from a checkpoint written by make_file(true, ...).
