@@ -31,7 +31,7 @@ trap 'rm -rf "$work"' EXIT
         --out "$work/$task-$src.h5" --epochs "$epochs" --batch "$batch" --seed 1 \
         --threads "$threads" --no-progress "${extra[@]}" > "$work/log" 2>&1 || { cat "$work/log"; exit 1; }
       tail -1 "$work/$task-$src.h5.loss.csv" | awk -F, -v t="$task" -v s="$src" -v b="$batch" -v e="$epochs" \
-        '{ printf "%-10s %-10s %6d %8.3f %14.6f %14.6f %14.6f %8.4f\n", t, s, b, $7 / e, $2, $3, $4, $5 }'
+        '{ printf "%-10s %-10s %6d %8.3f %14.6f %14.6f %14.6f %8.4f\n", t, s, b, $NF / e, $2, $3, $4, $5 }'
     done
   done
 } | tee "$out/violation_source.txt"

@@ -133,14 +133,18 @@ expect 2 "violation_source" -- "$dsrun" train --task "$task" --generator cdm --d
 "$py" - "$work/cdm.h5.loss.csv" <<'PY' && ok "cdm loss curve has the violation weight" || bad "cdm weight column"
 import sys
 head = open(sys.argv[1]).readline().strip().split(",")
-assert head == ["epoch", "train_loss", "diffusion_loss", "violation_loss", "weight", "validation_loss", "elapsed_s"], head
+x0 = ["val_x0_rmse_%s" % l for l in ("0.01", "0.05", "0.1", "0.3", "0.6", "1")]
+assert head == ["epoch", "train_loss", "diffusion_loss", "violation_loss", "weight", "validation_loss", *x0, "elapsed_s"], head
 PY
 "$dsrun" train --task "$task" --generator cdm --data "$work/t.h5" --out "$work/ft.h5" --epochs 1   --threads 1 --no-progress --generator-opt "init=$work/u.h5" 2> "$work/ft.log" || { bad "cdm init"; cat "$work/ft.log"; }
 "$dsrun" train --task "$task" --generator cdm --data "$work/t.h5" --out "$work/fs.h5" --epochs 1   --threads 1 --no-progress 2> /dev/null || bad "cdm from scratch"
 "$py" - "$work/ft.h5.loss.csv" "$work/fs.h5.loss.csv" "$work/u.h5.loss.csv" "$work/ft.h5" <<'PY' && ok "cdm init=dm starts from the dm's weights" || bad "cdm init"
 import sys, h5py, json
-val = lambda p: float(open(p).read().split("\n")[1].split(",")[-2])
-last = lambda p: float(open(p).read().strip().split("\n")[-1].split(",")[-2])
+def column(p, row):
+    lines = open(p).read().strip().split("\n")
+    return float(lines[row].split(",")[lines[0].split(",").index("validation_loss")])
+val = lambda p: column(p, 1)
+last = lambda p: column(p, -1)
 ft, fs, dm = val(sys.argv[1]), val(sys.argv[2]), last(sys.argv[3])
 assert ft < 0.8 * fs, (ft, fs)
 # After one epoch with the violation term the loss has moved off the dm's (by 55% on the data of
@@ -189,6 +193,88 @@ expect 2 "violation_task_options: option nosuch" -- "$dsrun" train --task "$task
      --conditions 1 -q && ok "cvae-lstm trains and samples" || { bad "cvae-lstm"; cat "$work/cv.log"; }
 
 expect 2 "init=$work/cv.h5: a cvae-lstm model, expected a dm or cdm model" -- "$dsrun" train --task "$task" --generator cdm --data "$work/t.h5" --out "$work/x.h5" --epochs 1 --generator-opt "init=$work/cv.h5"
+# prediction x0 / v and min-SNR weights train (finite loss and x0 errors in the curve); a
+# retrieval model (issue 40) records its settings, its residual scale and the lookup's error,
+# and at the lowest start level returns the neighbours it was handed: the rows nearest draws
+# from the same bank with the same seed.
+for pv in x0 v; do
+  "$dsrun" train --task "$task" --generator dm --data "$work/t.h5" --out "$work/p-$pv.h5" --epochs 2 \
+    --threads 1 --no-progress --generator-opt prediction=$pv --generator-opt loss_weight=min_snr \
+    2> "$work/p-$pv.log" || { bad "dm prediction=$pv"; cat "$work/p-$pv.log"; }
+done
+"$dsrun" train --task "$task" --generator dm --data "$work/t.h5" --out "$work/rd.h5" --epochs 3 \
+  --threads 1 --no-progress --generator-opt retrieval=on --generator-opt retrieval_pool=8 \
+  2> "$work/rd.log" || { bad "dm retrieval=on"; cat "$work/rd.log"; }
+"$py" - "$work" <<'PY' && ok "prediction x0/v, min_snr and retrieval: settings, scale and curves recorded" || bad "prediction/retrieval model files"
+import json, sys, h5py, numpy as np
+w = sys.argv[1]
+text = lambda v: v.decode() if isinstance(v, bytes) else v
+def curve(m):
+    lines = open(f"{w}/{m}.h5.loss.csv").read().strip().split("\n")
+    head = lines[0].split(",")
+    return head, np.array([[float(v) for v in l.split(",")] for l in lines[1:]])
+for m, pv in (("p-x0", "x0"), ("p-v", "v")):
+    a = h5py.File(f"{w}/{m}.h5", "r").attrs
+    assert text(a["prediction"]) == pv and text(a["retrieval"]) == "off", dict(a)
+    h = json.loads(a["hyperparameters"])
+    assert h["prediction"] == pv and h["loss_weight"] == "min_snr", h
+    head, c = curve(m)
+    assert head[-1] == "elapsed_s" and "val_x0_rmse_0.01" in head and "val_lookup_rmse" not in head, head
+    assert c.shape[0] == 2 and np.isfinite(c).all() and (c[:, head.index("val_x0_rmse_1")] > 0).all(), c
+f = h5py.File(f"{w}/rd.h5", "r")
+assert text(f.attrs["retrieval"]) == "on" and text(f.attrs["prediction"]) == "eps", dict(f.attrs)
+assert json.loads(f.attrs["hyperparameters"])["retrieval_pool"] == 8
+s = f["params/net.res_scale"][:]
+assert s.shape == (f["params/norm.x_lo"].shape[0],) and (s >= 1e-3).all() and (s < 2).all(), s
+assert f["params/net.in.weight"].shape[1] == 2 * s.shape[0], "the input is [x_t, x_nn]"
+head, c = curve("rd")
+lk = c[:, head.index("val_lookup_rmse")]
+assert (lk > 0).all() and np.ptp(lk) == 0, lk  # the held-out pairs are fixed
+PY
+for g in nearest rd; do
+  if [ $g = nearest ]; then gargs=(--generator nearest --data "$work/t.h5")
+  else gargs=(--generator dm --model "$work/rd.h5" --generator-opt "retrieval_data=$work/t.h5"
+    --generator-opt start=nearest --generator-opt start_level=1e-6 --generator-opt threads=1); fi
+  "$dsrun" --task "$task" "${gargs[@]}" --raw-only --samples 16 --conditions 2 --seed 5 -q \
+    --out "$work/g-$g" 2> "$work/g-$g.err" || { bad "raw guesses of $g"; cat "$work/g-$g.err"; }
+done
+"$dsrun" --task "$task" --generator dm --model "$work/rd.h5" --generator-opt "retrieval_data=$work/t.h5" \
+  --raw-only --samples 16 --conditions 2 --seed 5 -q --out "$work/g-noise" 2> "$work/g-noise.err" \
+  || { bad "raw guesses of the retrieval dm"; cat "$work/g-noise.err"; }
+"$py" - "$work" "$work/t.h5" <<'PY' && ok "retrieval dm: the lowest start level returns nearest's rows; from noise, finite rows in the box" || bad "retrieval sampling"
+import json, sys, h5py, numpy as np
+w = sys.argv[1]
+b = h5py.File(sys.argv[2], "r")["bounds"]
+lo, hi = b["lower"][:], b["upper"][:]
+def x0(d):
+    r = sorted((json.loads(l) for l in open(f"{w}/{d}/records.jsonl")),
+               key=lambda r: (r["condition"], r["sample"]))
+    return np.array([q["x0"] for q in r], dtype=float)
+nb, low, noise = x0("g-nearest"), x0("g-rd"), x0("g-noise")
+assert nb.shape == low.shape == noise.shape == (16, lo.size), (nb.shape, low.shape, noise.shape)
+rms = lambda a: np.sqrt(np.mean(((a - nb) / (hi - lo)) ** 2))
+# one denoising step at the lowest level moves a residual of 0 by about sqrt(1 - alpha_bar_1)
+assert rms(low) < 0.01, rms(low)
+assert rms(noise) > 3 * rms(low), (rms(low), rms(noise))  # from noise: the model's residual
+assert np.isfinite(noise).all() and (noise >= lo - 1e-9).all() and (noise <= hi + 1e-9).all()
+PY
+expect 2 "retrieval_data.*nosuch.h5" -- "$dsrun" --task "$task" --generator dm --model "$work/rd.h5" --generator-opt retrieval_data=/nonexistent/nosuch.h5 --raw-only --samples 2 --conditions 1
+expect 2 "retrieval_data .*quadrotor/train.h5: dataset of task 'quadrotor', expected task 'two_car'" -- "$dsrun" --task "$task" --generator dm --model "$work/rd.h5" --generator-opt "retrieval_data=$(dirname "$0")/../../data/quadrotor/train.h5" --raw-only --samples 2 --conditions 1
+# A model whose prediction is unknown (rewritten unsealed, then sealed: a consistent file).
+"$py" - "$work/rd.h5" "$work/rd-bad.h5" <<'PY' || bad "rewriting a model"
+import sys, h5py, numpy as np
+src, dst = h5py.File(sys.argv[1], "r"), h5py.File(sys.argv[2], "w")
+for k, v in src.attrs.items():
+    dst.attrs[k] = v
+for k in src:
+    src.copy(k, dst)
+assert isinstance(src.attrs["prediction"], bytes)  # fixed-length, as the writer stores them
+dst.attrs["prediction"] = np.bytes_(b"z")
+PY
+"$dsrun" data seal "$work/rd-bad.h5" > /dev/null || bad "sealing the rewritten model"
+expect 2 "rd-bad.h5: prediction 'z' is none of eps, x0, v" -- "$dsrun" --task "$task" --generator dm --model "$work/rd-bad.h5" --raw-only --samples 2 --conditions 1
+expect 2 "option 'prediction': invalid value 'eps2'" -- "$dsrun" train --task "$task" --generator dm --data "$work/t.h5" --out "$work/x.h5" --epochs 1 --generator-opt prediction=eps2
+
 # The shipped default models are found without --model (all nine); a task without one is told
 # the command that trains it.
 for t in two_car quadrotor cr3bp; do
