@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # The quick sweep end to end: `dsrun bench --sweep quick` over all three tasks, every generator
-# and the oracle; the report has a row and figures for each task. Arguments: BUILD_DIR PYTHON.
+# and the oracle; the report has a row and figures for each task, and its success rates are above
+# floors. Arguments: BUILD_DIR PYTHON.
 set -uo pipefail
 build=$1 py=$2
 work=$(mktemp -d /tmp/ds_benchq_XXXXXX)
@@ -32,5 +33,23 @@ for task in ("two_car", "quadrotor", "cr3bp"):
     for f in ("raw-refined-%s.svg" % task, "diverse-%s.svg" % task):
         assert os.path.getsize(os.path.join(d, "figures", f)) > 1000, f
 assert len(rep["figures"]) == 12, [f["file"] for f in rep["figures"]]
+# Success above a floor (the counts of this sweep: 100% on two_car and quadrotor, whose solves
+# have no cut-off, for every method; on cr3bp, SLSQP cut at 20 s, 15 of 20 guesses and 4 of 4
+# oracle starts): every method of two_car and quadrotor at 75% or more, cr3bp's methods together
+# at 40% or more, every oracle at 50% or more. A sweep that verifies nothing fails here.
+def ratio(rows):
+    n = sum(r["samples"] for r in rows)
+    assert n > 0, rows
+    return sum(r["successes"] for r in rows) / n
+floors = []
+for task in ("two_car", "quadrotor", "cr3bp"):
+    rows = [r for r in rep["rows"] if r["task"] == task and r["method"] != "oracle"]
+    groups = [(r["method"], [r], 0.75) for r in rows] if task != "cr3bp" else [("all methods", rows, 0.4)]
+    groups.append(("oracle", [r for r in rep["rows"] if r["task"] == task and r["method"] == "oracle"], 0.5))
+    for name, g, floor in groups:
+        got = ratio(g)
+        floors.append("%s %s %.0f%%" % (task, name, 100 * got))
+        assert got >= floor, "%s %s: %.0f%% verified, below the floor %.0f%%" % (task, name, 100 * got, 100 * floor)
+print("success:", ", ".join(floors))
 print("ok: quick sweep report with all tasks, methods and 12 figures")
 PY

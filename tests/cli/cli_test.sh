@@ -34,14 +34,21 @@ else
   bad "two_car run failed"; cat "$work/run.out"
 fi
 
-# Same seed, different worker counts: identical solutions.
-"$dsrun" --task "$tp/libtoy.so" --solver "$tp/libsolver_toy.so" --samples 9 --jobs 1 -q --out "$work/j1"
-"$dsrun" --task "$tp/libtoy.so" --solver "$tp/libsolver_toy.so" --samples 9 --jobs 2 -q --out "$work/j2"
+# Same seed, different worker counts: both runs succeed and write the same 9 records (every
+# index once, the same guesses, outcomes and solutions).
+"$dsrun" --task "$tp/libtoy.so" --solver "$tp/libsolver_toy.so" --samples 9 --jobs 1 -q --out "$work/j1" \
+  || bad "toy run with --jobs 1 exited $?"
+"$dsrun" --task "$tp/libtoy.so" --solver "$tp/libsolver_toy.so" --samples 9 --jobs 2 -q --out "$work/j2" \
+  || bad "toy run with --jobs 2 exited $?"
 "$py" - "$work/j1/records.jsonl" "$work/j2/records.jsonl" <<'PY' && ok "jobs 1 == jobs 2" || bad "jobs 1 != jobs 2"
 import json, sys
-a = sorted((json.loads(l) for l in open(sys.argv[1])), key=lambda r: r["index"])
-b = sorted((json.loads(l) for l in open(sys.argv[2])), key=lambda r: r["index"])
-assert [r["x"] for r in a] == [r["x"] for r in b]
+a, b = (sorted((json.loads(l) for l in open(f)), key=lambda r: r["index"]) for f in sys.argv[1:3])
+for recs in (a, b):
+    assert [r["index"] for r in recs] == list(range(9)), [r["index"] for r in recs]
+    assert all(len(r["x"]) == 2 and len(r["x0"]) == 2 for r in recs), recs[0]
+assert any(r["success"] for r in a), [r["status"] for r in a]
+key = lambda r: (r["condition"], r["y"], r["x0"], r["x"], r["status"], r["success"], r["objective"], r["iterations"])
+assert [key(r) for r in a] == [key(r) for r in b], [(key(r), key(s)) for r, s in zip(a, b) if key(r) != key(s)]
 PY
 
 # --raw-only: the raw samples are verified, nothing is solved (Table 3); sampling time reported.

@@ -58,22 +58,31 @@ sum_before=$(sha256sum < "$work/k.h5")
 [ "$(sha256sum < "$work/k.h5")" = "$sum_before" ] && ok "a no-op rerun leaves the file byte for byte" \
   || bad "a no-op rerun rewrote the file"
 
-# SIGINT: saves, says how to continue, exits 130; the resume completes it.
+# SIGINT while the collection runs (sent once it has recorded an attempt, with most of the 24
+# still to do): it saves, says how to continue and exits 130, having recorded N of 24 attempts,
+# 0 < N < 24; the resume starts from those N, records the other 24 - N, and equals the reference.
+declare -A journal_header=()
+some_recorded() { [ -f "$work/i.h5" ] || journal_grew "$work/i.h5.journal"; }
 "$dsrun" "${args[@]}" --out "$work/i.h5" > /dev/null 2> "$work/int.log" &
 pid=$!
-sleep 0.8
+wait_for "$pid" $((60 * ${DS_TEST_SLOWDOWN:-1})) some_recorded
 kill -INT "$pid"
 wait "$pid"
 rc=$?
-if [ "$rc" -eq 130 ] && grep -q "run the same command again" "$work/int.log"; then
-  ok "SIGINT -> 130 with a resume hint"
-elif [ "$rc" -eq 0 ]; then
-  ok "SIGINT arrived after completion (rc 0)"
+stopped=$(grep -oE "^interrupted: [0-9]+ new attempts" "$work/int.log" | grep -oE "[0-9]+" || echo 0)
+if [ "$rc" -eq 130 ] && [ "$stopped" -gt 0 ] && [ "$stopped" -lt 24 ] &&
+   grep -q "run the same command again" "$work/int.log"; then
+  ok "SIGINT -> 130 with a resume hint, after $stopped of 24 attempts"
 else
-  bad "SIGINT exit $rc"; cat "$work/int.log"
+  bad "SIGINT did not stop the collection: exit $rc (wanted 130), $stopped of 24 attempts at the stop"
+  cat "$work/int.log"
 fi
 "$dsrun" data info "$work/i.h5" -q && ok "readable after SIGINT" || bad "unreadable after SIGINT"
-"$dsrun" "${args[@]}" --out "$work/i.h5" 2> /dev/null
+"$dsrun" "${args[@]}" --out "$work/i.h5" 2> "$work/int-resume.log"
+grep -q "^resuming: $stopped attempts already recorded" "$work/int-resume.log" &&
+  grep -q "^complete: $((24 - stopped)) new attempts" "$work/int-resume.log" &&
+  ok "the resume starts from the $stopped saved attempts and records the other $((24 - stopped))" ||
+  { bad "resume after SIGINT (expected $stopped recorded)"; cat "$work/int-resume.log"; }
 same "$work/ref.h5" "$work/i.h5" "interrupted + resumed equals the reference"
 
 # Another collection on the same file is refused, the file untouched.

@@ -23,6 +23,22 @@ wait_for() {
   shift 2
   while kill -0 "$pid" 2> /dev/null && [ "$SECONDS" -lt "$end" ] && ! "$@"; do sleep 0.1; done
 }
+# journal_grew JOURNAL...: true once one of the attempt journals holds a record: its size has
+# passed the one it had when first seen non-empty (its header, written in one write when the
+# journal is created). The sizes seen are kept in journal_header (declare -A journal_header, and
+# empty it, before each run watched). The interruption tests signal once this holds, so that the
+# run has recorded something and still has work to do when the signal lands.
+journal_grew() {
+  local f s
+  for f in "$@"; do
+    [ -f "$f" ] || continue
+    s=$(stat -c %s "$f" 2> /dev/null) || continue
+    [ "$s" -gt 0 ] || continue
+    [ -n "${journal_header[$f]:-}" ] || journal_header[$f]=$s
+    [ "$s" -gt "${journal_header[$f]}" ] && return 0
+  done
+  return 1
+}
 # kill_resume_loop ROUNDS STOP PAUSE PROBE OUTPUT PROGRESS -- CMD...: the kill -9 and resume loop.
 # Up to ROUNDS times, until the command STOP succeeds: start CMD in the background (stderr
 # dropped), run PAUSE ROUND PID (it sleeps or waits: the moment of the kill), kill -9 CMD, reap
