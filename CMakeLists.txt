@@ -121,6 +121,7 @@ if(DS_BUILD_TESTS)
   enable_testing()
   add_subdirectory(tests)
 endif()
+add_subdirectory(python)  # the Python module diffusolve (option DS_PYTHON)
 
 # Installed CMake package: find_package(diffusolve) + diffusolve::core + diffusolve_add_plugin().
 include(CMakePackageConfigHelpers)
