@@ -12,6 +12,7 @@
 
 #include "diffusolve/dataset.hpp"
 #include "diffusolve/learn/diffusion_generator.hpp"
+#include "diffusolve/learn/projection.hpp"
 #include "diffusolve/learn/task_violation.hpp"
 #include "diffusolve/learn/torch_loader.hpp"
 #include "diffusolve/learn/torch_util.hpp"
@@ -313,6 +314,16 @@ DiffusionGenerator::DiffusionGenerator(bool constrained)
        {},
        1,
        1000},
+      {"project",
+       OptionType::kInt,
+       "0",
+       "Gauss-Newton steps that move each guess towards h = 0 and the violated g <= 0 (the "
+       "minimum-norm correction with the task's exact Jacobian, halved until the raw violation "
+       "decreases, clipped to the box: diffusolve/learn/projection.hpp), counted in the sampling "
+       "time; 0: none",
+       {},
+       0,
+       100},
       {"guidance",
        OptionType::kDouble,
        "1",
@@ -493,7 +504,18 @@ Mat DiffusionGenerator::generate(const Task& task, const Vec& y, int count, std:
 std::vector<Mat> DiffusionGenerator::compute_rows(const Task& task,
                                                   const std::vector<GuessRequest>& requests) {
   const int C = static_cast<int>(options_.get_int("candidates"));
-  if (C <= 1) return sample_rows(task, requests);
+  const int P = static_cast<int>(options_.get_int("project"));
+  // project > 0: each guess (after the choice among candidates) is moved towards feasibility.
+  const auto projected = [&](std::vector<Mat> rows) {
+    for (std::size_t i = 0; P > 0 && i < requests.size(); ++i)
+      for (Eigen::Index r = 0; r < rows[i].rows(); ++r) {
+        Vec x = rows[i].row(r).transpose();
+        project_towards_feasibility(task, requests[i].y, x, P);
+        rows[i].row(r) = x.transpose();
+      }
+    return rows;
+  };
+  if (C <= 1) return projected(sample_rows(task, requests));
   constexpr std::uint64_t kCandidateStream = 0xca4d1da7e0000000ull;
   std::vector<GuessRequest> all;
   for (const GuessRequest& r : requests)
@@ -526,7 +548,7 @@ std::vector<Mat> DiffusionGenerator::compute_rows(const Task& task,
     }
     out.push_back(std::move(best));
   }
-  return out;
+  return projected(std::move(out));
 }
 
 std::vector<Mat> DiffusionGenerator::sample_rows(const Task& task,

@@ -10,7 +10,9 @@
 #include <vector>
 
 #include "diffusolve/experiment/mixture.hpp"
+#include "diffusolve/learn/projection.hpp"
 #include "diffusolve/loader.hpp"
+#include "diffusolve/rng.hpp"
 #include "diffusolve/verify.hpp"
 #include "test_support.hpp"
 
@@ -177,7 +179,61 @@ TEST_P(DiffusionRows, CandidatesKeepTheLeastViolatingSampleOfEachGuess) {
   EXPECT_THROW(gen->set_option("candidates", "0"), ds::InvalidInput);
 }
 
+// project = P: each guess is moved towards feasibility, so the mean raw V drops (the rows stay
+// those of the full batch, each projected alone).
+TEST_P(DiffusionRows, ProjectionLowersTheRawViolation) {
+  const auto mean_v = [&](const ds::Mat& m) {
+    double sum = 0;
+    for (Eigen::Index r = 0; r < m.rows(); ++r)
+      sum += ds::verify(*task, two_car_condition(), m.row(r).transpose()).violation;
+    return sum / static_cast<double>(m.rows());
+  };
+  gen->set_option("steps", "10");
+  const double raw = mean_v(gen->generate(*task, two_car_condition(), 64, 11));
+  gen->set_option("project", "3");
+  const ds::Mat all = gen->generate(*task, two_car_condition(), 64, 11);
+  EXPECT_LT(mean_v(all), 0.7 * raw) << "raw mean V " << raw;
+  expect_rows_of(gen->generate_rows(*task, two_car_condition(), 64, 11, kRows), all, 1e-4 * span);
+  EXPECT_THROW(gen->set_option("project", "-1"), ds::InvalidInput);
+}
+
 INSTANTIATE_TEST_SUITE_P(Shipped, DiffusionRows, ::testing::Values("dm", "cdm"));
+
+// The projection alone: a verified optimum perturbed by 2% of the range violates its
+// constraints; a few Gauss-Newton steps take most of that away, never raise V, keep the box;
+// zero steps change nothing.
+TEST(Projection, GaussNewtonStepsTowardsFeasibility) {
+  auto task = ds::load_task(ds::test::plugin_path("libtwo_car.so"));
+  auto nearest = ds::load_generator(ds::test::plugin_path("libgenerator_nearest.so"));
+  nearest->set_option("data", shipped_model("train.h5"));
+  nearest->prepare(*task);
+  const ds::Vec y = other_condition();
+  const ds::Mat nb = nearest->generate(*task, y, 8, 3);
+  const ds::Vec lo = task->lower_bounds(), hi = task->upper_bounds();
+  ds::Rng rng(5);
+  int improved = 0;
+  std::string seen;
+  for (Eigen::Index r = 0; r < nb.rows(); ++r) {
+    ds::Vec x = nb.row(r).transpose();
+    for (Eigen::Index i = 0; i < x.size(); ++i) x[i] += 0.02 * (hi[i] - lo[i]) * rng.normal();
+    ds::Vec same = x;
+    const ds::learn::ProjectionResult none =
+        ds::learn::project_towards_feasibility(*task, y, same, 0);
+    EXPECT_EQ(none.steps, 0);
+    EXPECT_EQ(none.violation_before, none.violation_after);
+    EXPECT_EQ((same - x.cwiseMax(lo).cwiseMin(hi)).cwiseAbs().maxCoeff(), 0.0);
+    const double before = ds::verify(*task, y, x.cwiseMax(lo).cwiseMin(hi)).violation;
+    const ds::learn::ProjectionResult p = ds::learn::project_towards_feasibility(*task, y, x, 5);
+    EXPECT_NEAR(p.violation_before, before, 1e-9 * (1 + before));
+    EXPECT_NEAR(p.violation_after, ds::verify(*task, y, x).violation, 1e-9 * (1 + before));
+    EXPECT_LE(p.violation_after, p.violation_before);
+    EXPECT_TRUE((x.array() >= lo.array()).all() && (x.array() <= hi.array()).all());
+    if (p.violation_after < 0.2 * p.violation_before) ++improved;
+    seen += " " + std::to_string(p.violation_before) + " -> " + std::to_string(p.violation_after) +
+            " (" + std::to_string(p.steps) + " steps);";
+  }
+  EXPECT_GE(improved, 5) << "of 8 perturbed optima:" << seen;
+}
 
 TEST(GenerateRows, MixtureAsksEachComponentForItsOwnRows) {
   auto task = ds::load_task(ds::test::plugin_path("libtwo_car.so"));
