@@ -39,9 +39,10 @@ set(DS_INSTALL_PYTHONDIR "${ds_python_default_dir}" CACHE STRING
 
 set(DS_PYTHON_OUT ${CMAKE_BINARY_DIR}/python/diffusolve)
 # NO_EXTRAS: no LTO (its link step repeats warnings from inlined libstdc++ code) and no strip.
-pybind11_add_module(ds_python MODULE NO_EXTRAS src/module.cpp src/task.cpp src/run.cpp src/dataset.cpp)
+pybind11_add_module(ds_python MODULE NO_EXTRAS src/module.cpp src/task.cpp src/run.cpp src/dataset.cpp
+  src/blas.cpp)
 target_link_libraries(ds_python PRIVATE ds_core ds_experiment ds_dataset ds_warnings
-                      nlohmann_json::nlohmann_json)
+                      nlohmann_json::nlohmann_json ${CMAKE_DL_LIBS})
 target_include_directories(ds_python PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)
 file(RELATIVE_PATH ds_python_to_lib /${DS_INSTALL_PYTHONDIR}/diffusolve /${CMAKE_INSTALL_LIBDIR})
 set_target_properties(ds_python PROPERTIES OUTPUT_NAME _core LIBRARY_OUTPUT_DIRECTORY ${DS_PYTHON_OUT}

@@ -6,7 +6,8 @@ packages=(build-essential cmake ninja-build pkg-config git python3
   libeigen3-dev coinor-libipopt-dev libnlopt-cxx-dev libceres-dev libspdlog-dev libcli11-dev
   libgtest-dev nlohmann-json3-dev libtomlplusplus-dev clang-format clang libclang-rt-14-dev
   librsvg2-bin libopenblas0-pthread
-  libhdf5-dev python3-h5py python3-numpy libopenmpi-dev openmpi-bin libtorch-dev)
+  libhdf5-dev python3-h5py python3-numpy libopenmpi-dev openmpi-bin libtorch-dev
+  pybind11-dev python3-dev python3-scipy python3-pytest python3-torch)
 missing=()
 for p in "${packages[@]}"; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")

@@ -4,6 +4,7 @@
 #include <cmath>
 #include <sstream>
 
+#include "blas.hpp"
 #include "common.hpp"
 #include "diffusolve/experiment/run.hpp"
 #include "diffusolve/provenance.hpp"
@@ -161,6 +162,7 @@ PYBIND11_MODULE(_core, m) {
       "Every plugin on the search path, as dicts with kind, name, path and description (what "
       "`dsrun list` prints).");
 
+  dspy::init_blas_threads();
   dspy::bind_task(m);
   dspy::bind_run(m);
   dspy::bind_dataset(m);

@@ -8,6 +8,7 @@
 #include <csignal>
 #include <optional>
 
+#include "blas.hpp"
 #include "common.hpp"
 #include "diffusolve/experiment.hpp"
 #include "diffusolve/experiment/mixture.hpp"
@@ -276,8 +277,11 @@ void bind_run(py::module_& m) {
           }
           if (!pending) {
             const SigintGuard guard(main_thread);
+            std::optional<SolveBlasThreads> blas;  // in-process solves: here, while they run
+            if (req.pool.in_process) blas.emplace();
             ds::WorkerPool pool(
                 [&](const ds::Job& j) {
+                  if (!req.pool.in_process) blas_threads_in_worker();
                   return ds::run_job(task, *p.solver, j, plan.context_of(j), req);
                 },
                 req.pool);

@@ -3,6 +3,7 @@
 #include <limits>
 #include <mutex>
 
+#include "blas.hpp"
 #include "common.hpp"
 #include "diffusolve/experiment/run.hpp"
 #include "diffusolve/verify.hpp"
@@ -540,6 +541,7 @@ max_bound_violation, objective.)doc")
           py::gil_scoped_release release;
           std::unique_lock<std::mutex> lock(unsafe_solver_mutex(), std::defer_lock);
           if (!s->thread_safe()) lock.lock();
+          const SolveBlasThreads blas;  // dsrun's BLAS threads (blas.hpp)
           out.r = s->solve(task, yv, xv, ctx);
           out.v = ds::verify(task, yv, out.r.x, vo);
         }

@@ -1,0 +1,59 @@
+#!/usr/bin/env python3
+"""The wall time of diffusolve.run against dsrun on the same run (docs/python.md).
+
+    PYTHONPATH=build/python /usr/bin/python3 python/overhead.py [--samples 200] [--repeats 1]
+
+Runs `dsrun --task two_car --generator uniform --samples 200 --seed 1` and the same run through
+diffusolve.run (the plugin, and a Python callable drawing uniform guesses with numpy), in
+alternating order, and prints each wall time (the dsrun process from start to exit; the Python
+call from entry to return) and the Python path's cost relative to dsrun.
+"""
+import argparse
+import pathlib
+import statistics
+import subprocess
+import time
+
+import numpy as np
+
+import diffusolve
+from diffusolve import _paths
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--task", default="two_car")
+    ap.add_argument("--samples", type=int, default=200)
+    ap.add_argument("--repeats", type=int, default=1)
+    ap.add_argument("--dsrun", default=str(pathlib.Path(_paths.plugin_dir).parent / "dsrun"))
+    args = ap.parse_args()
+    task = diffusolve.Task(args.task)
+
+    def uniform(y, count, seed):
+        return np.random.default_rng(seed).uniform(task.lower, task.upper, (count, task.n))
+
+    times = {"dsrun": [], "diffusolve.run (plugin)": [], "diffusolve.run (callable)": []}
+    results = {}
+    for _ in range(args.repeats):
+        t0 = time.monotonic()
+        subprocess.run([args.dsrun, "--task", args.task, "--generator", "uniform", "--samples",
+                        str(args.samples), "--seed", "1", "--quiet"], check=True)
+        times["dsrun"].append(time.monotonic() - t0)
+        for key, gen in (("diffusolve.run (plugin)", "uniform"),
+                         ("diffusolve.run (callable)", uniform)):
+            t0 = time.monotonic()
+            results[key] = diffusolve.run(args.task, gen, samples=args.samples, seed=1)
+            times[key].append(time.monotonic() - t0)
+    base = statistics.median(times["dsrun"])
+    print("%s, %d guesses, seed 1, %d repeat(s), median wall time:" % (args.task, args.samples,
+                                                                       args.repeats))
+    for key, ts in times.items():
+        t = statistics.median(ts)
+        extra = "" if key == "dsrun" else "  %+.1f%% against dsrun" % (100 * (t / base - 1))
+        ok = results[key].summary["successes"] if key in results else None
+        print("  %-26s %7.2f s%s%s" % (key, t, extra, "" if ok is None else
+                                        "  (%d successes)" % ok))
+
+
+if __name__ == "__main__":
+    main()
