@@ -11,6 +11,10 @@ target_include_directories(ds_core PUBLIC
   $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>
   ${DS_CERES_INCLUDE_DIR})
 target_link_libraries(ds_core PUBLIC Eigen3::Eigen PRIVATE ds_warnings ${CMAKE_DL_LIBS})
+# A usage requirement, exported with the package: whatever links diffusolve::core (a plugin built
+# out of tree that sets no standard included) compiles as C++20, the __cplusplus the loader's ABI
+# guard compares (diffusolve/plugin.hpp).
+target_compile_features(ds_core PUBLIC cxx_std_20)
 target_compile_definitions(ds_core PRIVATE
   DS_VERSION="${PROJECT_VERSION}"
   DS_INSTALL_PLUGIN_DIR="${CMAKE_INSTALL_PREFIX}/${DS_INSTALL_PLUGINDIR}"

@@ -18,5 +18,6 @@ target_include_directories(ds_experiment PUBLIC
   $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
 target_link_libraries(ds_experiment PUBLIC ds_core ds_dataset nlohmann_json::nlohmann_json
   PRIVATE ds_warnings)
+target_compile_features(ds_experiment PUBLIC cxx_std_20)  # as diffusolve::core (core/CMakeLists.txt)
 install(TARGETS ds_experiment EXPORT diffusolveTargets LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR})
 install(DIRECTORY include/diffusolve DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})

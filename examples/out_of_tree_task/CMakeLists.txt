@@ -1,12 +1,11 @@
 # An out-of-tree diffusolve task plugin: configure with -DCMAKE_PREFIX_PATH=<diffusolve prefix>.
 cmake_minimum_required(VERSION 3.25)
 project(point_mass_task LANGUAGES CXX)
-set(CMAKE_CXX_STANDARD 20)
-set(CMAKE_CXX_STANDARD_REQUIRED ON)
 
 find_package(diffusolve REQUIRED)
 
-# A plugin is a MODULE library named lib<task>.so that links diffusolve::core.
+# A plugin is a MODULE library named lib<task>.so that links diffusolve::core (which brings the
+# C++ standard and the rest a plugin must share with dsrun; README.md shows these four lines).
 # (diffusolve_add_plugin(point_mass KIND task SOURCES point_mass.cpp) does the same in one line.)
 add_library(point_mass MODULE point_mass.cpp)
 target_link_libraries(point_mass PRIVATE diffusolve::core)

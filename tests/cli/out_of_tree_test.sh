@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
-# Installs this build into a temporary prefix, builds examples/out_of_tree_task against the
-# installed CMake package, and solves it through the installed dsrun with both solvers.
+# Installs this build into a temporary prefix, builds a task plugin from the README's own CMake
+# snippet (which sets no C++ standard) against the installed CMake package, and solves it
+# through the installed dsrun with both solvers; then the other examples.
 set -euo pipefail
 build=$1 src=$2 py=$3
 work=$(mktemp -d /tmp/ds_oot_XXXXXX)
@@ -9,9 +10,57 @@ cmake --install "$build" --prefix "$work/prefix" > "$work/install.log"
 test -x "$work/prefix/bin/dsrun"
 test -f "$work/prefix/plugins/libtwo_car.so"
 test -f "$work/prefix/include/diffusolve/autodiff_task.hpp"
-cmake -S "$src/examples/out_of_tree_task" -B "$work/example" -G Ninja \
-  -DCMAKE_PREFIX_PATH="$work/prefix" -DCMAKE_BUILD_TYPE=Release > "$work/configure.log"
+# The snippet of README.md's "Write your own task" (docs/writing-tasks.md shows the same), nothing
+# added but the two lines every CMakeLists.txt starts with, over the example's point_mass.cpp. It
+# sets no standard: the package carries C++20 (the ABI guard compares __cplusplus), or dsrun
+# refuses the plugin.
+"$py" - "$src/README.md" "$src/docs/writing-tasks.md" > "$work/snippet.cmake" <<'PY'
+import re, sys
+section = open(sys.argv[1]).read().split("\n## Write your own task\n", 1)[1].split("\n## ", 1)[0]
+blocks = re.findall(r"```cmake\n(.*?)```", section, re.S)
+assert len(blocks) == 1, "README.md, Write your own task: %d cmake blocks, expected 1" % len(blocks)
+docs = re.findall(r"```cmake\n(.*?)```", open(sys.argv[2]).read(), re.S)
+assert docs and docs[0] == blocks[0], "docs/writing-tasks.md shows another snippet than README.md"
+print(blocks[0], end="")
+PY
+grep -c "add_library(point_mass MODULE point_mass.cpp)" "$work/snippet.cmake" > /dev/null
+if grep -iE "CXX_STANDARD|cxx_std|std=" "$work/snippet.cmake"; then
+  echo "FAIL: the README snippet sets a standard; this test is of one that does not"; exit 1
+fi
+# examples/out_of_tree_task, which the README builds, is that snippet (and sets no standard).
+while IFS= read -r line; do
+  grep -qxF -- "$line" "$src/examples/out_of_tree_task/CMakeLists.txt" ||
+    { echo "FAIL: examples/out_of_tree_task/CMakeLists.txt lacks the README line: $line"; exit 1; }
+done < "$work/snippet.cmake"
+if grep -iE "CXX_STANDARD|cxx_std|std=" "$src/examples/out_of_tree_task/CMakeLists.txt"; then
+  echo "FAIL: examples/out_of_tree_task sets a standard"; exit 1
+fi
+mkdir "$work/readme"
+{ echo "cmake_minimum_required(VERSION 3.25)"; echo "project(point_mass LANGUAGES CXX)"
+  cat "$work/snippet.cmake"; } > "$work/readme/CMakeLists.txt"
+cp "$src/examples/out_of_tree_task/point_mass.cpp" "$work/readme/"
+cmake -S "$work/readme" -B "$work/example" -G Ninja -DCMAKE_PREFIX_PATH="$work/prefix" \
+  -DCMAKE_BUILD_TYPE=Release > "$work/configure.log"
 cmake --build "$work/example" -j 1 > "$work/build.log"
+# Without the package's standard the compiler's default applies (GCC 12: C++17, refused at load).
+default_cxx=$(c++ -x c++ -dM -E /dev/null | sed -n 's/^#define __cplusplus //p')
+if [ "${default_cxx%L}" -lt 202002 ]; then
+  grep -cE -- "-std=(gnu|c)\+\+20" "$work/example/build.ninja" > /dev/null ||
+    { echo "FAIL: the plugin is not compiled as C++20 (compiler default $default_cxx)"; exit 1; }
+  echo "README snippet: compiled as C++20 from the package (the compiler's default: $default_cxx)"
+else
+  echo "note: the compiler's default is already $default_cxx: the load below does not show the package's standard"
+fi
+# Another compiler family: the package says at configure time that dsrun would refuse the plugin.
+if command -v clang++ > /dev/null; then
+  cmake -S "$work/readme" -B "$work/example-clang" -G Ninja -DCMAKE_CXX_COMPILER=clang++ \
+    -DCMAKE_PREFIX_PATH="$work/prefix" > "$work/configure-clang.log" 2>&1
+  grep -c "diffusolve was built with" "$work/configure-clang.log" > /dev/null ||
+    { cat "$work/configure-clang.log"; echo "FAIL: no warning for another compiler"; exit 1; }
+  if grep -c "diffusolve was built with" "$work/configure.log" > /dev/null; then
+    echo "FAIL: the compiler warning with diffusolve's own compiler"; exit 1
+  fi
+fi
 # The documented invocation works from the prefix: plugins/ beside the directory we run from.
 cd "$work/prefix"
 bin/dsrun list | grep -c two_car > /dev/null
@@ -23,7 +72,7 @@ import json, sys
 s = json.load(open(sys.argv[1]))
 assert s["task"] == "point_mass" and s["solver"] == sys.argv[2], s
 assert s["feasible_optimal_ratio"] > 0, s["status_counts"]
-print(sys.argv[2], "ratio", s["feasible_optimal_ratio"], "best", s["best_objective"])
+print("README snippet's point_mass,", sys.argv[2], "ratio", s["feasible_optimal_ratio"], "best", s["best_objective"])
 PY
 done
 # The collocation example with thousands of variables (issue 18), built the same way: its
@@ -84,4 +133,4 @@ assert [(r["success"], r["x0"]) for r in sorted(recs, key=key)] == \
        [(r["success"], r["x0"]) for r in sorted(cli_recs, key=key)]
 print("experiment library: the same summary keys and records as dsrun run")
 PY
-echo "out-of-tree plugins (point_mass, cartpole_collocation) and the experiment-library program built against the installed package and run"
+echo "out-of-tree plugins (point_mass from the README snippet, cartpole_collocation) and the experiment-library program built against the installed package and run"
