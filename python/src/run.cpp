@@ -135,9 +135,20 @@ bool in_main_thread() {
   return threading.attr("current_thread")().is(threading.attr("main_thread")());
 }
 
-/// A plugin's (or a callable's source file's) path and SHA-256; no hash for no file.
-json plugin_json(const std::string& path) {
-  return {{"path", path}, {"sha256", ds::file_exists(path) ? ds::sha256_file(path) : ""}};
+/// A plugin's (or a callable's source file's) path and SHA-256; no hash for no file. A mixture's
+/// paths are comma-separated, and so are their hashes (ds::plugins_provenance hashes "a.so,b.so"
+/// as one file and fails).
+json plugin_json(const std::string& paths) {
+  std::string hashes;
+  std::size_t start = 0;
+  while (start <= paths.size()) {
+    std::size_t end = paths.find(',', start);
+    if (end == std::string::npos) end = paths.size();
+    const std::string path = paths.substr(start, end - start);
+    hashes += (start ? "," : "") + (ds::file_exists(path) ? ds::sha256_file(path) : "");
+    start = end + 1;
+  }
+  return {{"path", paths}, {"sha256", hashes}};
 }
 
 }  // namespace
@@ -341,14 +352,15 @@ void bind_run(py::module_& m) {
             {"verify",
              {{"constraint_tol", req.verify.constraint_tol}, {"bound_tol", req.verify.bound_tol}}},
         };
-        if (callable) {
+        if (callable || p.generator_info.path.find(',') != std::string::npos) {
           prov.update({{"plugins",
                         {{"task", plugin_json(p.task_info.path)},
                          {"solver", plugin_json(p.solver_info.path)},
                          {"generator", plugin_json(p.generator_info.path)}}},
                        {"task_options", ds::options_json(task.options())},
                        {"solver_options", ds::options_json(p.solver->options())},
-                       {"generator_options", json::object()},
+                       {"generator_options",
+                        callable ? json::object() : ds::options_json(p.generator->options())},
                        {"generator_provenance", p.generator->provenance()}});
         } else {
           prov.update(ds::plugins_provenance(task, *p.solver, *p.generator, p.task_info,
