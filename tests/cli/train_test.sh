@@ -75,10 +75,31 @@ for e, (a, b) in enumerate(zip(elapsed, elapsed[1:]), start=2):
     assert b >= a, f"elapsed_s decreases at epoch {e}: {a} -> {b}"
 PY
 
-"$dsrun" --task "$task" --generator dm --model "$work/dm.h5" --solver slsqp --samples 4 \
-  --conditions 2 -q --json "$work/dm.json" && ok "dm samples through dsrun" || bad "dm sampling"
+# The samples themselves (records.jsonl's x0, --raw-only): one per guess, 81 finite values each,
+# no two alike; ddpm with guidance draws other samples than the default sampler.
+dm_samples() {  # DIR COUNT [OTHER_DIR: samples that must differ]
+  "$py" - "$@" <<'PY'
+import json, math, sys
+def samples(d):
+    recs = sorted((json.loads(l) for l in open(d + "/records.jsonl")), key=lambda r: r["index"])
+    return [r["x0"] for r in recs]
+x = samples(sys.argv[1])
+assert len(x) == int(sys.argv[2]), (len(x), sys.argv[2])
+assert all(len(s) == 81 for s in x), [len(s) for s in x]
+assert all(v is not None and math.isfinite(v) for s in x for v in s), "a non-finite sample"
+assert len({tuple(s) for s in x}) == len(x), "equal samples"
+if len(sys.argv) > 3:
+    other = samples(sys.argv[3])
+    assert all(a != b for a, b in zip(x, other)), "the same samples as " + sys.argv[3]
+PY
+}
+"$dsrun" --task "$task" --generator dm --model "$work/dm.h5" --raw-only --samples 6 --conditions 2 \
+  --seed 4 -q --out "$work/dm-raw" --json "$work/dm.json" && dm_samples "$work/dm-raw" 6 \
+  && ok "dm samples through dsrun: 6 of 81 finite values" || bad "dm sampling"
 "$dsrun" --task "$task" --generator dm --model "$work/dm.h5" --generator-opt sampler=ddpm \
-  --generator-opt guidance=1 --solver slsqp --samples 2 --conditions 1 -q && ok "ddpm sampler" || bad "ddpm"
+  --generator-opt guidance=1 --raw-only --samples 6 --conditions 2 --seed 4 -q --out "$work/ddpm-raw" \
+  && dm_samples "$work/ddpm-raw" 6 "$work/dm-raw" && ok "ddpm sampler: 6 finite samples, not the default sampler's" \
+  || bad "ddpm"
 "$dsrun" train --task "$task" --generator cdm --data "$work/t.h5" --out "$work/cdm.h5" --epochs 2 \
   --threads 1 --no-progress 2> "$work/cdm.log" && grep -q "violation" "$work/cdm.h5.loss.csv" \
   && ok "cdm trains with the violation term" || { bad "cdm train"; cat "$work/cdm.log"; }
