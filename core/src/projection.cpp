@@ -1,11 +1,11 @@
 // Gauss-Newton projection of a guess towards feasibility (see projection.hpp).
-#include "diffusolve/learn/projection.hpp"
+#include "diffusolve/projection.hpp"
 
 #include <Eigen/Cholesky>
 #include <cmath>
 #include <vector>
 
-namespace ds::learn {
+namespace ds {
 namespace {
 
 /// Raw V = sum max(g, 0) + sum |h| (core's verify() sums the same), +inf when not finite.
@@ -93,4 +93,26 @@ ProjectionResult project_towards_feasibility(const Task& task, const Vec& y, Vec
   return res;
 }
 
-}  // namespace ds::learn
+void project_rows(const Task& task, const Vec& y, Mat& rows, int steps) {
+  if (steps <= 0) return;
+  for (Eigen::Index r = 0; r < rows.rows(); ++r) {
+    Vec x = rows.row(r).transpose();
+    project_towards_feasibility(task, y, x, steps);
+    rows.row(r) = x.transpose();
+  }
+}
+
+OptionSpec projection_option() {
+  return {"project",
+          OptionType::kInt,
+          "0",
+          "Gauss-Newton steps that move each guess towards h = 0 and the violated g <= 0 (the "
+          "minimum-norm correction with the task's exact Jacobian, halved until the raw "
+          "violation decreases, clipped to the box: diffusolve/projection.hpp), counted in the "
+          "sampling time; 0: none",
+          {},
+          0,
+          100};
+}
+
+}  // namespace ds

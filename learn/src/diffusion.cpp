@@ -12,13 +12,13 @@
 
 #include "diffusolve/dataset.hpp"
 #include "diffusolve/learn/diffusion_generator.hpp"
-#include "diffusolve/learn/projection.hpp"
 #include "diffusolve/learn/task_violation.hpp"
 #include "diffusolve/learn/torch_loader.hpp"
 #include "diffusolve/learn/torch_util.hpp"
 #include "diffusolve/loader.hpp"
 #include "diffusolve/model_file.hpp"
 #include "diffusolve/pipeline.hpp"
+#include "diffusolve/projection.hpp"
 #include "diffusolve/provenance.hpp"
 #include "diffusolve/solution_bank.hpp"
 #include "diffusolve/verify.hpp"
@@ -314,16 +314,7 @@ DiffusionGenerator::DiffusionGenerator(bool constrained)
        {},
        1,
        1000},
-      {"project",
-       OptionType::kInt,
-       "0",
-       "Gauss-Newton steps that move each guess towards h = 0 and the violated g <= 0 (the "
-       "minimum-norm correction with the task's exact Jacobian, halved until the raw violation "
-       "decreases, clipped to the box: diffusolve/learn/projection.hpp), counted in the sampling "
-       "time; 0: none",
-       {},
-       0,
-       100},
+      projection_option(),
       {"guidance",
        OptionType::kDouble,
        "1",
@@ -507,12 +498,7 @@ std::vector<Mat> DiffusionGenerator::compute_rows(const Task& task,
   const int P = static_cast<int>(options_.get_int("project"));
   // project > 0: each guess (after the choice among candidates) is moved towards feasibility.
   const auto projected = [&](std::vector<Mat> rows) {
-    for (std::size_t i = 0; P > 0 && i < requests.size(); ++i)
-      for (Eigen::Index r = 0; r < rows[i].rows(); ++r) {
-        Vec x = rows[i].row(r).transpose();
-        project_towards_feasibility(task, requests[i].y, x, P);
-        rows[i].row(r) = x.transpose();
-      }
+    for (std::size_t i = 0; i < requests.size(); ++i) project_rows(task, requests[i].y, rows[i], P);
     return rows;
   };
   if (C <= 1) return projected(sample_rows(task, requests));

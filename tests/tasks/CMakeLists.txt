@@ -22,7 +22,7 @@ if(TARGET ds_learn)
 endif()
 
 if(TARGET generator_dm)
-  ds_add_test(generate_rows_test SOURCES generate_rows_test.cpp LIBS ds_experiment ds_learn)
+  ds_add_test(generate_rows_test SOURCES generate_rows_test.cpp LIBS ds_experiment)
   add_dependencies(generate_rows_test two_car generator_uniform generator_dm generator_cdm
     generator_nearest)
 endif()

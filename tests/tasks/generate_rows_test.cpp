@@ -10,8 +10,8 @@
 #include <vector>
 
 #include "diffusolve/experiment/mixture.hpp"
-#include "diffusolve/learn/projection.hpp"
 #include "diffusolve/loader.hpp"
+#include "diffusolve/projection.hpp"
 #include "diffusolve/rng.hpp"
 #include "diffusolve/verify.hpp"
 #include "test_support.hpp"
@@ -217,13 +217,12 @@ TEST(Projection, GaussNewtonStepsTowardsFeasibility) {
     ds::Vec x = nb.row(r).transpose();
     for (Eigen::Index i = 0; i < x.size(); ++i) x[i] += 0.02 * (hi[i] - lo[i]) * rng.normal();
     ds::Vec same = x;
-    const ds::learn::ProjectionResult none =
-        ds::learn::project_towards_feasibility(*task, y, same, 0);
+    const ds::ProjectionResult none = ds::project_towards_feasibility(*task, y, same, 0);
     EXPECT_EQ(none.steps, 0);
     EXPECT_EQ(none.violation_before, none.violation_after);
     EXPECT_EQ((same - x.cwiseMax(lo).cwiseMin(hi)).cwiseAbs().maxCoeff(), 0.0);
     const double before = ds::verify(*task, y, x.cwiseMax(lo).cwiseMin(hi)).violation;
-    const ds::learn::ProjectionResult p = ds::learn::project_towards_feasibility(*task, y, x, 5);
+    const ds::ProjectionResult p = ds::project_towards_feasibility(*task, y, x, 5);
     EXPECT_NEAR(p.violation_before, before, 1e-9 * (1 + before));
     EXPECT_NEAR(p.violation_after, ds::verify(*task, y, x).violation, 1e-9 * (1 + before));
     EXPECT_LE(p.violation_after, p.violation_before);
@@ -233,6 +232,16 @@ TEST(Projection, GaussNewtonStepsTowardsFeasibility) {
             " (" + std::to_string(p.steps) + " steps);";
   }
   EXPECT_GE(improved, 5) << "of 8 perturbed optima:" << seen;
+  // nearest's option: the neighbours' optima moved towards feasibility at y.
+  const auto mean_v = [&](const ds::Mat& m) {
+    double sum = 0;
+    for (Eigen::Index r = 0; r < m.rows(); ++r)
+      sum += ds::verify(*task, y, m.row(r).transpose()).violation;
+    return sum / static_cast<double>(m.rows());
+  };
+  nearest->set_option("project", "3");
+  const ds::Mat projected = nearest->generate(*task, y, 8, 3);
+  EXPECT_LT(mean_v(projected), 0.7 * mean_v(nb)) << "plain " << mean_v(nb);
 }
 
 TEST(GenerateRows, MixtureAsksEachComponentForItsOwnRows) {

@@ -22,6 +22,7 @@
 
 #include "diffusolve/generator.hpp"
 #include "diffusolve/plugin.hpp"
+#include "diffusolve/projection.hpp"
 #include "diffusolve/provenance.hpp"
 #include "diffusolve/solution_bank.hpp"
 
@@ -47,6 +48,7 @@ class Nearest final : public ds::Generator {
          "near_optimal",
          "start hint handed to the solver (near_optimal: its warm profile under profile=auto)",
          {"unknown", "near_optimal"}},
+        ds::projection_option(),
     });
   }
   std::string name() const override { return "nearest"; }
@@ -66,11 +68,12 @@ class Nearest final : public ds::Generator {
 
   // The lookup itself is ds::NearestSolutions::draw (diffusolve/solution_bank.hpp).
   ds::Mat generate(const ds::Task& task, const ds::Vec& y, int count, std::uint64_t seed) override {
-    (void)task;
     if (nearest_.conditions() == 0)
       throw ds::InvalidInput("generator 'nearest': prepare() was not called");
-    return nearest_.draw(y, count, static_cast<std::size_t>(options_.get_int("pool")), seed,
-                         name());
+    ds::Mat rows =
+        nearest_.draw(y, count, static_cast<std::size_t>(options_.get_int("pool")), seed, name());
+    ds::project_rows(task, y, rows, static_cast<int>(options_.get_int("project")));
+    return rows;
   }
 
   std::string provenance() const override { return provenance_; }
