@@ -27,10 +27,10 @@ std::string in_task(const TaskHandle& h, const std::string& what) {
   return what + " of task '" + h.task->name() + "'";
 }
 
-ds::Vec x_of(const TaskHandle& h, const py::handle& x, const std::string& what) {
+ds::Vec x_of(const TaskHandle& h, const py::object& x, const std::string& what) {
   return to_vec(x, h.task->num_variables(), "x given to " + in_task(h, what));
 }
-ds::Vec y_of(const TaskHandle& h, const py::handle& y, const std::string& what) {
+ds::Vec y_of(const TaskHandle& h, const py::object& y, const std::string& what) {
   return to_vec(y, h.task->num_conditions(), "y given to " + in_task(h, what));
 }
 
@@ -202,7 +202,7 @@ Example:
           "ValueError for an unknown option or a bad value.")
       .def(
           "objective",
-          [](const TaskHandle& h, const py::handle& x, const py::handle& y) {
+          [](const TaskHandle& h, const py::object& x, const py::object& y) {
             const ds::Vec xv = x_of(h, x, "objective"), yv = y_of(h, y, "objective");
             py::gil_scoped_release release;
             return t(h).objective(xv, yv);
@@ -210,7 +210,7 @@ Example:
           py::arg("x"), py::arg("y"), "J(x; y), a float.")
       .def(
           "objective_gradient",
-          [](const TaskHandle& h, const py::handle& x, const py::handle& y) {
+          [](const TaskHandle& h, const py::object& x, const py::object& y) {
             const ds::Vec xv = x_of(h, x, "objective_gradient"),
                           yv = y_of(h, y, "objective_gradient");
             ds::Vec grad;
@@ -223,7 +223,7 @@ Example:
           py::arg("x"), py::arg("y"), "The gradient of J with respect to x, (n,), exact.")
       .def(
           "constraints",
-          [](const TaskHandle& h, const py::handle& x, const py::handle& y) {
+          [](const TaskHandle& h, const py::object& x, const py::object& y) {
             const ds::Vec xv = x_of(h, x, "constraints"), yv = y_of(h, y, "constraints");
             ds::Vec g, hv;
             {
@@ -250,7 +250,7 @@ Example:
           "(rows, cols): the structurally non-zero entries of the Jacobian of [g; h], row-major.")
       .def(
           "constraint_jacobian",
-          [](const TaskHandle& h, const py::handle& x, const py::handle& y,
+          [](const TaskHandle& h, const py::object& x, const py::object& y,
              const std::string& format) -> py::object {
             const ds::Vec xv = x_of(h, x, "constraint_jacobian"),
                           yv = y_of(h, y, "constraint_jacobian");
@@ -286,8 +286,8 @@ format: "dense" an ndarray (m, n); "csr" a scipy.sparse.csr_matrix (m, n); "trip
 CSR from 1000 on.)doc")
       .def(
           "lagrangian_hessian",
-          [](const TaskHandle& h, const py::handle& x, const py::handle& y,
-             const py::handle& lambda_g, const py::handle& lambda_h, double sigma,
+          [](const TaskHandle& h, const py::object& x, const py::object& y,
+             const py::object& lambda_g, const py::object& lambda_h, double sigma,
              const std::string& format) -> py::object {
             const ds::Task& task = t(h);
             const ds::Vec xv = x_of(h, x, "lagrangian_hessian"),
@@ -372,7 +372,7 @@ format: "dense" an ndarray (n, n), symmetric; "csr" a scipy.sparse.csr_matrix, s
           "count 0: the task's protocol number.")
       .def(
           "check_condition",
-          [](const TaskHandle& h, const py::handle& y) {
+          [](const TaskHandle& h, const py::object& y) {
             t(h).check_condition(y_of(h, y, "check_condition"));
           },
           py::arg("y"),
@@ -380,7 +380,7 @@ format: "dense" an ndarray (n, n), symmetric; "csr" a scipy.sparse.csr_matrix, s
           "box or breaks the task's condition rules.")
       .def(
           "verify",
-          [](const TaskHandle& h, const py::handle& x, const py::handle& y, double feas_tol,
+          [](const TaskHandle& h, const py::object& x, const py::object& y, double feas_tol,
              double bound_tol) {
             const ds::Vec xv = x_of(h, x, "verify"), yv = y_of(h, y, "verify");
             ds::VerifyOptions o;
@@ -400,7 +400,7 @@ finite, in_bounds, max_violation = max(max g+, max |h|), violation V = sum max(g
 max_bound_violation, objective.)doc")
       .def(
           "diagnostics",
-          [](const TaskHandle& h, const py::handle& x, const py::handle& y) {
+          [](const TaskHandle& h, const py::object& x, const py::object& y) {
             const ds::Vec xv = x_of(h, x, "diagnostics"), yv = y_of(h, y, "diagnostics");
             return t(h).diagnostics(xv, yv);
           },
@@ -409,7 +409,7 @@ max_bound_violation, objective.)doc")
           "diagnostics capability.")
       .def(
           "_violation_batch",
-          [](const TaskHandle& h, const py::handle& x, const py::handle& y) {
+          [](const TaskHandle& h, const py::object& x, const py::object& y) {
             const ds::Task& task = t(h);
             const ds::Mat xs = to_mat(x, task.num_variables(), "x given to torch_violation");
             const ds::Mat ys = to_mat(y, task.num_conditions(), "y given to torch_violation");
@@ -509,7 +509,7 @@ max_bound_violation, objective.)doc")
 
   m.def(
       "solve",
-      [](const py::object& task_or_name, const py::handle& x0, const py::handle& y,
+      [](const py::object& task_or_name, const py::object& x0, const py::object& y,
          const py::object& solver, double time_limit, double feas_tol,
          const py::kwargs& solver_options) {
         const std::shared_ptr<TaskHandle> h = task_from(task_or_name);

@@ -173,18 +173,23 @@ SCRIPT = textwrap.dedent("""
 
 
 def interrupt(tmp_path, slow, when, delay):
-    env = dict(os.environ)
+    """Runs SCRIPT, sends SIGINT once when() holds (+ delay); its last line and the wait."""
     p = subprocess.Popen([sys.executable, "-c", SCRIPT, str(tmp_path), "slow" if slow else ""],
-                         stdout=subprocess.PIPE, text=True, env=env)
-    assert p.stdout.readline().strip() == "started"
-    deadline = time.monotonic() + 120
-    while not when() and time.monotonic() < deadline:
-        time.sleep(0.05)
-    time.sleep(delay)
-    sent = time.monotonic()
-    p.send_signal(signal.SIGINT)
-    out, _ = p.communicate(timeout=60)
-    return json.loads(out.strip().splitlines()[-1]), time.monotonic() - sent
+                         stdout=subprocess.PIPE, text=True)
+    try:
+        assert p.stdout.readline().strip() == "started"
+        deadline = time.monotonic() + 120
+        while not when() and time.monotonic() < deadline:
+            time.sleep(0.05)
+        time.sleep(delay)
+        sent = time.monotonic()
+        p.send_signal(signal.SIGINT)
+        out, _ = p.communicate(timeout=60)
+        return json.loads(out.strip().splitlines()[-1]), time.monotonic() - sent
+    finally:
+        if p.poll() is None:  # not stopped by the signal: end it (its workers die with it)
+            p.kill()
+            p.wait()
 
 
 def test_ctrl_c_kills_the_solves_in_flight_and_keeps_those_done(tmp_path):

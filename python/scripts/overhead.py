@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """The wall time of diffusolve.run against dsrun on the same run (docs/python.md).
 
-    PYTHONPATH=build/python /usr/bin/python3 python/overhead.py [--samples 200] [--repeats 1]
+    PYTHONPATH=build/python /usr/bin/python3 python/scripts/overhead.py [--samples 200] [--repeats 1]
 
 Runs `dsrun --task two_car --generator uniform --samples 200 --seed 1` and the same run through
 diffusolve.run (the plugin, and a Python callable drawing uniform guesses with numpy), in
