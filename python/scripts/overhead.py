@@ -4,9 +4,9 @@
     PYTHONPATH=build/python /usr/bin/python3 python/scripts/overhead.py [--samples 200] [--repeats 1]
 
 Runs `dsrun --task two_car --generator uniform --samples 200 --seed 1` and the same run through
-diffusolve.run (the plugin, and a Python callable drawing uniform guesses with numpy), in
-alternating order, and prints each wall time (the dsrun process from start to exit; the Python
-call from entry to return) and the Python path's cost relative to dsrun.
+diffusolve.run (the plugin, and a Python callable drawing uniform guesses with numpy), in an
+order that alternates between repeats, and prints each median wall time (the dsrun process from
+start to exit; the Python call from entry to return) and the Python path's cost against dsrun.
 """
 import argparse
 import pathlib
@@ -34,16 +34,22 @@ def main():
 
     times = {"dsrun": [], "diffusolve.run (plugin)": [], "diffusolve.run (callable)": []}
     results = {}
-    for _ in range(args.repeats):
-        t0 = time.monotonic()
+    def cli():
         subprocess.run([args.dsrun, "--task", args.task, "--generator", "uniform", "--samples",
                         str(args.samples), "--seed", "1", "--quiet"], check=True)
-        times["dsrun"].append(time.monotonic() - t0)
-        for key, gen in (("diffusolve.run (plugin)", "uniform"),
-                         ("diffusolve.run (callable)", uniform)):
+
+    runs = [("dsrun", cli),
+            ("diffusolve.run (plugin)", lambda: diffusolve.run(args.task, "uniform",
+                                                               samples=args.samples, seed=1)),
+            ("diffusolve.run (callable)", lambda: diffusolve.run(args.task, uniform,
+                                                                 samples=args.samples, seed=1))]
+    for i in range(args.repeats):
+        for key, fn in (runs if i % 2 == 0 else runs[::-1]):  # alternating order against drift
             t0 = time.monotonic()
-            results[key] = diffusolve.run(args.task, gen, samples=args.samples, seed=1)
+            out = fn()
             times[key].append(time.monotonic() - t0)
+            if out is not None:
+                results[key] = out
     base = statistics.median(times["dsrun"])
     print("%s, %d guesses, seed 1, %d repeat(s), median wall time:" % (args.task, args.samples,
                                                                        args.repeats))

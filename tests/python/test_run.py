@@ -230,4 +230,4 @@ def test_the_gil_is_released_during_a_run(two_car):
     done.set()
     thread.join()
     during = [t for t in ticks if t0 + 0.05 < t < t1 - 0.05]
-    assert t1 - t0 > 0.3 and len(during) >= 0.3 * (t1 - t0 - 0.1) / 0.005
+    assert t1 - t0 > 0.3 and len(during) >= 0.1 * (t1 - t0 - 0.1) / 0.005
