@@ -19,8 +19,14 @@ int main(int argc, char** argv) {
   std::vector<std::string> args(argv + 1, argv + argc), models;
   long long rows = 4000;
   for (std::size_t i = 0; i < args.size(); ++i) {
-    if (args[i] == "--rows" && i + 1 < args.size()) {
-      rows = std::atoll(args[++i].c_str());
+    if (args[i] == "--rows") {
+      char* end = nullptr;
+      rows = i + 1 < args.size() ? std::strtoll(args[i + 1].c_str(), &end, 10) : -1;
+      if (i + 1 >= args.size() || *end != '\0' || rows < 0) {
+        std::fprintf(stderr, "ds_denoiser_precision: --rows needs a count >= 0 (0: all)\n");
+        return 2;
+      }
+      ++i;
     } else {
       models.push_back(args[i]);
     }

@@ -60,10 +60,10 @@ def main(out, task, solver, bounds):
         if not dist:
             continue
         d, e = np.array(dist), np.array(evals)
-        step = max(1, len(guesses) // 400)
+        step = -(-len(guesses) // 400)  # at most 400
         to_data, _ = nearest(guesses[::step], bounds, rng)
         print("%-16s %6d %12.4f %14.4f %14.4f %12.0f %14.0f" % (
-            method, len(d), np.quantile(d, 0.25), np.median(d), np.median(to_data),
+            method, len(d), np.quantile(d, 0.25), np.median(d), np.nanmedian(to_data),
             np.quantile(e, 0.25), np.median(e)))
     if uniform:
         d, rows = nearest(uniform, bounds, rng)

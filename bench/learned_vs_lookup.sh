@@ -5,6 +5,7 @@
 # project), then the retrieval-conditioned candidates (MODELS, each "GENERATOR=FILE") from noise.
 # Prints the tables; writes bench/results/<task>/learned_vs_lookup.txt (OUT_FILE overrides).
 #   TASK (two_car)  SEEDS ("1 2 3")  SAMPLES (200)  PROJECT (3)  BUILD_DIR (build)
+#   GENS (the generators of the first table, default "nearest cdm dm")
 #   MODELS (e.g. "cdm=/work/runs/two_car/cdm-retrieval.h5 dm=/work/runs/two_car/dm-retrieval.h5")
 # Run on a quiet machine: the times are wall-clock.
 set -euo pipefail
@@ -13,8 +14,8 @@ task=${TASK:-two_car} project=${PROJECT:-3}
 file=${OUT_FILE:-bench/results/$task/learned_vs_lookup.txt}
 mkdir -p "$(dirname "$file")"
 {
-  echo "# TASK=$task SEEDS=\"${SEEDS:-1 2 3}\" SAMPLES=${SAMPLES:-200} PROJECT=$project MODELS=\"${MODELS:-}\" bench/learned_vs_lookup.sh"
-  TASK=$task GENERATORS="nearest cdm dm" VARIANTS=$'plain:\nproject: g:project='"$project" \
+  echo "# TASK=$task GENS=\"${GENS:-nearest cdm dm}\" SEEDS=\"${SEEDS:-1 2 3}\" SAMPLES=${SAMPLES:-200} PROJECT=$project MODELS=\"${MODELS:-}\" bench/learned_vs_lookup.sh"
+  TASK=$task GENERATORS="${GENS:-nearest cdm dm}" VARIANTS=$'plain:\nproject: g:project='"$project" \
     bash bench/solver_profiles.sh
   for m in ${MODELS:-}; do
     g=${m%%=*} f=${m#*=}

@@ -6,7 +6,8 @@
 # prints each model's x0-reconstruction error on the held-out rows at noise levels 0.01 .. 1 of
 # K (build/bench/ds_denoiser_precision) and its final validation loss.
 #   TASK (two_car)  EPOCHS (30)  THREADS (1)  DSRUN (build/dsrun; its ../bench beside it)
-#   WORK (the models; default /tmp/ds_prediction_<task>: a rerun resumes every training)
+#   WORK (the models; default /tmp/ds_prediction_<task>: a rerun keeps the finished models and
+#   resumes an interrupted training)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 task=${TASK:-two_car} epochs=${EPOCHS:-30} threads=${THREADS:-1}
@@ -24,10 +25,11 @@ models=()
 for v in "${variants[@]}"; do
   name=${v%%:*} opts=()
   for o in ${v#*:}; do opts+=(--generator-opt "$o"); done
+  models+=("$work/$name.h5")
+  [ -f "$work/$name.h5" ] && continue  # trained already (an interrupted one resumes)
   "$dsrun" train --task "$task" --generator dm --data "data/$task/train.h5" --out "$work/$name.h5" \
     --epochs "$epochs" --seed 1 --threads "$threads" --no-progress "${width[@]}" "${opts[@]}" \
     2> "$work/$name.log" || { cat "$work/$name.log"; exit 1; }
-  models+=("$work/$name.h5")
 done
 "$bench/ds_denoiser_precision" "$task" "data/$task/train.h5" "${models[@]}" --rows 4000
 /usr/bin/python3 - "${models[@]}" <<'PY'

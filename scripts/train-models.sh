@@ -23,8 +23,9 @@ train() {  # TASK GENERATOR [VARIANT]: the exact command for one model
   local task=$1 gen=$2 variant=${3:-} args=() file=$2
   case $task:$gen${variant:+:$variant} in
     # Retrieval-conditioned denoisers (issue 40): the denoiser also sees a nearby training
-    # condition's optimum and predicts x0 of the residual from it; the same updates as the
-    # shipped model of the task (bench/results/<task>/precision.txt compares them).
+    # condition's optimum and predicts x0 of the residual from it; two_car and quadrotor at the
+    # updates of the shipped model, cr3bp at 150 of its 250 epochs
+    # (bench/results/<task>/precision.txt and learned_vs_lookup.txt compare them).
     two_car:dm:retrieval | two_car:cdm:retrieval)
       args=(--epochs 150 --generator-opt retrieval=on --generator-opt prediction=x0) ;;
     cr3bp:dm:retrieval | cr3bp:cdm:retrieval)

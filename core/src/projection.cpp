@@ -2,6 +2,7 @@
 #include "diffusolve/projection.hpp"
 
 #include <Eigen/Cholesky>
+#include <algorithm>
 #include <cmath>
 #include <vector>
 
@@ -47,8 +48,8 @@ ProjectionResult project_towards_feasibility(const Task& task, const Vec& y, Vec
       a.row(static_cast<Eigen::Index>(i)) = jac.row(rows[i]);
       rv[static_cast<Eigen::Index>(i)] = r[i];
     }
-    // Variables the step would push through their bound are held there (their columns
-    // dropped) and the step solved again: a few passes.
+    // Variables at a bound that the step pushes outward are held there (their columns
+    // dropped) and the step solved again: a few passes; others are clipped after the step.
     Vec dx = Vec::Zero(x.size());
     std::vector<bool> held(static_cast<std::size_t>(x.size()), false);
     for (int pass = 0; pass < 4; ++pass) {

@@ -355,7 +355,7 @@ void run_training(const TrainRequest& req, const TrainingData& data, const std::
     if (hooks.validate_parts) {
       const std::vector<double> extra = hooks.validate_parts();
       for (std::size_t i = 0; i < hooks.validation_parts.size(); ++i)
-        csv.append(",").append(std::to_string(i < extra.size() ? extra[i] : 0.0));
+        csv.append(",").append(i < extra.size() ? std::to_string(extra[i]) : "nan");
     }
     csv.append(",").append(std::to_string(p.elapsed_s)).append("\n");
     // The curve first: a kill before the checkpoint leaves one extra line, dropped on resume.

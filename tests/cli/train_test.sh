@@ -279,6 +279,33 @@ assert rms(low) < 0.01, rms(low)
 assert rms(noise) > 3 * rms(low), (rms(low), rms(noise))  # from noise: the model's residual
 assert np.isfinite(noise).all() and (noise >= lo - 1e-9).all() and (noise <= hi + 1e-9).all()
 PY
+# The parameterisations sample (guided, so the unconditional pass and retrieval's doubled x_nn
+# run too: finite rows in the box), and their x0 is what the prediction stands for: at the lowest
+# noise level an eps or v model's x0 is x_t corrected by sqrt(1 - alpha_bar) times its output,
+# near the held-out optimum however little it was trained, an x0 model's is its raw output.
+for m in p-x0 p-v rd; do
+  "$dsrun" --task "$task" --generator dm --model "$work/$m.h5" --generator-opt "retrieval_data=$work/t.h5" \
+    --generator-opt guidance=2 --generator-opt steps=5 --raw-only --samples 8 --conditions 2 --seed 3 \
+    -q --out "$work/s-$m" 2> "$work/s-$m.err" || { bad "guided samples of $m"; cat "$work/s-$m.err"; }
+done
+"$build/bench/ds_denoiser_precision" "$task" "$work/t.h5" "$work/p-v.h5" "$work/p-x0.h5" "$work/dm.h5" \
+  --rows 0 > "$work/prec.txt" 2> "$work/prec.err" || { bad "ds_denoiser_precision"; cat "$work/prec.err"; }
+"$py" - "$work" "$work/t.h5" <<'PY' && ok "x0 / v / retrieval models sample guided; x0 at the lowest noise level as each prediction defines it" || bad "parameterisations"
+import json, sys, h5py, numpy as np
+w = sys.argv[1]
+b = h5py.File(sys.argv[2], "r")["bounds"]
+lo, hi = b["lower"][:], b["upper"][:]
+for m in ("p-x0", "p-v", "rd"):
+    x = np.array([json.loads(l)["x0"] for l in open(f"{w}/s-{m}/records.jsonl")], dtype=float)
+    assert x.shape == (8, lo.size) and np.isfinite(x).all(), (m, x.shape)
+    assert (x >= lo - 1e-9).all() and (x <= hi + 1e-9).all(), m
+rows = {l.split()[0].rsplit("/", 1)[-1]: [float(v) for v in l.split()[4:11]]
+        for l in open(f"{w}/prec.txt").read().strip().split("\n")[1:]}
+v, x0, eps = rows["p-v.h5"], rows["p-x0.h5"], rows["dm.h5"]
+# columns: t=0.01 ... t=1, lookup
+assert v[0] < 0.1 and eps[0] < 0.1, (v, eps)
+assert v[0] < 0.5 * x0[0], (v, x0)  # the x0 model's error is its untrained output's
+PY
 expect 2 "retrieval_data.*nosuch.h5" -- "$dsrun" --task "$task" --generator dm --model "$work/rd.h5" --generator-opt retrieval_data=/nonexistent/nosuch.h5 --raw-only --samples 2 --conditions 1
 expect 2 "retrieval_data .*quadrotor/train.h5: dataset of task 'quadrotor', expected task 'two_car'" -- "$dsrun" --task "$task" --generator dm --model "$work/rd.h5" --generator-opt "retrieval_data=$(dirname "$0")/../../data/quadrotor/train.h5" --raw-only --samples 2 --conditions 1
 # A model whose prediction is unknown (rewritten unsealed, then sealed: a consistent file).
