@@ -52,6 +52,16 @@ Prediction interpret(const std::string& prediction, const torch::Tensor& out,
   return {(xt - sb * out) / sa, out};
 }
 
+/// The same at a scalar alpha_bar, its square roots taken in double (as the samplers always
+/// have: models trained before the option sample exactly as they did).
+Prediction interpret(const std::string& prediction, const torch::Tensor& out,
+                     const torch::Tensor& xt, double abt) {
+  const double sa = std::sqrt(abt), sb = std::sqrt(1 - abt);
+  if (prediction == "x0") return {out, (xt - sa * out) / sb};
+  if (prediction == "v") return {sa * xt - sb * out, sb * xt + sa * out};
+  return {(xt - sb * out) / sa, out};
+}
+
 /// The regression target of each prediction for clean x0, noise eps at alpha_bar abt.
 torch::Tensor target_of(const std::string& prediction, const torch::Tensor& x0,
                         const torch::Tensor& eps, const torch::Tensor& abt) {
@@ -378,7 +388,8 @@ DiffusionGenerator::DiffusionGenerator(bool constrained)
        "200",
        "training, retrieval=on: a row's neighbouring conditions are the nearest ones (its own "
        "left out) whose solutions fill the first retrieval_pool of them, as nearest's pool "
-       "for that many guesses; each update picks one of them at random",
+       "for that many guesses, at most 64 conditions; each update picks one of them at "
+       "random",
        {},
        1,
        1000000},
@@ -461,7 +472,7 @@ void DiffusionGenerator::prepare(const Task& task) {
   s.loaded_for = task.name();
   s.nearest = NearestSolutions();
   s.start_provenance.clear();
-  if (options_.get_string("start") == "nearest") {
+  if (options_.get_string("start") == "nearest" && !s.arch.retrieval) {
     const SolutionBank bank =
         open_solution_bank(task, options_.get_string("start_data"), name(), "start_data");
     s.nearest = NearestSolutions(bank.data);
@@ -475,6 +486,9 @@ void DiffusionGenerator::prepare(const Task& task) {
     s.retrieval = NearestSolutions(bank.data);
     s.start_provenance +=
         "; retrieval from dataset " + bank.path + " sha256 " + sha256_file(bank.path);
+    if (options_.get_string("start") == "nearest")
+      s.start_provenance +=
+          "; start nearest (the retrieved optimum), level " + options_.get_string("start_level");
   }
 }
 
@@ -655,10 +669,10 @@ std::vector<Mat> DiffusionGenerator::sample_rows(const Task& task,
       auto parts = e.chunk(2, 0);
       o = c * parts[0] + (1.0 - c) * parts[1];
     }
-    const torch::Tensor abt = s.sched->alpha_bar[t - 1];
+    const double abt = s.sched->alpha_bar[t - 1].item<double>();
     Prediction p = interpret(s.arch.prediction, o, xt, abt);
     p.x0 = clip(p.x0);
-    p.eps = (xt - abt.sqrt() * p.x0) / (1 - abt).sqrt();
+    p.eps = (xt - std::sqrt(abt) * p.x0) / std::sqrt(1 - abt);
     return p;
   };
   if (options_.get_string("sampler") == "ddpm") {
@@ -697,10 +711,10 @@ Neighbours pair_neighbours(const torch::Tensor& qx, const torch::Tensor& qy,
                            const torch::Tensor& bx, const torch::Tensor& by, int pool) {
   constexpr int kMaxNeighbours = 64;
   const auto [bc, binv, bcount] = torch::unique_dim(by, 0, true, true, true);
-  const torch::Tensor border = std::get<1>(torch::sort(binv, 0, false));
+  const torch::Tensor border = std::get<1>(torch::sort(binv, true, 0, false));
   const torch::Tensor boff = torch::cat({torch::zeros({1}, torch::kLong), bcount.cumsum(0)});
   const auto [qc, qinv, qcount] = torch::unique_dim(qy, 0, true, true, true);
-  const torch::Tensor qorder = std::get<1>(torch::sort(qinv, 0, false));
+  const torch::Tensor qorder = std::get<1>(torch::sort(qinv, true, 0, false));
   const torch::Tensor qoff = torch::cat({torch::zeros({1}, torch::kLong), qcount.cumsum(0)});
   const std::int64_t M = qx.size(0);
   Neighbours nb{torch::zeros({M, kMaxNeighbours}, torch::kLong), torch::zeros({M}, torch::kLong)};
@@ -708,7 +722,7 @@ Neighbours pair_neighbours(const torch::Tensor& qx, const torch::Tensor& qy,
   const auto qo = qoff.accessor<std::int64_t, 1>();
   for (std::int64_t u = 0; u < qc.size(0); ++u) {
     const torch::Tensor d = (bc - qc[u].unsqueeze(0)).pow(2).sum(1);
-    const torch::Tensor order = std::get<1>(torch::sort(d, 0, false));
+    const torch::Tensor order = std::get<1>(torch::sort(d, true, 0, false));
     const torch::Tensor qrows = qorder.slice(0, qo[u], qo[u + 1]);
     const torch::Tensor q = qx.index_select(0, qrows);
     std::int64_t filled = 0;
@@ -722,7 +736,10 @@ Neighbours pair_neighbours(const torch::Tensor& qx, const torch::Tensor& qy,
       filled += bo[j + 1] - bo[j];
       ++r;
     }
-    if (r == 0) throw InvalidInput("retrieval: the training data has a single condition");
+    if (r == 0)
+      throw InvalidInput(
+          "--generator-opt retrieval=on: the training data (--data) have a single condition: "
+          "no neighbouring condition to pair a row with");
     nb.count.index_fill_(0, qrows, r);
     for (int c = r; c < kMaxNeighbours; ++c)
       nb.index.index_put_({qrows, c}, nb.index.index({qrows, 0}));
@@ -835,6 +852,13 @@ class DiffusionTrainer {
     hyper_ = hyper_text();
     vx_ = data_.val_x.to(device_);
     vy_ = data_.val_y.to(device_);
+    if (arch_.retrieval) {  // the pairs' rows stay on the CPU (pick_neighbour reads them there)
+      bank_x_ = bank_x_.to(device_);
+      bank_y_ = bank_y_.to(device_);
+      scale_ = scale_.to(device_);
+      if (val_in_.x0.defined())
+        val_in_ = {val_in_.x0.to(device_), val_in_.cond.to(device_), val_in_.xnn.to(device_)};
+    }
     data_.train_x = data_.train_x.to(device_);
     data_.train_y = data_.train_y.to(device_);
   }
@@ -936,8 +960,9 @@ class DiffusionTrainer {
   /// of the prediction, each row weighted by loss_weight.
   torch::Tensor diffusion_loss(const torch::Tensor& out, const torch::Tensor& x0, const Noised& q,
                                bool weighted) const {
-    const torch::Tensor per = (out - target_of(arch_.prediction, x0, q.eps, q.abt)).pow(2).mean(1);
-    if (!weighted || loss_weight_ != "min_snr") return per.mean();
+    const torch::Tensor target = target_of(arch_.prediction, x0, q.eps, q.abt);
+    if (!weighted || loss_weight_ != "min_snr") return torch::mse_loss(out, target);
+    const torch::Tensor per = (out - target).pow(2).mean(1);
     return (min_snr_weight(arch_.prediction, q.abt.squeeze(1), min_snr_gamma_) * per).mean();
   }
 
