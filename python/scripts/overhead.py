@@ -4,7 +4,7 @@
     PYTHONPATH=build/python /usr/bin/python3 python/scripts/overhead.py [--samples 200] [--repeats 1]
 
 Runs `dsrun --task two_car --generator uniform --samples 200 --seed 1` and the same run through
-diffusolve.run (the plugin, and a Python callable drawing uniform guesses with numpy), in an
+diffusolve.run (the plugin, and a Python callable returning the plugin's guesses), in an
 order that alternates between repeats, and prints each median wall time (the dsrun process from
 start to exit; the Python call from entry to return) and the Python path's cost against dsrun.
 """
@@ -29,8 +29,15 @@ def main():
     args = ap.parse_args()
     task = diffusolve.Task(args.task)
 
+    # The callable returns the uniform plugin's own guesses (taken from a raw-only run), so that
+    # the three runs solve the same guesses and differ only in the path.
+    raw = diffusolve.run(task, "uniform", samples=args.samples, seed=1, raw_only=True)
+    guesses = {}
+    for r in raw.records:
+        guesses.setdefault(tuple(r["y"]), []).append(r["x0"])
+
     def uniform(y, count, seed):
-        return np.random.default_rng(seed).uniform(task.lower, task.upper, (count, task.n))
+        return np.array(guesses[tuple(y)][:count])
 
     times = {"dsrun": [], "diffusolve.run (plugin)": [], "diffusolve.run (callable)": []}
     results = {}
