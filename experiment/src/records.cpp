@@ -391,13 +391,29 @@ void RecordWriter::close() {
   if (!out_) throw InvalidInput("cannot write the records file " + path_);
 }
 
+namespace {
+/// A plugin's path and SHA-256. A mixture's paths are comma-separated, and so are their hashes;
+/// a path that is no file (a Python callable's "<callable>") has an empty hash.
+json plugin_file_json(const std::string& paths) {
+  std::string hashes;
+  for (std::size_t start = 0; start <= paths.size();) {
+    std::size_t end = paths.find(',', start);
+    if (end == std::string::npos) end = paths.size();
+    const std::string path = paths.substr(start, end - start);
+    hashes += (start > 0 ? "," : "") + (ds::file_exists(path) ? ds::sha256_file(path) : "");
+    start = end + 1;
+  }
+  return {{"path", paths}, {"sha256", hashes}};
+}
+}  // namespace
+
 json plugins_provenance(const ds::Task& task, const ds::Solver& solver,
                         const ds::Generator& generator, const ds::PluginDescription& td,
                         const ds::PluginDescription& sd, const ds::PluginDescription& gd) {
   return {{"plugins",
-           {{"task", {{"path", td.path}, {"sha256", ds::sha256_file(td.path)}}},
-            {"solver", {{"path", sd.path}, {"sha256", ds::sha256_file(sd.path)}}},
-            {"generator", {{"path", gd.path}, {"sha256", ds::sha256_file(gd.path)}}}}},
+           {{"task", plugin_file_json(td.path)},
+            {"solver", plugin_file_json(sd.path)},
+            {"generator", plugin_file_json(gd.path)}}},
           {"task_options", options_json(task.options())},
           {"solver_options", options_json(solver.options())},
           {"generator_options", options_json(generator.options())},

@@ -120,10 +120,7 @@ void check(const RunSettings& s) {
     throw InvalidInput("--save-trajectories needs --out DIR (it writes DIR/trajectories.jsonl)");
 }
 
-RunOutcome run(const Plugins& p, const RunSettings& s, const ProgressFn& progress) {
-  check(s);
-  const Task& task = *p.task;
-  RunOutcome out;
+ExperimentRequest run_request(const Task& task, const RunSettings& s, RunOutcome& out) {
   out.time_limit_s = protocol_time_limit(task.spec(), s.time_limit_s.value_or(-1.0));
   ExperimentRequest req;
   req.conditions = s.conditions.empty() ? task.test_conditions(s.test_conditions) : s.conditions;
@@ -137,7 +134,14 @@ RunOutcome run(const Plugins& p, const RunSettings& s, const ProgressFn& progres
   req.pool.hard_timeout_s =
       s.hard_timeout_s ? *s.hard_timeout_s : default_hard_timeout(out.time_limit_s);
   out.workers = s.in_process ? 1 : (s.workers > 0 ? s.workers : available_cores());
+  return req;
+}
 
+RunOutcome run(const Plugins& p, const RunSettings& s, const ProgressFn& progress) {
+  check(s);
+  const Task& task = *p.task;
+  RunOutcome out;
+  const ExperimentRequest req = run_request(task, s, out);
   std::optional<RecordWriter> writer;
   if (!s.out_dir.empty()) {
     make_output_dir(s.out_dir);
@@ -150,7 +154,13 @@ RunOutcome run(const Plugins& p, const RunSettings& s, const ProgressFn& progres
         if (writer) writer->write(r);
       });
   if (writer) writer->close();
+  finish_run(p, s, req, out);
+  return out;
+}
 
+void finish_run(const Plugins& p, const RunSettings& s, const ExperimentRequest& req,
+                RunOutcome& out) {
+  const Task& task = *p.task;
   json prov = {
       {"seed", s.seed},
       {"git_revision", git_revision()},
@@ -173,6 +183,7 @@ RunOutcome run(const Plugins& p, const RunSettings& s, const ProgressFn& progres
                  {"conditions", static_cast<int>(req.conditions.size())},
                  {"raw_only", !s.solve}};
   out.summary.update(summary_json(out.result.summary));
+  if (out.interrupted) out.summary["interrupted"] = true;
   out.summary["provenance"] = prov;
   if (!s.out_dir.empty()) {
     write_text_atomic(s.out_dir + "/summary.json", out.summary.dump(2) + "\n");
@@ -180,7 +191,6 @@ RunOutcome run(const Plugins& p, const RunSettings& s, const ProgressFn& progres
       write_trajectories(s.out_dir + "/trajectories.jsonl", task, req.conditions,
                          out.result.records);
   }
-  return out;
 }
 
 }  // namespace ds

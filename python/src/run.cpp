@@ -135,22 +135,6 @@ bool in_main_thread() {
   return threading.attr("current_thread")().is(threading.attr("main_thread")());
 }
 
-/// A plugin's (or a callable's source file's) path and SHA-256; no hash for no file. A mixture's
-/// paths are comma-separated, and so are their hashes (ds::plugins_provenance hashes "a.so,b.so"
-/// as one file and fails).
-json plugin_json(const std::string& paths) {
-  std::string hashes;
-  std::size_t start = 0;
-  while (start <= paths.size()) {
-    std::size_t end = paths.find(',', start);
-    if (end == std::string::npos) end = paths.size();
-    const std::string path = paths.substr(start, end - start);
-    hashes += (start ? "," : "") + (ds::file_exists(path) ? ds::sha256_file(path) : "");
-    start = end + 1;
-  }
-  return {{"path", paths}, {"sha256", hashes}};
-}
-
 }  // namespace
 
 void bind_run(py::module_& m) {
@@ -248,20 +232,7 @@ void bind_run(py::module_& m) {
 
         // ds::run, with a cancel flag for the pool.
         ds::RunOutcome out;
-        out.time_limit_s = ds::protocol_time_limit(spec, s.time_limit_s.value_or(-1.0));
-        ds::ExperimentRequest req;
-        req.conditions =
-            s.conditions.empty() ? task.test_conditions(s.test_conditions) : s.conditions;
-        req.samples = s.samples;
-        req.seed = s.seed;
-        req.context.time_limit_s = out.time_limit_s;
-        req.verify.constraint_tol = s.feas_tol;
-        req.pool.workers = s.workers;
-        req.pool.in_process = s.in_process;
-        req.solve = s.solve;
-        req.pool.hard_timeout_s =
-            s.hard_timeout_s ? *s.hard_timeout_s : ds::default_hard_timeout(out.time_limit_s);
-        out.workers = s.in_process ? 1 : (s.workers > 0 ? s.workers : ds::available_cores());
+        ds::ExperimentRequest req = ds::run_request(task, s, out);
         const bool main_thread = in_main_thread();
         std::atomic<bool> stop{false};
         std::atomic<bool>* cancel = main_thread ? &g_interrupted : &stop;
@@ -339,48 +310,8 @@ void bind_run(py::module_& m) {
         // A SIGINT that Python has not seen as an exception yet (its handler was chained).
         if (interrupted && !pending && PyErr_CheckSignals() != 0) pending.emplace();
 
-        json prov = {
-            {"seed", s.seed},
-            {"git_revision", ds::git_revision()},
-            {"diffusolve_version", ds::version()},
-            {"command", s.command_line},
-            {"timestamp_utc", ds::utc_timestamp()},
-            {"machine", ds::machine_json()},
-            {"workers", out.workers},
-            {"time_limit_s", out.time_limit_s},
-            {"hard_timeout_s", req.pool.hard_timeout_s},
-            {"verify",
-             {{"constraint_tol", req.verify.constraint_tol}, {"bound_tol", req.verify.bound_tol}}},
-        };
-        if (callable || p.generator_info.path.find(',') != std::string::npos) {
-          prov.update({{"plugins",
-                        {{"task", plugin_json(p.task_info.path)},
-                         {"solver", plugin_json(p.solver_info.path)},
-                         {"generator", plugin_json(p.generator_info.path)}}},
-                       {"task_options", ds::options_json(task.options())},
-                       {"solver_options", ds::options_json(p.solver->options())},
-                       {"generator_options",
-                        callable ? json::object() : ds::options_json(p.generator->options())},
-                       {"generator_provenance", p.generator->provenance()}});
-        } else {
-          prov.update(ds::plugins_provenance(task, *p.solver, *p.generator, p.task_info,
-                                             p.solver_info, p.generator_info));
-        }
-        out.summary = {{"task", task.name()},
-                       {"generator", p.generator_info.name},
-                       {"solver", p.solver_info.name},
-                       {"seed", s.seed},
-                       {"conditions", static_cast<int>(req.conditions.size())},
-                       {"raw_only", !s.solve}};
-        out.summary.update(ds::summary_json(out.result.summary));
-        if (interrupted) out.summary["interrupted"] = true;
-        out.summary["provenance"] = prov;
-        if (!s.out_dir.empty()) {
-          ds::write_text_atomic(s.out_dir + "/summary.json", out.summary.dump(2) + "\n");
-          if (s.save_trajectories)
-            ds::write_trajectories(s.out_dir + "/trajectories.jsonl", task, req.conditions,
-                                   out.result.records);
-        }
+        out.interrupted = interrupted;
+        ds::finish_run(p, s, req, out);
         json records = json::array();
         for (const ds::ExperimentRecord& r : out.result.records)
           records.push_back(ds::record_json(r));

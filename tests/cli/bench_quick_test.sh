@@ -18,9 +18,9 @@ fi
   { cat "$work/q.log"; echo "FAIL: quick sweep"; exit 1; }
 tail -2 "$work/q.log"
 echo "quick sweep: $(( $(date +%s) - start )) s"
-"$py" - "$work/q" <<'PY' || exit 1
+"$py" - "$work/q" "${DS_TEST_SANITIZED:-0}" <<'PY' || exit 1
 import json, os, sys
-d = sys.argv[1]
+d, sanitized = sys.argv[1], sys.argv[2] == "1"
 rep = json.load(open(os.path.join(d, "report.json")))
 assert rep["cells_missing"] == 0, rep["cells_missing"]
 methods = {"uniform", "optimal-uniform", "cvae-lstm", "dm", "cdm", "oracle"}
@@ -45,7 +45,16 @@ floors = []
 for task in ("two_car", "quadrotor", "cr3bp"):
     rows = [r for r in rep["rows"] if r["task"] == task and r["method"] != "oracle"]
     groups = [(r["method"], [r], 0.75) for r in rows] if task != "cr3bp" else [("all methods", rows, 0.4)]
-    groups.append(("oracle", [r for r in rep["rows"] if r["task"] == task and r["method"] == "oracle"], 0.5))
+    oracle = [r for r in rep["rows"] if r["task"] == task and r["method"] == "oracle"]
+    # Under the sanitizers cr3bp's solves run 8x slower against the same 20 s cut-off: with one
+    # seed its uniform cells may verify no reference optimum, and the oracle then has nothing to
+    # start from. Only there a skipped oracle row is accepted, and only for that reason.
+    if sanitized and task == "cr3bp" and all(r["samples"] == 0 for r in oracle):
+        assert all("no verified reference optimum" in (r.get("skipped") or "") for r in oracle), oracle
+        floors.append("cr3bp oracle SKIPPED (sanitizer suite: %s)" % oracle[0]["skipped"])
+        oracle = []
+    if oracle:
+        groups.append(("oracle", oracle, 0.5))
     for name, g, floor in groups:
         got = ratio(g)
         floors.append("%s %s %.0f%%" % (task, name, 100 * got))

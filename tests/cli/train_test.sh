@@ -288,9 +288,17 @@ for m in p-x0 p-v rd; do
     --generator-opt guidance=2 --generator-opt steps=5 --raw-only --samples 8 --conditions 2 --seed 3 \
     -q --out "$work/s-$m" 2> "$work/s-$m.err" || { bad "guided samples of $m"; cat "$work/s-$m.err"; }
 done
-"$build/bench/ds_denoiser_precision" "$task" "$work/t.h5" "$work/p-v.h5" "$work/p-x0.h5" "$work/dm.h5" \
-  --rows 0 > "$work/prec.txt" 2> "$work/prec.err" || { bad "ds_denoiser_precision"; cat "$work/prec.err"; }
-"$py" - "$work" "$work/t.h5" <<'PY' && ok "x0 / v / retrieval models sample guided; x0 at the lowest noise level as each prediction defines it" || bad "parameterisations"
+# The precision part needs the benchmark program, which the sanitizer build does not build
+# (DS_BUILD_BENCH=OFF there); any other build must have it.
+prec=1
+if [ ! -x "$build/bench/ds_denoiser_precision" ] && [ "${DS_TEST_SANITIZED:-0}" = 1 ]; then
+  prec=0
+  echo "SKIPPED: x0 at the lowest noise level per prediction (no bench/ds_denoiser_precision in the sanitizer build)"
+else
+  "$build/bench/ds_denoiser_precision" "$task" "$work/t.h5" "$work/p-v.h5" "$work/p-x0.h5" "$work/dm.h5" \
+    --rows 0 > "$work/prec.txt" 2> "$work/prec.err" || { bad "ds_denoiser_precision"; cat "$work/prec.err"; }
+fi
+"$py" - "$work" "$work/t.h5" "$prec" <<'PY' && ok "x0 / v / retrieval models sample guided$([ $prec = 1 ] && echo '; x0 at the lowest noise level as each prediction defines it')" || bad "parameterisations"
 import json, sys, h5py, numpy as np
 w = sys.argv[1]
 b = h5py.File(sys.argv[2], "r")["bounds"]
@@ -299,6 +307,8 @@ for m in ("p-x0", "p-v", "rd"):
     x = np.array([json.loads(l)["x0"] for l in open(f"{w}/s-{m}/records.jsonl")], dtype=float)
     assert x.shape == (8, lo.size) and np.isfinite(x).all(), (m, x.shape)
     assert (x >= lo - 1e-9).all() and (x <= hi + 1e-9).all(), m
+if sys.argv[3] == "0":
+    sys.exit(0)
 rows = {l.split()[0].rsplit("/", 1)[-1]: [float(v) for v in l.split()[4:11]]
         for l in open(f"{w}/prec.txt").read().strip().split("\n")[1:]}
 v, x0, eps = rows["p-v.h5"], rows["p-x0.h5"], rows["dm.h5"]

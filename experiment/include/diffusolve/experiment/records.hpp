@@ -95,8 +95,9 @@ nlohmann::json summary_json(const ExperimentSummary& s);
 /// The failures of a run by cause (status, message, count), for a printed summary.
 void print_failures(const ExperimentSummary& s, std::FILE* out = stdout);
 
-/// Provenance of the loaded plugins: their paths and SHA-256, every option's value, and the
-/// generator's own provenance (model or dataset hash).
+/// Provenance of the loaded plugins: their paths and SHA-256 (a mixture's components each, comma-
+/// separated as its path is; none for a path that is no file, e.g. a Python callable's), every
+/// option's value, and the generator's own provenance (model or dataset hash).
 nlohmann::json plugins_provenance(const Task& task, const Solver& solver,
                                   const Generator& generator, const PluginDescription& td,
                                   const PluginDescription& sd, const PluginDescription& gd);

@@ -93,6 +93,7 @@ struct RunOutcome {
   std::string records_path;  ///< DIR/records.jsonl or .csv; empty without out_dir
   int workers = 1;           ///< worker processes used
   double time_limit_s = 0;   ///< the per-solve limit used (0: none)
+  bool interrupted = false;  ///< stopped early (summary.json then says "interrupted": true)
 };
 
 /// Checks the settings; InvalidInput names the dsrun flag of a bad setting ("--samples 0:
@@ -103,5 +104,13 @@ void check(const RunSettings& settings);
 /// disk as they complete, so an interrupted run keeps them.
 RunOutcome run(const Plugins& plugins, const RunSettings& settings,
                const ProgressFn& progress = nullptr);
+
+/// run()'s two halves, for a host that drives the solves itself (the Python module): the request
+/// for the settings (conditions, limits, pool; out's time_limit_s and workers set), and, once
+/// out.result holds the records and their summary, out.summary with the provenance, written to
+/// DIR/summary.json (and trajectories) when the settings name a directory.
+ExperimentRequest run_request(const Task& task, const RunSettings& settings, RunOutcome& out);
+void finish_run(const Plugins& plugins, const RunSettings& settings,
+                const ExperimentRequest& request, RunOutcome& out);
 
 }  // namespace ds
