@@ -5,7 +5,8 @@
 # MODEL.loss.csv / MODEL.loss.svg are the loss curves.
 # Usage: scripts/train-models.sh [TASK:GENERATOR[:VARIANT] ...]   (default: the nine shipped)
 #   VARIANT retrieval: the retrieval-conditioned x0-predicting candidates of issue 40
-#   (docs/training.md), written to OUT_DIR/<task>/<generator>-retrieval.h5.
+#   (docs/training.md), written to OUT_DIR/<task>/<generator>-retrieval.h5; VARIANT v: the
+#   shipped commands with prediction=v, written to OUT_DIR/<task>/<generator>-v.h5.
 #   QUEUES (default 2): trainings run in this many parallel queues, each with
 #   THREADS (default: cores / QUEUES) LibTorch threads.   DSRUN (default build/dsrun)
 #   OUT_DIR (default data): where the models go.
@@ -26,6 +27,12 @@ train() {  # TASK GENERATOR [VARIANT]: the exact command for one model
     # condition's optimum and predicts x0 of the residual from it; two_car and quadrotor at the
     # updates of the shipped model, cr3bp at 150 of its 250 epochs
     # (bench/results/<task>/precision.txt and learned_vs_lookup.txt compare them).
+    # v-prediction candidates (issue 40): the shipped models' commands with prediction=v, which
+    # bench/results/two_car/prediction_ablation.txt found as precise as eps at low noise and as
+    # x0 from pure noise; written to OUT_DIR/<task>/<generator>-v.h5.
+    two_car:dm:v | two_car:cdm:v) args=(--epochs 150 --generator-opt prediction=v) ;;
+    quadrotor:dm:v | quadrotor:cdm:v) args=(--epochs 300 --generator-opt prediction=v) ;;
+    cr3bp:dm:v | cr3bp:cdm:v) args=(--epochs 250 --generator-opt hidden=512 --generator-opt prediction=v) ;;
     two_car:dm:retrieval | two_car:cdm:retrieval)
       args=(--epochs 150 --generator-opt retrieval=on --generator-opt prediction=x0) ;;
     cr3bp:dm:retrieval | cr3bp:cdm:retrieval)
