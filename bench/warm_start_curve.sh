@@ -4,7 +4,8 @@
 # uniform starts: success ratio, median iterations, median solve time, and how often the solve
 # returns to the optimum it started from. Prints a table (and writes it as CSV to $OUT/curve.csv).
 #   TASK (two_car)  SAMPLES per cell (100)  CONDITIONS (20)  REF_SAMPLES (200)  JOBS (cores)
-#   PROFILES ("ipopt:lbfgs-cold ipopt:lbfgs-warm ipopt:exact-cold ipopt:exact-warm slsqp:cold slsqp:warm")
+#   PROFILES ("ipopt:lbfgs-cold ipopt:lbfgs-warm ipopt:exact-cold ipopt:exact-warm slsqp:cold slsqp:warm";
+#   also slsqp:newton, ipopt:newton: newton=first before the warm profile)
 #   SIGMAS ("0 0.001 0.01 0.05 0.2 uniform")  OUT (a temporary directory)  BUILD_DIR (build)
 #   EXTRA ("": more dsrun flags for every cell, e.g. "--solver-opt tol=1e-5" for cr3bp)
 #   A reference run can be reused: put its records.jsonl at $OUT/ref/records.jsonl.
@@ -37,6 +38,9 @@ solver_opts() {  # profile name -> dsrun flags
     ipopt:exact-warm) echo "--solver ipopt --solver-opt hessian_approximation=exact --solver-opt profile=warm" ;;
     slsqp:cold) echo "--solver slsqp --solver-opt profile=cold" ;;
     slsqp:warm) echo "--solver slsqp --solver-opt profile=warm" ;;
+    # The Newton polish first (diffusolve/newton.hpp), the warm profile where it hands over.
+    slsqp:newton) echo "--solver slsqp --solver-opt profile=warm --solver-opt newton=first" ;;
+    ipopt:newton) echo "--solver ipopt --solver-opt hessian_approximation=exact --solver-opt profile=warm --solver-opt newton=first" ;;
     *) echo "unknown profile $1" >&2; exit 2 ;;
   esac
 }

@@ -1,7 +1,7 @@
 add_library(ds_core SHARED
   src/types.cpp src/rng.cpp src/options.cpp src/task.cpp src/verify.cpp src/metrics.cpp
   src/loader.cpp src/pipeline.cpp src/experiment.cpp src/provenance.cpp src/files.cpp
-  src/isolate.cpp src/sparsity.cpp src/projection.cpp)
+  src/isolate.cpp src/sparsity.cpp src/projection.cpp src/newton.cpp)
 add_library(diffusolve::core ALIAS ds_core)
 set_target_properties(ds_core PROPERTIES EXPORT_NAME core VERSION ${PROJECT_VERSION}
   SOVERSION ${PROJECT_VERSION_MAJOR})

@@ -406,6 +406,64 @@ TEST_P(SolverConformance, ExplicitOptionsOverrideProfile) {
   }
 }
 
+// newton=first (diffusolve/newton.hpp): near an optimum the polish is the solve, in a few
+// Newton steps, with an active inequality (Disk), an active bound (BoundedRosenbrock), an
+// equality and an inequality (Hs71); far away or without a Hessian the solver takes over; it
+// never reports success at an infeasible point.
+TEST_P(SolverConformance, NewtonFirstPolishesNearOptimalStarts) {
+  solver_->set_option("newton", "first");
+  {
+    Hs71 task;
+    for (double d : {0.0, 1e-3, 1e-2}) {
+      const ds::SolveResult r = run(task, kHs71Star + Vec::Constant(4, d));
+      expect_optimum(task, r, kHs71F, kHs71Star);
+      EXPECT_NE(r.solver_message.find("newton polish converged"), std::string::npos)
+          << d << ": " << r.solver_message;
+      EXPECT_LE(r.iterations, d == 0.0 ? 1 : 5) << d;
+    }
+  }
+  {
+    Disk task;
+    const ds::SolveResult r = run(task, (Vec(2) << -0.69, -0.73).finished());
+    expect_optimum(task, r, -std::sqrt(2.0), Vec::Constant(2, -1.0 / std::sqrt(2.0)));
+    EXPECT_NE(r.solver_message.find("newton polish converged"), std::string::npos)
+        << r.solver_message;
+    EXPECT_LE(r.iterations, 5);
+  }
+  {
+    BoundedRosenbrock task;
+    const ds::SolveResult r = run(task, (Vec(2) << 0.49, 0.26).finished());
+    expect_optimum(task, r, 0.25, (Vec(2) << 0.5, 0.25).finished());
+    EXPECT_NE(r.solver_message.find("newton polish converged"), std::string::npos)
+        << r.solver_message;
+    EXPECT_LE(r.iterations, 5);
+  }
+}
+
+TEST_P(SolverConformance, NewtonFirstHandsOverWhenItDoesNotConverge) {
+  Hs71 task;
+  const Vec far = (Vec(4) << 1, 5, 5, 1).finished();
+  const ds::SolveResult plain = run(task, far);
+  solver_->set_option("newton", "first");
+  solver_->set_option("newton_iterations", "1");
+  const ds::SolveResult r = run(task, far);
+  expect_optimum(task, r, kHs71F, kHs71Star);
+  EXPECT_NE(r.solver_message.find("newton polish that did not converge"), std::string::npos)
+      << r.solver_message;
+  EXPECT_EQ(r.iterations, plain.iterations + 1);  // the polish's step counted
+  EXPECT_EQ(r.x, plain.x);                        // the solver started from the guess
+  // A task without an exact Hessian: the solver alone, and the message says why.
+  Hs35 no_hessian;
+  const ds::SolveResult s = run(no_hessian, Vec::Constant(3, 0.5));
+  expect_optimum(no_hessian, s, 1.0 / 9.0, (Vec(3) << 4.0 / 3, 7.0 / 9, 4.0 / 9).finished());
+  EXPECT_NE(s.solver_message.find("no exact Hessian"), std::string::npos) << s.solver_message;
+  // No feasible point: never a success.
+  NoFeasiblePoint infeasible;
+  const ds::SolveResult f = run(infeasible, Vec::Constant(2, 0.5));
+  EXPECT_NE(f.status, SolveStatus::kConverged) << f.solver_message;
+  EXPECT_FALSE(ds::is_success(f.status, ds::verify(infeasible, Vec(0), f.x)));
+}
+
 TEST_P(SolverConformance, UnknownOptionNamesIt) {
   try {
     solver_->set_option("no_such_option", "1");

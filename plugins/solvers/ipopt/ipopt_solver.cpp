@@ -43,11 +43,13 @@
 #include <istream>
 #include <limits>
 #include <map>
+#include <optional>
 #include <sstream>
 #include <string>
 #include <utility>
 #include <vector>
 
+#include "diffusolve/newton.hpp"
 #include "diffusolve/plugin.hpp"
 #include "diffusolve/solver.hpp"
 
@@ -465,7 +467,7 @@ class TaskNlp final : public Ipopt::TNLP {
 std::vector<ds::OptionSpec> ipopt_specs() {
   using T = ds::OptionType;
   const double big = 1e300;
-  return {
+  std::vector<ds::OptionSpec> specs{
       {"tol",
        T::kDouble,
        "1e-8",
@@ -590,6 +592,8 @@ std::vector<ds::OptionSpec> ipopt_specs() {
        "else cold. Explicitly set options override the profile",
        {"auto", "cold", "warm"}},
   };
+  for (ds::OptionSpec& o : ds::newton_options()) specs.push_back(std::move(o));
+  return specs;
 }
 
 class IpoptSolver final : public ds::Solver {
@@ -618,6 +622,17 @@ class IpoptSolver final : public ds::Solver {
                          "' provides no exact Hessian of the Lagrangian (lagrangian_hessian)";
       return finish(r);
     }
+    // newton=first: a converged polish is the solve; otherwise Ipopt from the guess.
+    ds::NewtonResult polish;
+    const bool newton = ds::newton_first(options_);
+    if (newton) {
+      if (std::optional<ds::SolveResult> pr = ds::newton_first_solve(
+              task, y, x0,
+              ds::newton_settings(options_, options_.get_double("constr_viol_tol"),
+                                  ctx.time_limit_s),
+              polish))
+        return finish(*pr);
+    }
     // Declared before `app`, whose journal writes into it.
     IpoptErrors errors;
     Ipopt::SmartPtr<Ipopt::IpoptApplication> app = new Ipopt::IpoptApplication(false);
@@ -644,6 +659,7 @@ class IpoptSolver final : public ds::Solver {
     if (Ipopt::IsValid(app->Statistics())) r.iterations = app->Statistics()->IterationCount();
     describe_outcome(status, *nlp, st, errors, r);
     evaluate_final_point(task, y, nlp->final_objective(), r);
+    if (newton) ds::add_polish(r, polish);
     return finish(r);
   }
 
@@ -660,6 +676,7 @@ class IpoptSolver final : public ds::Solver {
     std::map<std::string, std::string>& values = st.values;
     values = options_.values();
     values.erase("profile");
+    for (const ds::OptionSpec& o : ds::newton_options()) values.erase(o.name);  // ours
     const std::string profile = options_.get_string("profile");
     const bool warm =
         profile == "warm" || (profile == "auto" && ctx.hint == ds::StartHint::kNearOptimal);

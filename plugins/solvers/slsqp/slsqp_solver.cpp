@@ -50,11 +50,13 @@
 #include <exception>
 #include <limits>
 #include <new>
+#include <optional>
 #include <sstream>
 #include <stdexcept>
 #include <string>
 #include <vector>
 
+#include "diffusolve/newton.hpp"
 #include "diffusolve/plugin.hpp"
 #include "diffusolve/solver.hpp"
 
@@ -230,7 +232,7 @@ void equality_cb(unsigned m, double* result, unsigned n, const double* x, double
 std::vector<ds::OptionSpec> slsqp_specs() {
   using T = ds::OptionType;
   const double big = 1e300;
-  return {
+  std::vector<ds::OptionSpec> specs{
       {"ftol_rel",
        T::kDouble,
        "1e-10",
@@ -307,6 +309,8 @@ std::vector<ds::OptionSpec> slsqp_specs() {
        "hint is near-optimal, else cold. Explicitly set options override the profile",
        {"auto", "cold", "warm"}},
   };
+  for (ds::OptionSpec& o : ds::newton_options()) specs.push_back(std::move(o));
+  return specs;
 }
 
 class SlsqpSolver final : public ds::Solver {
@@ -331,6 +335,17 @@ class SlsqpSolver final : public ds::Solver {
       return refused;
     }
     const Settings st = settings(ctx);
+    // newton=first: a converged polish is the solve; otherwise SLSQP from the guess.
+    ds::NewtonResult polish;
+    const bool newton = ds::newton_first(options_);
+    if (newton) {
+      if (std::optional<ds::SolveResult> pr = ds::newton_first_solve(
+              task, y, x0, ds::newton_settings(options_, st.feasibility_tol, ctx.time_limit_s),
+              polish)) {
+        pr->wall_time_s = elapsed();
+        return *pr;
+      }
+    }
     Session ses(task, y, x0, st, ctx, cpu0, options_.get_string("scaling") == "box");
     int restarts_done = 0, feasibility_phases = 0;
     double violation = std::numeric_limits<double>::infinity();
@@ -386,6 +401,7 @@ class SlsqpSolver final : public ds::Solver {
         r.solver_message += std::string("; objective at the final point failed: ") + e.what();
       }
     }
+    if (newton) ds::add_polish(r, polish);
     r.wall_time_s = elapsed();
     return r;
   }
