@@ -56,6 +56,18 @@ std::array<S, 6> gravity_gradient(const S& px, const S& py, const S& pz, double 
           -kk + q * pz * pz};
 }
 
+/// The thrust acceleration per N of thrust at mass m, k(m) = accel / m_eff(m) with m_eff = m_lo +
+/// w softplus((m - m_lo) / w) (thrust_rhs), and its slope dk/dm.
+template <typename S>
+void thrust_factor(const S& m, const Dynamics& dyn, S& k, S& dkdm) {
+  using std::exp;
+  using std::log;
+  const S zf = (m - kMassFloor) * (1.0 / kMassFloorWidth);
+  const S m_eff = kMassFloor + kMassFloorWidth * log(1.0 + exp(zf));
+  k = dyn.accel_per_newton / m_eff;
+  dkdm = -k / m_eff / (1.0 + exp(-zf));
+}
+
 // ---- per-piece sensitivities ------------------------------------------------------------------
 
 /// Column layout of a thrust segment's sensitivity Z (7 rows x 12 columns).
@@ -173,8 +185,6 @@ CR3BP_SENS_CLONES inline void thrust_sensitivity_step(ThrustSens<double>& Z, dou
 template <typename S>
 State7<S> thrust_piece(const State7<S>& s0, const std::array<S, 3>& c, const S& cn, const S& dur,
                        const Dynamics& dyn, const AdaptiveSettings& st, ThrustSens<S>* z) {
-  using std::exp;
-  using std::log;
   auto f = [&](const State7<S>& s) { return thrust_rhs(s, c, cn, dur, dyn); };
   if (z == nullptr)
     return dp45_unit(
@@ -188,11 +198,7 @@ State7<S> thrust_piece(const State7<S>& s0, const std::array<S, 3>& c, const S& 
       const State7<S>& X = sg.stage[i];
       StageLinearisation<S>& L = lin[i];
       L.G = gravity_gradient(X[0], X[1], X[2], dyn.mu);
-      // k(m) = accel / m_eff(m), m_eff = m_lo + w softplus((m - m_lo) / w).
-      const S zf = (X[6] - kMassFloor) * (1.0 / kMassFloorWidth);
-      const S m_eff = kMassFloor + kMassFloorWidth * log(1.0 + exp(zf));
-      L.k = dyn.accel_per_newton / m_eff;
-      L.dkdm = -L.k / m_eff / (1.0 + exp(-zf));
+      thrust_factor(X[6], dyn, L.k, L.dkdm);
       // d f/d duration: the unscaled right-hand side (sg.k[i] = dur * f(X)).
       L.f[0] = X[3];
       L.f[1] = X[4];
@@ -258,6 +264,17 @@ State6<S> coast_piece(const State6<S>& s0, const S& dur, double mu, const Adapti
 
 // ---- the chained transfer ---------------------------------------------------------------------
 
+/// The thrust vector c = y u of a segment and its throttle norm cn = y |u|_eps (the arithmetic of
+/// shoot()); returns |u|_eps.
+template <typename S>
+S segment_thrust(const S* u, double y, std::array<S, 3>& c, S& cn) {
+  using std::sqrt;
+  c = {y * u[0], y * u[1], y * u[2]};
+  const S nrm = sqrt(u[0] * u[0] + u[1] * u[1] + u[2] * u[2] + kThrottleEps * kThrottleEps);
+  cn = y * nrm;
+  return nrm;
+}
+
 /// d(midpoint state)/dx: 7 rows (x, y, z, vx, vy, vz, m) x kNumVariables columns, row-major.
 template <typename S = double>
 using MidpointJacobian = std::array<std::array<S, kNumVariables>, 7>;
@@ -271,11 +288,8 @@ struct HalfChain {
   ThrustSens<S> z;
 
   void control(int i, std::array<S, 3>& c, S& cn, std::array<S, 3>& dcn) const {
-    using std::sqrt;
     const S* u = x + 4 + 3 * i;
-    c = {y[0] * u[0], y[0] * u[1], y[0] * u[2]};
-    const S nrm = sqrt(u[0] * u[0] + u[1] * u[1] + u[2] * u[2] + kThrottleEps * kThrottleEps);
-    cn = y[0] * nrm;
+    const S nrm = segment_thrust(u, y[0], c, cn);
     for (int j = 0; j < 3; ++j) dcn[j] = y[0] * u[j] / nrm;
   }
 
@@ -365,7 +379,7 @@ void backward_half(const Anchors& an, const Dynamics& dyn, const S* x, const dou
 /// the forward and backward midpoint states with respect to x. With S = double the values
 /// equal shoot<double>(..., adaptive = true, ...) bit for bit; with S = ceres::Jet seeded on
 /// some variables the Jacobians carry their derivatives, i.e. columns of second derivatives
-/// (Cr3bpTask::lagrangian_hessian).
+/// (add_midpoint_hessian_by_jets in cr3bp_hessian.hpp, the reference of the Hessian).
 template <typename S>
 void shoot_with_jacobian(const Anchors& an, const Dynamics& dyn, const S* x, const double* y,
                          const AdaptiveSettings& st, State7<S>& fw, State7<S>& bw,

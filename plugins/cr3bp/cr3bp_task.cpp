@@ -12,6 +12,7 @@
 #include <utility>
 #include <vector>
 
+#include "cr3bp_hessian.hpp"
 #include "cr3bp_sensitivity.hpp"
 #include "cr3bp_transfer.hpp"
 #include "diffusolve/autodiff_task.hpp"
@@ -162,48 +163,19 @@ class Cr3bpTask final : public ds::AutoDiffTask<Cr3bpTask>,
   }
 
   /// H = sigma d2J + sum lambda_g d2g + sum lambda_h d2h, exact for the discrete map. Adaptive and
-  /// dp5 integrators: the chained sensitivities of constraint_jacobian run on Jets, the forward
-  /// half seeded on the 32 variables it depends on and the backward half on its 33 (one pass
-  /// each), which gives d(Jacobian)/dx; the g terms are 2 lambda_g on the diagonal of their u,
-  /// J = -m_f is linear. Fixed integrator: the generic path.
+  /// dp5 integrators: the lambda_h part by per-piece second-order adjoints (cr3bp_hessian.hpp:
+  /// one reverse sweep per piece with a 7-vector costate on Jets of the piece's 11 inputs); the g
+  /// terms are 2 lambda_g on the diagonal of their u, J = -m_f is linear. Fixed integrator: the
+  /// generic path.
   void lagrangian_hessian(const ds::Vec& x, const ds::Vec& y, double sigma, const ds::Vec& lambda_g,
                           const ds::Vec& lambda_h, ds::Mat& hess) const override {
     if (!adaptive_) return AutoDiffTask::lagrangian_hessian(x, y, sigma, lambda_g, lambda_h, hess);
-    hessian_by_sensitivities(x, y, sigma, lambda_g, lambda_h, hess);
-  }
-
-  // Not flattened: that takes the Hessian from about 58 to 41 ms here but this translation unit
-  // from 1.5 to 9.5 minutes of compile time.
-  void hessian_by_sensitivities(const ds::Vec& x, const ds::Vec& y, double sigma,
-                                const ds::Vec& lambda_g, const ds::Vec& lambda_h,
-                                ds::Mat& hess) const {
     if (x.size() != kNumVariables || y.size() != 1 || lambda_g.size() != kNumInequalities ||
         lambda_h.size() != kNumEqualities)
       throw ds::InvalidInput(
           "cr3bp: lagrangian_hessian needs x (64), y (1), lambda_g (20) and lambda_h (7)");
-    using J = ceres::Jet<double, 33>;
-    constexpr int n = kNumVariables;
-    hess.setZero(n, n);
-    std::vector<J> xj(n);
-    MidpointJacobian<J> d;
-    State7<J> mid;
-    for (const bool forward : {true, false}) {
-      const std::vector<int> vars = forward ? forward_variables() : backward_variables();
-      for (int i = 0; i < n; ++i) xj[static_cast<std::size_t>(i)] = J(x[i]);
-      for (std::size_t k = 0; k < vars.size(); ++k)
-        xj[static_cast<std::size_t>(vars[k])].v[static_cast<Eigen::Index>(k)] = 1.0;
-      if (forward)
-        forward_half(su_.anchors, su_.dyn, xj.data(), y.data(), st_, mid, &d);
-      else
-        backward_half(su_.anchors, su_.dyn, xj.data(), y.data(), st_, mid, &d);
-      const double sign = forward ? 1.0 : -1.0;  // h = fw - bw
-      for (int r = 0; r < kNumEqualities; ++r) {
-        if (lambda_h[r] == 0.0) continue;
-        for (int c = 0; c < n; ++c)
-          for (std::size_t k = 0; k < vars.size(); ++k)
-            hess(c, vars[k]) += sign * lambda_h[r] * d[r][c].v[static_cast<Eigen::Index>(k)];
-      }
-    }
+    hess.setZero(kNumVariables, kNumVariables);
+    add_midpoint_hessian(su_.anchors, su_.dyn, x.data(), y.data(), st_, lambda_h.data(), hess);
     for (int i = 0; i < kSegments; ++i)
       for (int j = 0; j < 3; ++j) hess(4 + 3 * i + j, 4 + 3 * i + j) += 2.0 * lambda_g[i];
     (void)sigma;  // J = -m_f: no second derivatives

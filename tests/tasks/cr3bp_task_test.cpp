@@ -4,14 +4,18 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdio>
 #include <cstdlib>
 #include <memory>
 #include <random>
 #include <string>
+#include <utility>
 #include <vector>
 
+#include "cr3bp_hessian.hpp"
 #include "cr3bp_sensitivity.hpp"
 #include "cr3bp_transfer.hpp"
+#include "diffusolve/autodiff_task.hpp"
 #include "diffusolve/loader.hpp"
 #include "test_support.hpp"
 
@@ -260,6 +264,137 @@ TEST(Cr3bpTask, JetSensitivitiesCarryTheJacobianAndItsDerivatives) {
       }
   }
   EXPECT_GT(checked, 500);  // the check is not vacuous
+}
+
+/// The generic reference of the Hessian: the task's Lagrangian through shoot() (record/replay) on
+/// ds::AutoDiffTask's forward-over-reverse Jets, what Cr3bpTask::reference_lagrangian_hessian
+/// computes, at any AdaptiveSettings (spec: the plugin's).
+class GenericCr3bp final : public ds::AutoDiffTask<GenericCr3bp> {
+ public:
+  using AutoDiffTask::constraints;
+  using AutoDiffTask::objective;
+  GenericCr3bp(const AdaptiveSettings& st, ds::TaskSpec spec)
+      : AutoDiffTask(std::move(spec)), st_(st) {}
+  template <typename T, typename P>
+  T objective(const T* x, const P* /*y*/) const {
+    return -x[3];
+  }
+  template <typename T, typename P>
+  void constraints(const T* x, const P* y, T* g, T* h) const {
+    for (int i = 0; i < kSegments; ++i) {
+      const T* u = x + 4 + 3 * i;
+      g[i] = u[0] * u[0] + u[1] * u[1] + u[2] * u[2] - 1.0;
+    }
+    const std::array<T, 7> mid = midpoint<T>(x, y[0], true, 0, st_);
+    for (int i = 0; i < 7; ++i) h[i] = mid[i];
+  }
+
+ private:
+  AdaptiveSettings st_;
+};
+
+/// max |a - b| / max(|b|, 1e-3 max |b|) over the entries: the relative error with the floor of
+/// the Jacobian checks.
+double relative_mismatch(const ds::Mat& a, const ds::Mat& b) {
+  const double floor = 1e-3 * b.cwiseAbs().maxCoeff();
+  double worst = 0.0;
+  for (Eigen::Index r = 0; r < b.rows(); ++r)
+    for (Eigen::Index c = 0; c < b.cols(); ++c)
+      worst = std::max(worst, std::abs(a(r, c) - b(r, c)) / std::max(std::abs(b(r, c)), floor));
+  return worst;
+}
+
+TEST(Cr3bpTask, AdjointHessianEqualsTheJetReferences) {
+  // The per-piece second-order adjoints (what lagrangian_hessian computes for the adaptive and
+  // dp5 integrators) against the chained sensitivities on 33-wide Jets (the former path) at the
+  // points and settings of the Jacobian checks, to 1e-8 relative; the plugin's whole Lagrangian
+  // Hessian (non-zero sigma, lambda_g and lambda_h) at the matching options likewise; and the
+  // generic forward-over-reverse Jets. The generic path is not exact to 1e-8 everywhere: at the
+  // zero-control point it halves the (u_20x, m_f) entry (finite differences side with both
+  // sensitivity paths), and with the step budget exhausted it is 1e-3 away from both (which agree
+  // to 1e-12), so it is compared where it agrees with the 33-wide Jets, to 1e-7.
+  AdaptiveSettings fallback;
+  fallback.max_steps = 3;
+  fallback.fallback_steps = 17;
+  AdaptiveSettings tight, dp5;
+  tight.rtol = 1e-11;
+  tight.atol = tight.rtol * 1e-2;  // as the plugin sets it (not the literal 1e-13)
+  dp5.fixed_steps = 5;
+  dp5.fixed_coast_steps = 9;
+  struct Setting {
+    AdaptiveSettings st;
+    std::vector<std::pair<std::string, std::string>> options;
+    bool plugin;  // an option setting of the plugin reaches st
+  };
+  const std::vector<Setting> settings = {
+      {AdaptiveSettings{}, {}, true},
+      {tight, {{"rtol", "1e-11"}}, true},
+      {fallback, {}, false},
+      {dp5, {{"integrator", "dp5"}, {"dp5_steps", "5"}, {"dp5_coast_steps", "9"}}, true}};
+  ds::Vec lambda_h(kNumEqualities), lambda_g(kNumInequalities);
+  for (int r = 0; r < kNumEqualities; ++r) lambda_h[r] = (r % 2 ? -0.4 : 0.9) + 0.1 * r;
+  for (int i = 0; i < kNumInequalities; ++i) lambda_g[i] = 0.05 * (i + 1);
+  const double sigma = 0.7;
+  double worst_jets = 0.0, worst_plugin = 0.0, worst_generic = 0.0;
+  for (const Setting& set : settings) {
+    const AdaptiveSettings& st = set.st;
+    const auto plugin = load_cr3bp();
+    const GenericCr3bp generic(st, plugin->spec());
+    for (const auto& [name, value] : set.options) plugin->set_option(name, value);
+    const auto points = derivative_points();
+    for (std::size_t p = 0; p < points.size(); ++p) {
+      const auto& [xs, y] = points[p];
+      const std::string where = "y = " + std::to_string(y) + ", x[0] = " + std::to_string(xs[0]) +
+                                ", rtol " + std::to_string(st.rtol) + ", max_steps " +
+                                std::to_string(st.max_steps) + ", fixed_steps " +
+                                std::to_string(st.fixed_steps);
+      const double yy[1] = {y};
+      ds::Mat adjoint = ds::Mat::Zero(kNumVariables, kNumVariables), jets = adjoint;
+      // The halves' midpoint values are the value path's, bit for bit (the same steps).
+      State7<double> fw, bw;
+      shoot_with_jacobian(setup().anchors, setup().dyn, xs.data(), yy, st, fw, bw, nullptr,
+                          nullptr);
+      const State7<double> fwa = add_half_hessian(setup().anchors, setup().dyn, xs.data(), yy, st,
+                                                  true, lambda_h.data(), adjoint);
+      const State7<double> bwa = add_half_hessian(setup().anchors, setup().dyn, xs.data(), yy, st,
+                                                  false, lambda_h.data(), adjoint);
+      for (int r = 0; r < 7; ++r) {
+        EXPECT_EQ(fwa[r], fw[r]) << r << ", " << where;
+        EXPECT_EQ(bwa[r], bw[r]) << r << ", " << where;
+      }
+      add_midpoint_hessian_by_jets(setup().anchors, setup().dyn, xs.data(), yy, st, lambda_h.data(),
+                                   jets);
+      adjoint = 0.5 * (adjoint + adjoint.transpose()).eval();
+      jets = 0.5 * (jets + jets.transpose()).eval();
+      ASSERT_GT(jets.cwiseAbs().maxCoeff(), 0.0);
+      const double e_jets = relative_mismatch(adjoint, jets);
+      EXPECT_LE(e_jets, 1e-8) << "vs the 33-wide Jets at " << where;
+      worst_jets = std::max(worst_jets, e_jets);
+      // The whole Lagrangian Hessian: the g terms are 2 lambda_g on the diagonal of their u.
+      for (int i = 0; i < kSegments; ++i)
+        for (int j = 0; j < 3; ++j) jets(4 + 3 * i + j, 4 + 3 * i + j) += 2.0 * lambda_g[i];
+      const ds::Vec x = Eigen::Map<const ds::Vec>(xs.data(), kNumVariables);
+      const ds::Vec yv = ds::Vec::Constant(1, y);
+      if (set.plugin) {
+        ds::Mat got;
+        plugin->lagrangian_hessian(x, yv, sigma, lambda_g, lambda_h, got);
+        const double e_plugin = relative_mismatch(got, jets);
+        EXPECT_LE(e_plugin, 1e-8) << "the plugin's Hessian vs the 33-wide Jets at " << where;
+        worst_plugin = std::max(worst_plugin, e_plugin);
+      }
+      const bool zero_controls = p + 1 == points.size();
+      if (st.max_steps == fallback.max_steps || zero_controls) continue;
+      ds::Mat ref;
+      generic.lagrangian_hessian(x, yv, sigma, lambda_g, lambda_h, ref);
+      const double e_generic = relative_mismatch(jets, ref);
+      EXPECT_LE(e_generic, 1e-7) << "vs the generic Jets at " << where;
+      worst_generic = std::max(worst_generic, e_generic);
+    }
+  }
+  std::printf(
+      "worst relative mismatch: %.3g (vs the 33-wide Jets), %.3g (the plugin's), %.3g (the "
+      "33-wide Jets vs the generic)\n",
+      worst_jets, worst_plugin, worst_generic);
 }
 
 TEST(Cr3bpTask, FixedStepRk4AgreesWithAdaptive) {
