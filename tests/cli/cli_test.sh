@@ -119,6 +119,17 @@ expect 2 "needs --task, --solver or --generator" -- "$dsrun" info
 expect 2 "Could not convert: --samples = abc" -- "$dsrun" --task "$T" --samples abc
 
 expect 2 "save-trajectories needs --out" -- "$dsrun" --task "$T" --solver "$S" --save-trajectories
+# A mixture's provenance hashes each component's plugin file (it hashed "a.so,b.so" as one file).
+"$dsrun" --task "$build/plugins/libtwo_car.so" --generator uniform:0.5,perturbed:0.5 \
+  --generator-opt "perturbed.reference=$work/run/records.jsonl" --raw-only --samples 4 --conditions 2 -q \
+  --json "$work/mix.json" > /dev/null 2> "$work/mix.err" &&
+  "$py" - "$work/mix.json" <<'PY' && ok "mixture provenance: a path and a SHA-256 per component" || { bad "mixture provenance"; cat "$work/mix.err"; }
+import json, re, sys
+g = json.load(open(sys.argv[1]))["provenance"]["plugins"]["generator"]
+paths, hashes = g["path"].split(","), g["sha256"].split(",")
+assert len(paths) == 2 and len(hashes) == 2, g
+assert all(re.fullmatch("[0-9a-f]{64}", h) for h in hashes) and hashes[0] != hashes[1], g
+PY
 expect 2 "cannot read the file" -- "$dsrun" plot --trajectories "$work/none.jsonl" --svg "$work/x.svg"
 echo "not json" > "$work/bad.jsonl"
 expect 2 "line 1 is not valid JSON" -- "$dsrun" plot --trajectories "$work/bad.jsonl" --svg "$work/x.svg"
