@@ -289,8 +289,8 @@ DiffusionGenerator::DiffusionGenerator(bool constrained)
        OptionType::kDouble,
        "1",
        "DDIM's noise: 1 (the default) the DDPM posterior's variance between its strided steps "
-       "(with steps >= the model's K it is the ddpm sampler); 0 deterministic DDIM, the only "
-       "DDIM before the option (bench/results/eta.md)",
+       "(with steps >= the model's K it is the ddpm sampler); 0 deterministic DDIM "
+       "(bench/results/eta.md compares them)",
        {},
        0.0,
        1.0},
