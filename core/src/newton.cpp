@@ -124,7 +124,7 @@ class Polisher {
         // The estimate (H = I) asks for no step towards the rows: least-squares multipliers.
         rhs[nf + r] = estimate ? 0.0 : -(c + p.jac.row(row).dot(db));
       }
-      const Vec sol = k.partialPivLu().solve(rhs);
+      const Vec sol = nf + nw > 0 ? Vec(k.partialPivLu().solve(rhs)) : Vec();  // all held: d = db
       if (!sol.allFinite()) return false;
       st.d = db;
       for (Eigen::Index a = 0; a < nf; ++a) st.d[free[a]] = sol[a];
