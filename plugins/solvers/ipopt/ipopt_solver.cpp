@@ -26,6 +26,8 @@
 // `profile` = auto|cold|warm. "warm" starts the barrier close to the boundary (mu_init 1e-6,
 // bound/slack push and frac 1e-6); "auto" picks warm when the generator claims near-optimal
 // guesses (ctx.hint == kNearOptimal), cold otherwise. Explicitly set options win over a profile.
+// newton, newton_iterations, newton_active_tol: the Newton polish first (diffusolve/newton.hpp;
+// off by default). Its wall time comes before Ipopt's own CPU-time limit.
 //
 // Example:
 //   auto ipopt = ds::load_solver("ipopt");

@@ -34,7 +34,8 @@
 // feasibility_tol, restarts, restart_phase, max_variables, profile (auto|cold|warm: warm sets
 // ftol_rel and xtol_rel to 1e-8, measured on two_car's warm-start curve: fewer evaluations to the
 // same optima; auto = warm when ctx.hint == kNearOptimal). Explicitly set options override the
-// profile.
+// profile. newton, newton_iterations, newton_active_tol: the Newton polish first
+// (diffusolve/newton.hpp; off by default). Its wall time comes before SLSQP's own time limit.
 //
 // Example:
 //   auto slsqp = ds::load_solver("slsqp");
