@@ -22,6 +22,7 @@
 #include "diffusolve/provenance.hpp"
 #include "diffusolve/solution_bank.hpp"
 #include "diffusolve/verify.hpp"
+#include "unet1d.hpp"
 
 namespace ds::learn {
 namespace {
@@ -36,7 +37,34 @@ struct Arch {
   // Retrieval conditioning: the network also sees a bank optimum x_nn of a nearby condition
   // y_nn (inputs [x_t, x_nn] and [y, y - y_nn]) and denoises the residual (x - x_nn) / scale.
   bool retrieval = false;
+  // The denoiser's body: mlp (residual MLP blocks over x) or unet (a 1-D temporal U-Net over
+  // the task's sequence layout, unet1d.hpp), with the U-Net's width, level multipliers and
+  // residual blocks per level.
+  std::string denoiser = "mlp";
+  int unet_width = 64, unet_blocks = 1;
+  std::string unet_mults = "1,2,4";
+  SequenceIndex seq;   // the task's sequence layout (unet)
+  std::string layout;  // the same as text, recorded in the model file ("" without a layout)
   int kc() const { return std::max(k, 1); }
+  /// n, k and the sequence layout of `task`.
+  void set_task(const Task& task) {
+    const TaskSpec& sp = task.spec();
+    n = task.num_variables();
+    k = task.num_conditions();
+    seq = SequenceIndex();
+    layout.clear();
+    if (sp.sequence_steps <= 0) return;
+    seq.steps = sp.sequence_steps;
+    seq.channels = sp.sequence_width;
+    for (int st = 0; st < sp.sequence_steps; ++st)
+      for (int j = 0; j < sp.sequence_width; ++j) seq.seq.push_back(sequence_index(sp, st, j));
+    for (int i = 0; i < sp.sequence_offset; ++i) seq.scalars.push_back(i);
+    layout = "offset " + std::to_string(sp.sequence_offset) + ", steps " +
+             std::to_string(sp.sequence_steps) + ", width " + std::to_string(sp.sequence_width) +
+             ", x index of step 1 control 0 " + std::to_string(sequence_index(sp, 1, 0)) +
+             ", of step 0 control 1 " +
+             std::to_string(sp.sequence_width > 1 ? sequence_index(sp, 0, 1) : -1);
+  }
 };
 
 /// The clean sample and the noise that a denoiser output `out` at x_t stands for, at
@@ -113,13 +141,19 @@ TORCH_MODULE(Block);
 struct DenoiserImpl : torch::nn::Module {
   explicit DenoiserImpl(const Arch& a) : arch(a) {
     const int r = a.retrieval ? 2 : 1;  // retrieval: [x_t, x_nn] and [y, y - y_nn]
-    in = register_module("in", torch::nn::Linear(r * a.n, a.hidden));
+    if (a.denoiser == "unet")
+      unet = register_module("unet",
+                             UNet1d(a.seq, r, a.unet_width, parse_mults(a.unet_mults, "unet_mults"),
+                                    a.unet_blocks, a.hidden));
+    else
+      in = register_module("in", torch::nn::Linear(r * a.n, a.hidden));
     t1 = register_module("t1", torch::nn::Linear(a.embed, a.hidden));
     t2 = register_module("t2", torch::nn::Linear(a.hidden, a.hidden));
     y1 = register_module("y1", torch::nn::Linear(r * a.kc(), a.hidden));
     if (a.retrieval) res_scale = register_buffer("res_scale", torch::ones({a.n}));
     y2 = register_module("y2", torch::nn::Linear(a.hidden, a.hidden));
     null_y = register_parameter("null_y", torch::zeros({a.hidden}));
+    if (unet) return;
     for (int b = 0; b < a.blocks; ++b)
       blocks.push_back(register_module("block" + std::to_string(b), Block(a.hidden)));
     out_norm =
@@ -134,6 +168,7 @@ struct DenoiserImpl : torch::nn::Module {
     auto ye = y2(torch::silu(y1(y)));
     ye = torch::where(drop.unsqueeze(1), null_y.unsqueeze(0).expand_as(ye), ye);
     auto cond = te + ye;
+    if (unet) return unet->forward(x, cond);
     auto h = in(x);
     for (auto& b : blocks) h = b->forward(h, cond);
     return out(torch::silu(out_norm(h)));
@@ -145,6 +180,7 @@ struct DenoiserImpl : torch::nn::Module {
   std::vector<Block> blocks;
   torch::nn::LayerNorm out_norm{nullptr};
   torch::nn::Linear out{nullptr};
+  UNet1d unet{nullptr};
 };
 TORCH_MODULE(Denoiser);
 
@@ -269,6 +305,20 @@ void read_arch(const ModelFile& m, const std::string& path, Arch& a) {
   if (r != "off" && r != "on")
     throw InvalidInput("model " + path + ": retrieval '" + r + "', expected off or on");
   a.retrieval = r == "on";
+  a.denoiser = attr_or(m, "denoiser", "mlp");
+  if (a.denoiser != "mlp" && a.denoiser != "unet")
+    throw InvalidInput("model " + path + ": denoiser '" + a.denoiser + "', expected mlp or unet");
+  if (a.denoiser != "unet") return;
+  a.unet_width = std::stoi(m.attr("unet_width"));
+  a.unet_blocks = std::stoi(m.attr("unet_blocks"));
+  a.unet_mults = m.attr("unet_mults");
+  const std::string theirs = m.attr("sequence_layout");
+  if (a.layout.empty())
+    throw InvalidInput("model " + path + ": a U-Net over the sequence layout (" + theirs +
+                       ") of its task, and this task declares no sequence layout");
+  if (theirs != a.layout)
+    throw InvalidInput("model " + path + ": a U-Net over the sequence layout (" + theirs +
+                       "), this task's is (" + a.layout + ")");
 }
 
 }  // namespace
@@ -344,7 +394,32 @@ DiffusionGenerator::DiffusionGenerator(bool constrained)
        "cpu or cuda (where LibTorch has it)",
        {"cpu", "cuda"}},
       {"hidden", OptionType::kInt, "256", "training: width of the denoiser", {}, 8, 8192},
-      {"blocks", OptionType::kInt, "3", "training: residual blocks", {}, 1, 64},
+      {"blocks", OptionType::kInt, "3", "training: residual blocks (denoiser=mlp)", {}, 1, 64},
+      {"denoiser",
+       OptionType::kString,
+       "mlp",
+       "training: the denoiser's body: mlp (residual MLP blocks of width `hidden` over the whole "
+       "x) or unet (a 1-D temporal U-Net over the task's sequence layout: the controls of a step "
+       "as channels, the other variables through an MLP branch, y and the noise level by FiLM; "
+       "bench/results/<task>/denoisers.txt compares them)",
+       {"mlp", "unet"}},
+      {"unet_width",
+       OptionType::kInt,
+       "64",
+       "training, denoiser=unet: channels of the first level",
+       {},
+       4,
+       4096},
+      {"unet_mults", OptionType::kString, "1,2,4",
+       "training, denoiser=unet: channel multiplier of each level (the sequence is halved "
+       "between levels)"},
+      {"unet_blocks",
+       OptionType::kInt,
+       "1",
+       "training, denoiser=unet: residual blocks per level and direction",
+       {},
+       1,
+       16},
       {"diffusion_steps", OptionType::kInt, "500", "training: K", {}, 2, 100000},
       {"p_uncond", OptionType::kDouble, "0.1", "training: condition dropout", {}, 0.0, 1.0},
       {"ema",
@@ -458,8 +533,7 @@ void DiffusionGenerator::prepare(const Task& task) {
   std::string path;
   const ModelFile m = load_model_for(options_, name(), task, &path);
   Impl& s = *impl_;
-  s.arch.n = task.num_variables();
-  s.arch.k = task.num_conditions();
+  s.arch.set_task(task);
   read_arch(m, path, s.arch);
   set_threads(static_cast<int>(options_.get_int("threads")));
   s.net = Denoiser(s.arch);
@@ -813,13 +887,23 @@ class DiffusionTrainer {
         data_(
             load_training_data(req.data, task, req.validation, req.seed, o.get_string("x_range"))),
         device_(torch::kCPU) {
-    arch_.n = task.num_variables();
-    arch_.k = task.num_conditions();
+    arch_.set_task(task);
     arch_.hidden = static_cast<int>(o.get_int("hidden"));
     arch_.blocks = static_cast<int>(o.get_int("blocks"));
     arch_.diffusion_steps = static_cast<int>(o.get_int("diffusion_steps"));
     arch_.prediction = o.get_string("prediction");
     arch_.retrieval = o.get_string("retrieval") == "on";
+    arch_.denoiser = o.get_string("denoiser");
+    arch_.unet_width = static_cast<int>(o.get_int("unet_width"));
+    arch_.unet_blocks = static_cast<int>(o.get_int("unet_blocks"));
+    arch_.unet_mults = o.get_string("unet_mults");
+    if (arch_.denoiser == "unet") {
+      if (arch_.layout.empty())
+        throw InvalidInput("--generator-opt denoiser=unet: task '" + task.name() +
+                           "' declares no sequence layout (TaskSpec::sequence_steps); use "
+                           "denoiser=mlp");
+      parse_mults(arch_.unet_mults, "--generator-opt unet_mults");
+    }
     loss_weight_ = o.get_string("loss_weight");
     min_snr_gamma_ = o.get_double("min_snr_gamma");
     retrieval_pool_ = static_cast<int>(o.get_int("retrieval_pool"));
@@ -979,12 +1063,25 @@ class DiffusionTrainer {
         {"embed", std::to_string(arch_.embed)},
         {"diffusion_steps", std::to_string(arch_.diffusion_steps)},
         {"prediction", arch_.prediction},
-        {"retrieval", arch_.retrieval ? "on" : "off"}};
-    Arch theirs;
+        {"retrieval", arch_.retrieval ? "on" : "off"},
+        {"denoiser", arch_.denoiser},
+        {"unet", arch_.denoiser == "unet"
+                     ? std::to_string(arch_.unet_width) + " x " + arch_.unet_mults + " x " +
+                           std::to_string(arch_.unet_blocks)
+                     : "-"}};
+    Arch theirs = arch_;
     read_arch(m, init_, theirs);
-    const std::string got[] = {m.attr("hidden"),  m.attr("blocks"),
-                               m.attr("embed"),   m.attr("diffusion_steps"),
-                               theirs.prediction, theirs.retrieval ? "on" : "off"};
+    const std::string got[] = {m.attr("hidden"),
+                               m.attr("blocks"),
+                               m.attr("embed"),
+                               m.attr("diffusion_steps"),
+                               theirs.prediction,
+                               theirs.retrieval ? "on" : "off",
+                               theirs.denoiser,
+                               theirs.denoiser == "unet"
+                                   ? std::to_string(theirs.unet_width) + " x " + theirs.unet_mults +
+                                         " x " + std::to_string(theirs.unet_blocks)
+                                   : "-"};
     for (std::size_t i = 0; i < std::size(dims); ++i)
       if (got[i] != dims[i].second)
         throw InvalidInput("--generator-opt init=" + init_ + ": " + dims[i].first + " = " + got[i] +
@@ -1023,6 +1120,12 @@ class DiffusionTrainer {
       hyper["loss_weight"] = loss_weight_;
       hyper["min_snr_gamma"] = min_snr_gamma_;
     }
+    if (arch_.denoiser == "unet") {
+      hyper["denoiser"] = "unet";
+      hyper["unet_width"] = arch_.unet_width;
+      hyper["unet_mults"] = arch_.unet_mults;
+      hyper["unet_blocks"] = arch_.unet_blocks;
+    }
     if (arch_.retrieval) {
       hyper["retrieval"] = "on";
       hyper["retrieval_pool"] = retrieval_pool_;
@@ -1039,6 +1142,13 @@ class DiffusionTrainer {
     m.attrs["diffusion_steps"] = std::to_string(arch_.diffusion_steps);
     m.attrs["prediction"] = arch_.prediction;
     m.attrs["retrieval"] = arch_.retrieval ? "on" : "off";
+    m.attrs["denoiser"] = arch_.denoiser;
+    if (arch_.denoiser == "unet") {
+      m.attrs["unet_width"] = std::to_string(arch_.unet_width);
+      m.attrs["unet_blocks"] = std::to_string(arch_.unet_blocks);
+      m.attrs["unet_mults"] = arch_.unet_mults;
+      m.attrs["sequence_layout"] = arch_.layout;
+    }
     data_.norm.store(m);
     save_module(*ema_, m, "net.");  // the EMA weights are the model
     if (checkpoint) {
@@ -1281,8 +1391,7 @@ DenoiserPrecision denoiser_precision(const Task& task, const std::string& model_
   if (gen != "dm" && gen != "cdm")
     throw InvalidInput("model " + model_path + ": a " + gen + " model, expected dm or cdm");
   Arch arch;
-  arch.n = task.num_variables();
-  arch.k = task.num_conditions();
+  arch.set_task(task);
   read_arch(m, model_path, arch);
   nlohmann::json hyper;
   try {
