@@ -6,7 +6,8 @@
 # Usage: scripts/train-models.sh [TASK:GENERATOR[:VARIANT] ...]   (default: the nine shipped)
 #   VARIANT retrieval: the retrieval-conditioned x0-predicting candidates of issue 40
 #   (docs/training.md), written to OUT_DIR/<task>/<generator>-retrieval.h5; VARIANT v: the
-#   shipped commands with prediction=v, written to OUT_DIR/<task>/<generator>-v.h5.
+#   shipped commands with prediction=v, written to OUT_DIR/<task>/<generator>-v.h5; VARIANT
+#   unet: the 1-D temporal U-Net denoiser (denoiser=unet), OUT_DIR/<task>/<generator>-unet.h5.
 #   QUEUES (default 2): trainings run in this many parallel queues, each with
 #   THREADS (default: cores / QUEUES) LibTorch threads.   DSRUN (default build/dsrun)
 #   OUT_DIR (default data): where the models go.
@@ -33,6 +34,13 @@ train() {  # TASK GENERATOR [VARIANT]: the exact command for one model
     two_car:dm:v | two_car:cdm:v) args=(--epochs 150 --generator-opt prediction=v) ;;
     quadrotor:dm:v | quadrotor:cdm:v) args=(--epochs 300 --generator-opt prediction=v) ;;
     cr3bp:dm:v | cr3bp:cdm:v) args=(--epochs 250 --generator-opt hidden=512 --generator-opt prediction=v) ;;
+    # U-Net candidates (issue 40, denoiser=unet): a 1-D temporal U-Net of 32 x (1, 2, 2)
+    # channels over the task's steps, prediction=v; 40 epochs of two_car (the U-Net learns
+    # about 10 MLP epochs' worth per epoch at twice the time:
+    # bench/results/two_car/denoisers.txt); written to OUT_DIR/<task>/<generator>-unet.h5.
+    two_car:dm:unet | two_car:cdm:unet)
+      args=(--epochs 40 --generator-opt denoiser=unet --generator-opt prediction=v
+        --generator-opt unet_width=32 --generator-opt unet_mults=1,2,2) ;;
     two_car:dm:retrieval | two_car:cdm:retrieval)
       args=(--epochs 150 --generator-opt retrieval=on --generator-opt prediction=x0) ;;
     cr3bp:dm:retrieval | cr3bp:cdm:retrieval)

@@ -897,13 +897,6 @@ class DiffusionTrainer {
     arch_.unet_width = static_cast<int>(o.get_int("unet_width"));
     arch_.unet_blocks = static_cast<int>(o.get_int("unet_blocks"));
     arch_.unet_mults = o.get_string("unet_mults");
-    if (arch_.denoiser == "unet") {
-      if (arch_.layout.empty())
-        throw InvalidInput("--generator-opt denoiser=unet: task '" + task.name() +
-                           "' declares no sequence layout (TaskSpec::sequence_steps); use "
-                           "denoiser=mlp");
-      parse_mults(arch_.unet_mults, "--generator-opt unet_mults");
-    }
     loss_weight_ = o.get_string("loss_weight");
     min_snr_gamma_ = o.get_double("min_snr_gamma");
     retrieval_pool_ = static_cast<int>(o.get_int("retrieval_pool"));
@@ -1381,6 +1374,13 @@ class DiffusionTrainer {
 void DiffusionGenerator::train(const Task& task, const TrainRequest& req,
                                const TrainProgressFn& progress) {
   if (req.out.empty()) throw InvalidInput("dsrun train needs --out MODEL");
+  if (options_.get_string("denoiser") == "unet") {  // before the data is read
+    if (task.spec().sequence_steps <= 0)
+      throw InvalidInput("--generator-opt denoiser=unet: task '" + task.name() +
+                         "' declares no sequence layout (TaskSpec::sequence_steps); use "
+                         "denoiser=mlp");
+    parse_mults(options_.get_string("unet_mults"), "--generator-opt unet_mults");
+  }
   DiffusionTrainer(options_, constrained_, task, req).run(progress);
 }
 

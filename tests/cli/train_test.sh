@@ -288,6 +288,45 @@ for m in p-x0 p-v rd; do
     --generator-opt guidance=2 --generator-opt steps=5 --raw-only --samples 8 --conditions 2 --seed 3 \
     -q --out "$work/s-$m" 2> "$work/s-$m.err" || { bad "guided samples of $m"; cat "$work/s-$m.err"; }
 done
+# The U-Net denoiser (denoiser=unet, issue 40) trains over the task's sequence layout and records
+# it, samples finite rows in the box, and a model whose layout is not the task's is refused, as
+# are a task without a layout and malformed multipliers.
+"$dsrun" train --task "$task" --generator dm --data "$work/t.h5" --out "$work/u.h5" --epochs 2 \
+  --threads 1 --no-progress --generator-opt denoiser=unet --generator-opt unet_width=8 \
+  --generator-opt unet_mults=1,2 --generator-opt prediction=v 2> "$work/u.log" \
+  || { bad "dm denoiser=unet"; cat "$work/u.log"; }
+"$dsrun" --task "$task" --generator dm --model "$work/u.h5" --generator-opt threads=1 \
+  --generator-opt guidance=2 --generator-opt steps=5 --raw-only --samples 8 --conditions 2 --seed 3 \
+  -q --out "$work/s-u" 2> "$work/s-u.err" || { bad "samples of the U-Net dm"; cat "$work/s-u.err"; }
+"$py" - "$work" "$work/t.h5" <<'PY' && ok "U-Net dm: layout recorded, weights over 4 channels, samples in the box" || bad "U-Net model file or samples"
+import json, sys, h5py, numpy as np
+w = sys.argv[1]
+b = h5py.File(sys.argv[2], "r")["bounds"]
+lo, hi = b["lower"][:], b["upper"][:]
+text = lambda v: v.decode() if isinstance(v, bytes) else v
+f = h5py.File(f"{w}/u.h5", "r")
+a = {k: text(v) for k, v in f.attrs.items()}
+assert a["denoiser"] == "unet" and a["unet_width"] == "8" and a["unet_mults"] == "1,2", a
+assert a["sequence_layout"].startswith("offset 1, steps 20, width 4,"), a["sequence_layout"]
+assert json.loads(a["hyperparameters"])["denoiser"] == "unet"
+assert f["params/net.unet.conv_in.weight"].shape == (8, 4, 3), f["params/net.unet.conv_in.weight"].shape
+assert "params/net.in.weight" not in f
+c = np.loadtxt(f"{w}/u.h5.loss.csv", delimiter=",", skiprows=1)
+assert c.shape[0] == 2 and np.isfinite(c).all(), c
+x = np.array([json.loads(l)["x0"] for l in open(f"{w}/s-u/records.jsonl")], dtype=float)
+assert x.shape == (8, lo.size) and np.isfinite(x).all(), x.shape
+assert (x >= lo - 1e-9).all() and (x <= hi + 1e-9).all()
+g = h5py.File(f"{w}/ul.h5", "w")  # the same model over another layout (sealed below)
+for k in f:
+    f.copy(k, g)
+for k, v in f.attrs.items():
+    g.attrs[k] = v
+g.attrs["sequence_layout"] = np.bytes_(b"offset 1, steps 10, width 8, x index of step 1 control 0 9, of step 0 control 1 2")
+PY
+"$dsrun" data seal "$work/ul.h5" > /dev/null || bad "sealing the rewritten U-Net model"
+expect 2 "model .*ul.h5: a U-Net over the sequence layout \(offset 1, steps 10, .*\), this task's is \(offset 1, steps 20" -- "$dsrun" --task "$task" --generator dm --model "$work/ul.h5" --raw-only --samples 2 --conditions 1
+expect 2 "denoiser=unet: task 'cartpole_collocation' declares no sequence layout" -- "$dsrun" train --task "$build/examples/libcartpole_collocation.so" --generator dm --data "$work/t.h5" --out "$work/x.h5" --epochs 1 --generator-opt denoiser=unet
+expect 2 "unet_mults '1,x': expected comma-separated channel multipliers" -- "$dsrun" train --task "$task" --generator dm --data "$work/t.h5" --out "$work/x.h5" --epochs 1 --generator-opt denoiser=unet --generator-opt unet_mults=1,x
 # The precision part needs the benchmark program, which the sanitizer build does not build
 # (DS_BUILD_BENCH=OFF there); any other build must have it.
 prec=1

@@ -19,6 +19,7 @@ if(TARGET ds_learn)
   ds_add_test(torch_task_test SOURCES torch_task_test.cpp LIBS ds_learn)
   add_dependencies(torch_task_test two_car two_car_torch quadrotor quadrotor_torch cr3bp_task
                    cr3bp_task_torch cartpole_collocation cartpole_collocation_torch ds_test_plugins)
+  ds_add_test(unet1d_test SOURCES unet1d_test.cpp LIBS ds_learn)
 endif()
 
 if(TARGET generator_dm)
