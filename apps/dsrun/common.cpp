@@ -1,6 +1,7 @@
 #include "common.hpp"
 
 #include <algorithm>
+#include <cstdio>
 
 namespace dsrun {
 
@@ -22,6 +23,19 @@ Loaded load_plugins(const CommonArgs& a) {
   static_cast<ds::Plugins&>(l) = ds::load_plugins(plugin_choice(a));
   // --time-limit as given (collect records it, even <= 0: no limit); else the protocol's.
   l.time_limit = a.has_time_limit ? a.time_limit : ds::protocol_time_limit(l.task->spec(), -1.0);
+  // A named solver runs at its plugin's defaults: say so when that drops the protocol's options
+  // (two_car with --solver ipopt: Ipopt's L-BFGS instead of the protocol's exact Hessian).
+  const ds::TaskSpec& spec = l.task->spec();
+  if (a.has_solver && !a.quiet && !spec.protocol_solver_options.empty()) {
+    std::string opts;
+    for (const auto& o : spec.protocol_solver_options) opts += (opts.empty() ? "" : " ") + o;
+    std::fprintf(stderr,
+                 "dsrun: note: --solver %s is given, so task '%s's protocol solver options (%s, "
+                 "for its protocol solver %s) are not applied; leave --solver out for the "
+                 "protocol, or add them with --solver-opt\n",
+                 a.solver.c_str(), spec.name.c_str(), opts.c_str(),
+                 ds::protocol_solver(spec).c_str());
+  }
   return l;
 }
 

@@ -129,6 +129,8 @@ int cmd_info(const CommonArgs& a, bool task_given, bool solver_given, bool gener
       std::cout << ", training filter J <= " << s.objective_threshold;
     if (!s.protocol_solver.empty()) std::cout << ", solver " << s.protocol_solver;
     for (const auto& o : s.protocol_solver_options) std::cout << " " << o;
+    if (!s.protocol_solver_options.empty())
+      std::cout << " (these options apply only when --solver is not given)";
     if (s.protocol_time_limit > 0) std::cout << ", time limit " << s.protocol_time_limit << " s";
     std::string caps;
     for (const auto& c : task->capabilities().names()) caps += (caps.empty() ? "" : ", ") + c;

@@ -34,6 +34,16 @@ else
   bad "two_car run failed"; cat "$work/run.out"
 fi
 
+# A solver named with --solver runs at its plugin's defaults: dsrun says which protocol options
+# that drops, and says nothing when --solver is left out.
+"$dsrun" --task "$build/plugins/libtwo_car.so" --solver ipopt --raw-only --samples 2 --conditions 1 \
+  --no-progress > /dev/null 2> "$work/note.err" \
+  && grep -q "protocol solver options (hessian_approximation=exact, for its protocol solver ipopt) are not applied" "$work/note.err" \
+  && "$dsrun" --task "$build/plugins/libtwo_car.so" --raw-only --samples 2 --conditions 1 \
+    --no-progress > /dev/null 2> "$work/nonote.err" && ! grep -q "protocol solver options" "$work/nonote.err" \
+  && ok "--solver named: the dropped protocol options are noted, and only then" \
+  || { bad "the note on dropped protocol options"; cat "$work/note.err" "$work/nonote.err"; }
+
 # Same seed, different worker counts: both runs succeed and write the same 9 records (every
 # index once, the same guesses, outcomes and solutions).
 "$dsrun" --task "$tp/libtoy.so" --solver "$tp/libsolver_toy.so" --samples 9 --jobs 1 -q --out "$work/j1" \
