@@ -7,6 +7,7 @@
 // Exit codes: 0 success, 2 bad input (flags, values, files), 3 plugin could not be loaded,
 // 1 anything else.
 #include <CLI/CLI.hpp>
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
@@ -219,7 +220,14 @@ int cmd_run(const dsrun::RunArgs& a, const std::string& command_line) {
                              std::to_string(settings.conditions.size()) + " conditions, seed " +
                              std::to_string(a.seed) + ", " + std::to_string(workers) + " worker(s)";
   if (!a.quiet) std::fprintf(stderr, "%s\n", header.c_str());
+  if (!a.quiet && !a.raw_only && loaded.time_limit <= 0)
+    std::fprintf(stderr,
+                 "dsrun: note: no per-solve time limit (task '%s' sets none and --time-limit is "
+                 "not given): each solve runs until its solver stops\n",
+                 loaded.task->name().c_str());
   dsrun::ProgressBar bar("solving", !a.no_progress && !a.quiet);
+  // A line before the first solve ends (a slow task's first solves can take minutes).
+  bar.update(0, static_cast<std::size_t>(std::max(a.samples, 0)), 0);
   const ds::RunOutcome out =
       ds::run(loaded, settings,
               [&](std::size_t done, std::size_t total, int ok) { bar.update(done, total, ok); });

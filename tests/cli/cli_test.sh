@@ -44,6 +44,16 @@ fi
   && ok "--solver named: the dropped protocol options are noted, and only then" \
   || { bad "the note on dropped protocol options"; cat "$work/note.err" "$work/nonote.err"; }
 
+# Without a time limit (two_car sets none) dsrun says so, and the progress line appears before
+# the first solve ends (it is the first line after the header); with --time-limit, no note.
+"$dsrun" --task "$build/plugins/libtwo_car.so" --samples 2 --conditions 1 --jobs 1 > /dev/null 2> "$work/tl.err" \
+  && grep -q "no per-solve time limit (task 'two_car' sets none" "$work/tl.err" \
+  && grep -A1 "no per-solve time limit" "$work/tl.err" | tail -1 | grep -q "solving .* 0% 0/2" \
+  && "$dsrun" --task "$build/plugins/libtwo_car.so" --samples 2 --conditions 1 --jobs 1 --time-limit 30 \
+    > /dev/null 2> "$work/tl2.err" && ! grep -q "time limit" "$work/tl2.err" \
+  && ok "no time limit: noted, and the progress line comes first; --time-limit: no note" \
+  || { bad "the time-limit note or the first progress line"; cat "$work/tl.err" "$work/tl2.err"; }
+
 # Same seed, different worker counts: both runs succeed and write the same 9 records (every
 # index once, the same guesses, outcomes and solutions).
 "$dsrun" --task "$tp/libtoy.so" --solver "$tp/libsolver_toy.so" --samples 9 --jobs 1 -q --out "$work/j1" \
