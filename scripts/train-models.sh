@@ -51,7 +51,9 @@ train() {  # TASK GENERATOR [VARIANT]: the exact command for one model
     # two_car: the at-scale collection (uniform shard 0 + the 32 two_car:b1 shards, --assemble
     # two_car: 113956 optima). 150 epochs of 401 updates (batch 256, 90% of the rows): 60k
     # updates, 2.1x the 600 epochs of 47 on the 13276 optima before; width 256 x 3 as there.
-    two_car:dm | two_car:cdm) args=(--epochs 150) ;;
+    # prediction=v (the :v variant's command): over 3 seeds x 200 it beat the eps models on
+    # iterations, raw V and Vendi (bench/results/two_car/cdm_v.txt, denoisers.txt).
+    two_car:dm | two_car:cdm) args=(--epochs 150 --generator-opt prediction=v) ;;
     # 12 epochs of 401 updates: 1.7x the updates of the 60 epochs of 47 before.
     two_car:cvae-lstm) args=(--epochs 12) ;;
     # quadrotor: the at-scale collection (51274 optima, --assemble quadrotor). 300 epochs of 181
