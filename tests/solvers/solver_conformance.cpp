@@ -122,6 +122,20 @@ class BoundedRosenbrock final : public TestTask<BoundedRosenbrock> {
   void constraints(const T*, const P*, T*, T*) const {}
 };
 
+// A bound with a small multiplier: f = 0.01 x0 + 50 x0^2 + (x1 - 0.5)^2 on [0, 2]^2, f* = 0 at
+// (0, 0.5), x0 on its lower bound with multiplier 0.01 (as cr3bp's coast times sit on theirs).
+class WeakBound final : public TestTask<WeakBound> {
+ public:
+  WeakBound() : TestTask(make_spec("weak_bound", 2, 0, 0, Vec::Zero(2), Vec::Constant(2, 2.0))) {}
+  template <typename T, typename P>
+  T objective(const T* x, const P*) const {
+    const T b = x[1] - k(0.5, x[0]);
+    return k(0.01, x[0]) * x[0] + k(50.0, x[0]) * x[0] * x[0] + b * b;
+  }
+  template <typename T, typename P>
+  void constraints(const T*, const P*, T*, T*) const {}
+};
+
 // Hock-Schittkowski 6 (equality only): f* = 0 at (1, 1).
 class Hs6 final : public TestTask<Hs6> {
  public:
@@ -542,6 +556,21 @@ TEST_F(IpoptSolver, ExactHessianOfAutoDiffTask) {
   } else {
     EXPECT_EQ(r.status, SolveStatus::kError) << r.solver_message;
   }
+}
+
+TEST_F(IpoptSolver, WarmStartAtAnOptimumOnABoundStaysThere) {
+  // Started at an optimum that sits on a bound, with the warm profile (exact Hessian,
+  // multipliers estimated at the start), Ipopt must stay and stop at once: the bound gets its
+  // estimated multiplier, not mu_init / 1e-8 (= 100 at mu_init 1e-6, which threw the first
+  // iterate off the optimum; cr3bp's optima sit on bounds with multipliers of 0.003-0.03).
+  WeakBound task;
+  solver_->set_option("hessian_approximation", "exact");
+  solver_->set_option("profile", "warm");
+  const ds::SolveResult r = solver_->solve(task, Vec(0), (Vec(2) << 0.0, 0.5).finished(), {});
+  EXPECT_EQ(r.status, SolveStatus::kConverged) << r.solver_message;
+  EXPECT_NEAR(r.objective, 0.0, 1e-7);
+  std::printf("[ ipopt ] weak bound from x* (on its bound), warm: %d iterations\n", r.iterations);
+  EXPECT_LE(r.iterations, 2);
 }
 
 TEST_F(IpoptSolver, ExactHessianWithoutTaskHessianFails) {

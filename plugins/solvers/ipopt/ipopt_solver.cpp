@@ -355,8 +355,9 @@ class TaskNlp final : public Ipopt::TNLP {
   // Least-squares multiplier estimate at the (clipped) start: nonnegative multipliers of the
   // nearly active inequalities (g_i >= -estimate_active_tol_) and of the bounds the start sits
   // on, free multipliers of the equalities, minimising the stationarity residual
-  // || grad J + Jac^T lambda - z_L + z_U || by projected coordinate descent. Inactive bound
-  // multipliers start on the central path of mu_init.
+  // || grad J + Jac^T lambda - z_L + z_U || by projected coordinate descent. The bounds the
+  // start sits on keep their estimates; the other bound multipliers start on the central path of
+  // mu_init.
   // Columns are sparse (a Jacobian row's entries, or one +-1 for a bound): O(nnz + n) memory.
   // One piece on purpose: the columns, the residual and the descent share their index maps.
   void estimate_multipliers(Number* z_l, Number* z_u, Number* lambda) const {
@@ -437,8 +438,10 @@ class TaskNlp final : public Ipopt::TNLP {
       const Column& c = cols[k];
       if (c.kind == 0) lambda[c.index] = w[k];
       if (c.kind == 1) lambda[mi_ + c.index] = w[k];
-      if (c.kind == 2) z_l[c.index] = std::max(w[k], z_l[c.index]);
-      if (c.kind == 3) z_u[c.index] = std::max(w[k], z_u[c.index]);
+      // A bound the start sits on: its estimate. The central-path value mu_init / 1e-8 there is
+      // 100 at mu_init 1e-6, far above a true multiplier, and threw Ipopt off the optimum.
+      if (c.kind == 2) z_l[c.index] = w[k];
+      if (c.kind == 3) z_u[c.index] = w[k];
     }
   }
 
