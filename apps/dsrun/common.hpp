@@ -17,6 +17,7 @@
 #include "diffusolve/options.hpp"
 #include "diffusolve/solver.hpp"
 #include "diffusolve/task.hpp"
+#include "diffusolve/verify.hpp"
 
 namespace dsrun {
 
@@ -35,7 +36,7 @@ struct CommonArgs {
   std::vector<std::string> solver_opts, task_opts, generator_opts;
   double time_limit = 0.0;
   double hard_timeout = -1.0;
-  double feas_tol = 1e-5;
+  double feas_tol = ds::kDefaultFeasTol;
   bool no_progress = false;
   bool quiet = false;
   bool save_trajectories = false;

@@ -12,6 +12,7 @@
 #include "diffusolve/experiment/svg_plot.hpp"
 #include "diffusolve/files.hpp"
 #include "diffusolve/types.hpp"
+#include "diffusolve/verify.hpp"
 #include "report_format.hpp"
 
 using nlohmann::json;
@@ -133,7 +134,7 @@ void render_method_notes(Ctx& c) {
   std::ostringstream& md = c.md;
   md << "- **Protocol** (docs/protocol.md): a solve counts when the solver reports convergence "
         "AND core's independent check passes (max violation <= "
-     << fmt(c.prov.value("feas_tol", 1e-5))
+     << fmt(c.prov.value("feas_tol", kDefaultFeasTol))
      << ", bounds respected). Time to solution = the "
         "generator's time per guess + the solve's wall time, over the successful solves.\n"
      << "- **The oracle is a bound, not a method**: it restarts the solver from verified optima "

@@ -74,7 +74,7 @@ def _describe_callable(fn):
 
 
 def run(task, generator, samples=600, seed=1, conditions=None, solver=None, jobs=None, *,
-        test_conditions=0, time_limit=None, hard_timeout=None, feas_tol=1e-5,
+        test_conditions=0, time_limit=None, hard_timeout=None, feas_tol=_core.DEFAULT_FEAS_TOL,
         solver_options=None, generator_options=None, out=None, raw_only=False,
         in_process=False, save_trajectories=False, progress=None, name=None, hint="none"):
     """Runs the benchmark of `dsrun run`: generate, solve, verify, summarise.

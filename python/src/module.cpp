@@ -8,6 +8,7 @@
 #include "common.hpp"
 #include "diffusolve/experiment/run.hpp"
 #include "diffusolve/provenance.hpp"
+#include "diffusolve/verify.hpp"
 
 namespace dspy {
 
@@ -113,6 +114,8 @@ std::string vec_text(const ds::Vec& v) {
 PYBIND11_MODULE(_core, m) {
   namespace py = pybind11;
   m.doc() = "The C++ extension of the package diffusolve (import diffusolve, not this module).";
+  // The one feasibility tolerance of verification (ds::kDefaultFeasTol), the Python defaults'.
+  m.attr("DEFAULT_FEAS_TOL") = ds::kDefaultFeasTol;
 
   static py::exception<ds::PluginError> plugin_error(m, "PluginError", PyExc_RuntimeError);
   plugin_error.doc() =

@@ -393,7 +393,8 @@ format: "dense" an ndarray (n, n), symmetric; "csr" a scipy.sparse.csr_matrix, s
             }
             return verification_dict(v);
           },
-          py::arg("x"), py::arg("y"), py::arg("feas_tol") = 1e-5, py::arg("bound_tol") = 1e-8,
+          py::arg("x"), py::arg("y"), py::arg("feas_tol") = ds::kDefaultFeasTol,
+          py::arg("bound_tol") = ds::VerifyOptions{}.bound_tol,
           R"doc(Core's own verdict on x, independent of any solver (diffusolve/verify.hpp), as a dict:
 feasible (finite, in bounds within bound_tol of each range, and max_violation <= feas_tol),
 finite, in_bounds, max_violation = max(max g+, max |h|), violation V = sum max(g, 0) + sum |h|,
@@ -548,7 +549,7 @@ max_bound_violation, objective.)doc")
         return out;
       },
       py::arg("task"), py::arg("x0"), py::arg("y"), py::arg("solver") = py::none(),
-      py::arg("time_limit") = 0.0, py::arg("feas_tol") = 1e-5, R"doc(
+      py::arg("time_limit") = 0.0, py::arg("feas_tol") = ds::kDefaultFeasTol, R"doc(
 Refines the initial guess x0 (n,) for condition y (k,) into a local optimum, in this process
 (the GIL is released while it runs).
 

@@ -16,8 +16,12 @@
 
 namespace ds {
 
+/// The feasibility tolerance of verification (VerifyOptions::constraint_tol) wherever none is
+/// given: dsrun's --feas-tol, RunSettings, CollectSettings and sweeps default to it.
+inline constexpr double kDefaultFeasTol = 1e-5;
+
 struct VerifyOptions {
-  double constraint_tol = 1e-5;
+  double constraint_tol = kDefaultFeasTol;
   double bound_tol = 1e-8;
 };
 

@@ -31,6 +31,7 @@
 
 #include "diffusolve/dataset.hpp"
 #include "diffusolve/experiment/run.hpp"
+#include "diffusolve/verify.hpp"
 
 namespace ds {
 
@@ -48,15 +49,15 @@ struct CollectSettings {
   std::vector<Vec> conditions;  ///< the conditions (sampled, explicit or the task's grid)
   int guesses = 100;            ///< guesses per condition (>= 1)
   std::uint64_t seed = 1;
-  double time_limit_s = 0.0;    ///< per solve (0: none)
-  double hard_timeout_s = 0.0;  ///< a worker whose solve runs longer is killed (0: never)
-  double feas_tol = 1e-5;       ///< verification: the largest constraint violation accepted
-  int workers = 0;              ///< worker processes per rank; 0: every core
-  bool in_process = false;      ///< solve in this process (debugging)
-  std::string out;              ///< FILE, the dataset
-  Shard shard;                  ///< the user's share (--shard i/N)
-  int rank = 0, ranks = 1;      ///< MPI: this rank's share of the shard, in its own rank file
-  double checkpoint_s = 60.0;   ///< fold the journal into the file this often (s; > 0)
+  double time_limit_s = 0.0;          ///< per solve (0: none)
+  double hard_timeout_s = 0.0;        ///< a worker whose solve runs longer is killed (0: never)
+  double feas_tol = kDefaultFeasTol;  ///< verification: the largest constraint violation accepted
+  int workers = 0;                    ///< worker processes per rank; 0: every core
+  bool in_process = false;            ///< solve in this process (debugging)
+  std::string out;                    ///< FILE, the dataset
+  Shard shard;                        ///< the user's share (--shard i/N)
+  int rank = 0, ranks = 1;            ///< MPI: this rank's share of the shard, in its own rank file
+  double checkpoint_s = 60.0;         ///< fold the journal into the file this often (s; > 0)
   /// The order the jobs run in (not what they are: the same attempts in the end, and a stopped
   /// collection may resume in another order). 0: condition by condition; k > 0: rounds of k
   /// guesses of every condition, so that a partial collection covers every condition evenly

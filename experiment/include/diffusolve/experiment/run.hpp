@@ -27,6 +27,7 @@
 #include "diffusolve/loader.hpp"
 #include "diffusolve/solver.hpp"
 #include "diffusolve/task.hpp"
+#include "diffusolve/verify.hpp"
 
 namespace ds {
 
@@ -77,11 +78,11 @@ struct RunSettings {
   std::optional<double> time_limit_s;
   /// A worker whose solve runs longer is killed (s; 0: never); unset: default_hard_timeout.
   std::optional<double> hard_timeout_s;
-  double feas_tol = 1e-5;   ///< verification: the largest constraint violation accepted
-  int workers = 0;          ///< worker processes; 0: every core
-  bool in_process = false;  ///< solve in this process (debugging; no crash isolation)
-  bool solve = true;        ///< false: only verify the raw guesses (the paper's Table 3)
-  std::string out_dir;      ///< created if missing; empty: no files
+  double feas_tol = kDefaultFeasTol;  ///< verification: the largest constraint violation accepted
+  int workers = 0;                    ///< worker processes; 0: every core
+  bool in_process = false;            ///< solve in this process (debugging; no crash isolation)
+  bool solve = true;                  ///< false: only verify the raw guesses (the paper's Table 3)
+  std::string out_dir;                ///< created if missing; empty: no files
   RecordFormat records_format = RecordFormat::kJsonl;
   bool save_trajectories = false;  ///< also DIR/trajectories.jsonl (needs out_dir)
   std::string command_line;        ///< recorded in the provenance

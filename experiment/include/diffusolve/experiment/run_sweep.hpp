@@ -24,6 +24,7 @@
 
 #include "diffusolve/experiment/bench.hpp"
 #include "diffusolve/experiment/sweep.hpp"
+#include "diffusolve/verify.hpp"
 
 namespace ds {
 
@@ -35,7 +36,7 @@ struct SweepRunSettings {
   /// NAME=VALUE applied to every solver (generator) of the sweep that has an option NAME; one
   /// that no plugin has is refused.
   std::vector<std::string> solver_options, generator_options;
-  double feas_tol = 1e-5;   ///< verification: the largest constraint violation accepted
+  double feas_tol = kDefaultFeasTol;  ///< verification: the largest constraint violation accepted
   bool in_process = false;  ///< solve in this process (debugging; one worker, no isolation)
   /// A worker whose solve runs longer is killed (s; 0: never); unset: default_hard_timeout of
   /// the cell's time limit.
