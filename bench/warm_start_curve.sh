@@ -5,7 +5,8 @@
 # returns to the optimum it started from. Prints a table (and writes it as CSV to $OUT/curve.csv).
 #   TASK (two_car)  SAMPLES per cell (100)  CONDITIONS (20)  REF_SAMPLES (200)  JOBS (cores)
 #   PROFILES ("ipopt:lbfgs-cold ipopt:lbfgs-warm ipopt:exact-cold ipopt:exact-warm slsqp:cold slsqp:warm";
-#   also slsqp:newton, ipopt:newton: newton=first before the warm profile)
+#   also slsqp:newton, ipopt:newton: newton=first before the warm profile; ipopt:prox: exact-warm
+#   with hessian_prox=100)
 #   SIGMAS ("0 0.001 0.01 0.05 0.2 uniform")  OUT (a temporary directory)  BUILD_DIR (build)
 #   EXTRA ("": more dsrun flags for every cell, e.g. "--solver-opt tol=1e-5" for cr3bp)
 #   A reference run can be reused: put its records.jsonl at $OUT/ref/records.jsonl.
@@ -40,6 +41,7 @@ solver_opts() {  # profile name -> dsrun flags
     slsqp:warm) echo "--solver slsqp --solver-opt profile=warm" ;;
     # The Newton polish first (diffusolve/newton.hpp), the warm profile where it hands over.
     slsqp:newton) echo "--solver slsqp --solver-opt profile=warm --solver-opt newton=first" ;;
+    ipopt:prox) echo "--solver ipopt --solver-opt hessian_approximation=exact --solver-opt profile=warm --solver-opt hessian_prox=100" ;;
     ipopt:newton) echo "--solver ipopt --solver-opt hessian_approximation=exact --solver-opt profile=warm --solver-opt newton=first" ;;
     *) echo "unknown profile $1" >&2; exit 2 ;;
   esac

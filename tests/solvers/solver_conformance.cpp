@@ -573,6 +573,26 @@ TEST_F(IpoptSolver, WarmStartAtAnOptimumOnABoundStaysThere) {
   EXPECT_LE(r.iterations, 2);
 }
 
+TEST_F(IpoptSolver, HessianProxChangesTheStepsNotTheOptimum) {
+  // The proximal term hessian_prox * ||grad L||_inf on the diagonal vanishes at a KKT point:
+  // the same optimum, reached by other, shorter steps (here more of them).
+  Hs71 task;
+  solver_->set_option("hessian_approximation", "exact");
+  solver_->set_option("profile", "warm");
+  const Vec x0 = kHs71Star + Vec::Constant(4, 0.3);
+  const ds::SolveResult plain = solver_->solve(task, Vec(0), x0, {});
+  solver_->set_option("hessian_prox", "100");
+  const ds::SolveResult prox = solver_->solve(task, Vec(0), x0, {});
+  for (const ds::SolveResult* r : {&plain, &prox}) {
+    EXPECT_EQ(r->status, SolveStatus::kConverged) << r->solver_message;
+    EXPECT_NEAR(r->objective, kHs71F, 1e-6);
+    EXPECT_LT((r->x - kHs71Star).cwiseAbs().maxCoeff(), 1e-5);
+  }
+  std::printf("[ ipopt ] HS71 from x* + 0.3: %d iterations, with hessian_prox=100 %d\n",
+              plain.iterations, prox.iterations);
+  EXPECT_NE(prox.iterations, plain.iterations);
+}
+
 TEST_F(IpoptSolver, ExactHessianWithoutTaskHessianFails) {
   Hs35 task(false);
   solver_->set_option("hessian_approximation", "exact");

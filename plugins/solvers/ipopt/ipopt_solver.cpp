@@ -132,13 +132,14 @@ ds::SolveStatus map_status(Ipopt::ApplicationReturnStatus s) {
 class TaskNlp final : public Ipopt::TNLP {
  public:
   TaskNlp(const ds::Task& task, const ds::Vec& y, const ds::Vec& x0, bool exact_hessian,
-          double mu_init, double estimate_active_tol)
+          double mu_init, double estimate_active_tol, double hessian_prox)
       : task_(task),
         y_(y),
         x0_(x0),
         exact_hessian_(exact_hessian),
         mu_init_(mu_init),
         estimate_active_tol_(estimate_active_tol),
+        hessian_prox_(hessian_prox),
         n_(task.num_variables()),
         mi_(task.num_inequalities()),
         me_(task.num_equalities()),
@@ -173,6 +174,18 @@ class TaskNlp final : public Ipopt::TNLP {
           if (r < c || r >= n || c < 0)
             throw ds::InvalidInput("task '" + task_.name() +
                                    "': hessian_sparsity() entry not in the lower triangle");
+        task_hess_nnz_ = hess_nz_.size();
+        if (hessian_prox_ > 0.0) {  // the proximal term needs every diagonal entry
+          diag_pos_.assign(static_cast<std::size_t>(n_), -1);
+          for (std::size_t k = 0; k < hess_nz_.size(); ++k)
+            if (hess_nz_[k].first == hess_nz_[k].second)
+              diag_pos_[static_cast<std::size_t>(hess_nz_[k].first)] = static_cast<int>(k);
+          for (int i = 0; i < n_; ++i)
+            if (diag_pos_[static_cast<std::size_t>(i)] < 0) {
+              diag_pos_[static_cast<std::size_t>(i)] = static_cast<int>(hess_nz_.size());
+              hess_nz_.emplace_back(i, i);
+            }
+        }
         nnz_h_lag = static_cast<Index>(hess_nz_.size());
       }
       index_style = TNLP::C_STYLE;
@@ -293,11 +306,17 @@ class TaskNlp final : public Ipopt::TNLP {
       for (Index j = 0; j < mi_; ++j) lg[j] = lambda[j];
       for (Index j = 0; j < me_; ++j) lh[j] = lambda[mi_ + j];
       task_.lagrangian_hessian_values(map(x), y_, obj_factor, lg, lh, hess_values_);
-      if (hess_values_.size() != nele_hess)
+      if (hess_values_.size() != static_cast<Eigen::Index>(task_hess_nnz_))
         throw ds::InvalidInput("lagrangian_hessian_values returned " +
                                std::to_string(hess_values_.size()) + " values, expected " +
-                               std::to_string(nele_hess) + " (one per hessian_sparsity() entry)");
-      std::copy(hess_values_.data(), hess_values_.data() + nele_hess, values);
+                               std::to_string(task_hess_nnz_) +
+                               " (one per hessian_sparsity() entry)");
+      std::copy(hess_values_.data(), hess_values_.data() + task_hess_nnz_, values);
+      std::fill(values + task_hess_nnz_, values + nele_hess, 0.0);
+      if (hessian_prox_ > 0.0) {
+        const double delta = hessian_prox_ * free_lagrangian_gradient_norm(x, obj_factor, lambda);
+        for (int pos : diag_pos_) values[pos] += delta;
+      }
     });
   }
 
@@ -445,12 +464,35 @@ class TaskNlp final : public Ipopt::TNLP {
     }
   }
 
+  /// ||obj_factor grad J + Jac^T lambda||_inf over the variables off their bounds (by 1e-4 of
+  /// their range): the stationarity residual the proximal term is scaled by (the bound
+  /// multipliers are not passed to eval_h, so the variables on a bound are left out).
+  double free_lagrangian_gradient_norm(const Number* x, Number obj_factor, const Number* lambda) {
+    update_jacobian(x);
+    ds::Vec gl;
+    task_.objective_gradient(map(x), y_, gl);
+    gl *= obj_factor;
+    for (std::size_t k = 0; k < jac_nz_.size(); ++k)
+      gl[jac_nz_[k].second] += lambda[jac_nz_[k].first] * jac_values_[static_cast<Eigen::Index>(k)];
+    const ds::Vec& lo = task_.lower_bounds();
+    const ds::Vec& hi = task_.upper_bounds();
+    double r = 0.0;
+    for (int i = 0; i < n_; ++i) {
+      const double tol = 1e-4 * (hi[i] - lo[i]);
+      if (x[i] - lo[i] > tol && hi[i] - x[i] > tol) r = std::max(r, std::abs(gl[i]));
+    }
+    return r;
+  }
+
   const ds::Task& task_;
   const ds::Vec& y_;
   const ds::Vec& x0_;
   const bool exact_hessian_;
   const double mu_init_;
   const double estimate_active_tol_;  // < 0: no multiplier estimate
+  const double hessian_prox_;         // 0: no proximal term
+  std::size_t task_hess_nnz_ = 0;     // the task's entries, before the added diagonal ones
+  std::vector<int> diag_pos_;         // hessian_prox: where (i, i) is in hess_nz_
   const int n_, mi_, me_;
 
   std::vector<std::pair<int, int>> jac_nz_, hess_nz_;
@@ -589,6 +631,16 @@ std::vector<ds::OptionSpec> ipopt_specs() {
        {},
        0,
        big},
+      {"hessian_prox",
+       T::kDouble,
+       "0",
+       "hessian_approximation=exact: add hessian_prox * ||grad_x L||_inf (over the variables off "
+       "their bounds) to the Hessian's diagonal, a Levenberg-Marquardt term that vanishes at a "
+       "KKT point and shortens Newton steps where the curvature misleads them (cr3bp's coast "
+       "controls: plugins/solvers/README.md); 0: none",
+       {},
+       0,
+       big},
       {"profile",
        T::kString,
        "auto",
@@ -646,7 +698,7 @@ class IpoptSolver final : public ds::Solver {
 
     Ipopt::SmartPtr<TaskNlp> nlp =
         new TaskNlp(task, y, x0, st.exact, std::stod(st.values.at("mu_init")),
-                    st.estimate ? st.active_tol : -1.0);
+                    st.estimate ? st.active_tol : -1.0, st.exact ? st.hessian_prox : 0.0);
     Ipopt::ApplicationReturnStatus status = Ipopt::Solve_Succeeded;
     try {
       status = app->OptimizeTNLP(Ipopt::SmartPtr<Ipopt::TNLP>(Ipopt::GetRawPtr(nlp)));
@@ -670,11 +722,13 @@ class IpoptSolver final : public ds::Solver {
 
  private:
   /// The option values of one solve: the declared values, then the profile for those not set
-  /// explicitly; warm_multipliers and warm_active_tol are ours, the rest go to Ipopt.
+  /// explicitly; warm_multipliers, warm_active_tol and hessian_prox are ours, the rest go to
+  /// Ipopt.
   struct Settings {
     std::map<std::string, std::string> values;
     bool exact = false, estimate = false;
     double active_tol = 0.0;
+    double hessian_prox = 0.0;
   };
   Settings settings(const ds::SolveContext& ctx) const {
     Settings st;
@@ -697,8 +751,10 @@ class IpoptSolver final : public ds::Solver {
     st.exact = values.at("hessian_approximation") == "exact";
     st.estimate = values.at("warm_multipliers") == "estimate";
     st.active_tol = std::stod(values.at("warm_active_tol"));
+    st.hessian_prox = std::stod(values.at("hessian_prox"));
     values.erase("warm_multipliers");
     values.erase("warm_active_tol");
+    values.erase("hessian_prox");
     if (st.estimate) {
       // Ipopt's warm-start initialisation with the estimated multipliers, barely pushed.
       values["warm_start_init_point"] = "yes";
