@@ -18,13 +18,17 @@ file=${OUT_FILE:-bench/results/$task/denoisers.txt}
 mkdir -p "$(dirname "$file")"
 tmp=$(mktemp -d /tmp/ds_denoisers_XXXXXX)
 source bench/lib.sh
+gens=()  # each model's generator (dm or cdm), from its file
+for m in "${models[@]}"; do
+  gens+=("$(/usr/bin/python3 -c "import h5py,sys; v=h5py.File(sys.argv[1],'r').attrs['generator']; print(v.decode() if isinstance(v, bytes) else v)" "$m")")
+done
 {
   echo "# TASK=$task MODELS=\"${models[*]}\" ROWS=${ROWS:-4000} SEEDS=\"${SEEDS:-1 2 3}\" SAMPLES=${SAMPLES:-200} bench/denoisers.sh"
   machine_line
   echo "dsrun: $("$build/dsrun" --version)"
-  for m in "${models[@]}"; do
-    g=$(/usr/bin/python3 -c "import h5py,sys; v=h5py.File(sys.argv[1],'r').attrs['generator']; print(v.decode() if isinstance(v, bytes) else v)" "$m")
-    "$build/dsrun" --task "$task" --generator "$g" --model "$m" --samples 200 --raw-only -j 1 -q \
+  for i in "${!models[@]}"; do
+    m=${models[i]}
+    "$build/dsrun" --task "$task" --generator "${gens[i]}" --model "$m" --samples 200 --raw-only -j 1 -q \
       --no-progress --generator-opt threads=1 --json "$tmp/$(basename "$m").json"
   done
   /usr/bin/python3 - "$tmp" "${models[@]}" <<'PY'
@@ -72,10 +76,7 @@ PY
   "$build/bench/ds_denoiser_precision" "$task" "data/$task/train.h5" "${models[@]}" --rows "${ROWS:-4000}"
   if [ "${SOLVE:-1}" = 1 ]; then
     specs=()
-    for m in "${models[@]}"; do
-      g=$(/usr/bin/python3 -c "import h5py,sys; v=h5py.File(sys.argv[1],'r').attrs['generator']; print(v.decode() if isinstance(v, bytes) else v)" "$m")
-      specs+=("$g=$m")
-    done
+    for i in "${!models[@]}"; do specs+=("${gens[i]}=${models[i]}"); done
     TASK=$task GENS=nearest MODELS="${specs[*]}" OUT_FILE=$tmp/solve.txt BUILD_DIR=$build \
       bash bench/learned_vs_lookup.sh | sed 1d
   fi

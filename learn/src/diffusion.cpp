@@ -46,6 +46,12 @@ struct Arch {
   SequenceIndex seq;   // the task's sequence layout (unet)
   std::string layout;  // the same as text, recorded in the model file ("" without a layout)
   int kc() const { return std::max(k, 1); }
+  /// The U-Net's shape, "WIDTH x MULTS x BLOCKS" ("-" for an MLP), as the init check names it.
+  std::string unet_text() const {
+    return denoiser == "unet" ? std::to_string(unet_width) + " x " + unet_mults + " x " +
+                                    std::to_string(unet_blocks)
+                              : "-";
+  }
   /// n, k and the sequence layout of `task`.
   void set_task(const Task& task) {
     const TaskSpec& sp = task.spec();
@@ -1058,23 +1064,13 @@ class DiffusionTrainer {
         {"prediction", arch_.prediction},
         {"retrieval", arch_.retrieval ? "on" : "off"},
         {"denoiser", arch_.denoiser},
-        {"unet", arch_.denoiser == "unet"
-                     ? std::to_string(arch_.unet_width) + " x " + arch_.unet_mults + " x " +
-                           std::to_string(arch_.unet_blocks)
-                     : "-"}};
+        {"unet", arch_.unet_text()}};
     Arch theirs = arch_;
     read_arch(m, init_, theirs);
-    const std::string got[] = {m.attr("hidden"),
-                               m.attr("blocks"),
-                               m.attr("embed"),
-                               m.attr("diffusion_steps"),
-                               theirs.prediction,
-                               theirs.retrieval ? "on" : "off",
-                               theirs.denoiser,
-                               theirs.denoiser == "unet"
-                                   ? std::to_string(theirs.unet_width) + " x " + theirs.unet_mults +
-                                         " x " + std::to_string(theirs.unet_blocks)
-                                   : "-"};
+    const std::string got[] = {m.attr("hidden"),  m.attr("blocks"),
+                               m.attr("embed"),   m.attr("diffusion_steps"),
+                               theirs.prediction, theirs.retrieval ? "on" : "off",
+                               theirs.denoiser,   theirs.unet_text()};
     for (std::size_t i = 0; i < std::size(dims); ++i)
       if (got[i] != dims[i].second)
         throw InvalidInput("--generator-opt init=" + init_ + ": " + dims[i].first + " = " + got[i] +

@@ -326,7 +326,7 @@ PY
 "$dsrun" data seal "$work/ul.h5" > /dev/null || bad "sealing the rewritten U-Net model"
 expect 2 "model .*ul.h5: a U-Net over the sequence layout \(offset 1, steps 10, .*\), this task's is \(offset 1, steps 20" -- "$dsrun" --task "$task" --generator dm --model "$work/ul.h5" --raw-only --samples 2 --conditions 1
 expect 2 "denoiser=unet: task 'cartpole_collocation' declares no sequence layout" -- "$dsrun" train --task "$build/examples/libcartpole_collocation.so" --generator dm --data "$work/t.h5" --out "$work/x.h5" --epochs 1 --generator-opt denoiser=unet
-expect 2 "unet_mults '1,x': expected comma-separated channel multipliers" -- "$dsrun" train --task "$task" --generator dm --data "$work/t.h5" --out "$work/x.h5" --epochs 1 --generator-opt denoiser=unet --generator-opt unet_mults=1,x
+expect 2 "generator-opt unet_mults '1,x': expected comma-separated channel multipliers" -- "$dsrun" train --task "$task" --generator dm --data "$work/t.h5" --out "$work/x.h5" --epochs 1 --generator-opt denoiser=unet --generator-opt unet_mults=1,x
 # The precision part needs the benchmark program, which the sanitizer build does not build
 # (DS_BUILD_BENCH=OFF there); any other build must have it.
 prec=1

@@ -244,13 +244,7 @@ class TaskNlp final : public Ipopt::TNLP {
 
   bool eval_grad_f(Index n, const Number* x, bool new_x, Number* grad_f) override {
     return guard("objective_gradient", [&] {
-      if (!(grad_valid_ && same(x, grad_x_))) {
-        grad_valid_ = false;
-        grad_x_ = map(x);
-        grad_f_ = task_.objective_gradient(grad_x_, y_, grad_);
-        if (grad_.size() != n_) throw ds::InvalidInput("objective gradient has the wrong size");
-        grad_valid_ = true;
-      }
+      update_gradient(x);
       std::copy(grad_.data(), grad_.data() + n, grad_f);
     });
   }
@@ -339,6 +333,15 @@ class TaskNlp final : public Ipopt::TNLP {
   ds::Vec map(const Number* x) const { return Eigen::Map<const ds::Vec>(x, n_); }
   bool same(const Number* x, const ds::Vec& v) const {
     return v.size() == n_ && (n_ == 0 || std::memcmp(x, v.data(), sizeof(double) * n_) == 0);
+  }
+
+  void update_gradient(const Number* x) {
+    if (grad_valid_ && same(x, grad_x_)) return;
+    grad_valid_ = false;
+    grad_x_ = map(x);
+    grad_f_ = task_.objective_gradient(grad_x_, y_, grad_);
+    if (grad_.size() != n_) throw ds::InvalidInput("objective gradient has the wrong size");
+    grad_valid_ = true;
   }
 
   void update_jacobian(const Number* x) {
@@ -468,10 +471,9 @@ class TaskNlp final : public Ipopt::TNLP {
   /// their range): the stationarity residual the proximal term is scaled by (the bound
   /// multipliers are not passed to eval_h, so the variables on a bound are left out).
   double free_lagrangian_gradient_norm(const Number* x, Number obj_factor, const Number* lambda) {
+    update_gradient(x);  // both cached: Ipopt evaluated them at this x before the Hessian
     update_jacobian(x);
-    ds::Vec gl;
-    task_.objective_gradient(map(x), y_, gl);
-    gl *= obj_factor;
+    ds::Vec gl = obj_factor * grad_;
     for (std::size_t k = 0; k < jac_nz_.size(); ++k)
       gl[jac_nz_[k].second] += lambda[jac_nz_[k].first] * jac_values_[static_cast<Eigen::Index>(k)];
     const ds::Vec& lo = task_.lower_bounds();
